@@ -1,0 +1,10 @@
+//! Pure-Rust core of ladder_fast (no Python): vehicle files, model, integration, statics, batches.
+
+pub mod error;
+pub mod load;
+pub mod model;
+pub mod statics;
+pub mod vehicle;
+
+pub use error::LadderError;
+pub use vehicle::Vehicle;

@@ -1,0 +1,265 @@
+//! The chassis model: generated equations (ladder-eom) bound to one vehicle, stiffness set and
+//! model extensions, in nalgebra types.
+
+use ladder_eom::{NE, NG, NP, NQ, NU, NY};
+use nalgebra::{SMatrix, SVector};
+
+pub type VecQ = SVector<f64, NQ>;
+pub type VecX = SVector<f64, 26>;
+pub type VecY = SVector<f64, NY>;
+pub type MatQ = SMatrix<f64, NQ, NQ>;
+pub type MatX = SMatrix<f64, 26, 26>;
+
+/// Contact flags of the outriggers RR RL FR FL (true = in contact).
+pub type Contact = [bool; 4];
+
+/// Names of p in order (MODEL.md sec. 2).
+pub const PARAM_NAMES: [&str; NP] = [
+    "kL", "kG", "kT1", "kT2", "kT3", "kB1", "kB2", "kB3", "kWR", "kWF",
+];
+/// Names of q in order.
+pub const Q_NAMES: [&str; NQ] = [
+    "dbeta_RR", "dbeta_RL", "dbeta_FR", "dbeta_FL", "phi1", "phi2", "phi3", "phi4", "psi1",
+    "psi2", "psi3", "psi4", "z1",
+];
+/// Names of y in order.
+pub const Y_NAMES: [&str; NY] = [
+    "FO_RR", "FO_RL", "FO_FR", "FO_FL", "FW_RR", "FW_RL", "FW_FR", "FW_FL", "phi1", "phi2",
+    "phi3", "phi4", "psi1", "psi2", "psi3", "psi4",
+];
+
+/// The nominal extension vector e: no ground offsets, factor 1 on kG, no cubic springs.
+pub fn nominal_extensions() -> [f64; NE] {
+    let mut e = [0.0; NE];
+    e[8..12].fill(1.0);
+    e
+}
+
+fn flags(s: &Contact) -> [f64; 4] {
+    s.map(|b| if b { 1.0 } else { 0.0 })
+}
+
+/// Partial derivatives of the right-hand side r of M(q) qdd = r.
+pub struct RhsJacobian {
+    pub dq: MatQ,
+    pub dqd: MatQ,
+    pub dp: SMatrix<f64, NQ, NP>,
+    pub du: SMatrix<f64, NQ, NU>,
+    pub de: SMatrix<f64, NQ, NE>,
+}
+
+/// Contact kinematics: gaps (compression, negative = compressed) and their rates.
+pub struct Gaps {
+    pub outrigger: [f64; 4],
+    pub outrigger_rate: [f64; 4],
+    pub wheel: [f64; 4],
+    pub wheel_rate: [f64; 4],
+}
+
+/// One vehicle with one stiffness set p and one set of model extensions e.
+#[derive(Debug, Clone)]
+pub struct Model {
+    g: [f64; NG],
+    pub p: [f64; NP],
+    pub e: [f64; NE],
+}
+
+impl Model {
+    pub fn new(vehicle: &ladder_eom::VehicleData, p: [f64; NP]) -> Model {
+        Model {
+            g: ladder_eom::geometry_vector(vehicle),
+            p,
+            e: nominal_extensions(),
+        }
+    }
+
+    pub fn with_extensions(mut self, e: [f64; NE]) -> Model {
+        self.e = e;
+        self
+    }
+
+    pub fn geometry(&self) -> &[f64; NG] {
+        &self.g
+    }
+
+    pub fn mass_matrix(&self, q: &VecQ) -> MatQ {
+        let mut m = MatQ::zeros();
+        ladder_eom::mass_matrix(q.as_slice(), &self.g, m.as_mut_slice());
+        m
+    }
+
+    /// r(q, qd, u) of M(q) qdd = r.
+    pub fn rhs(&self, q: &VecQ, qd: &VecQ, u: &[f64; 3], s: &Contact) -> VecQ {
+        let mut r = VecQ::zeros();
+        ladder_eom::rhs(
+            q.as_slice(),
+            qd.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            r.as_mut_slice(),
+        );
+        r
+    }
+
+    pub fn rhs_jacobian(&self, q: &VecQ, qd: &VecQ, u: &[f64; 3], s: &Contact) -> RhsJacobian {
+        let mut j = RhsJacobian {
+            dq: MatQ::zeros(),
+            dqd: MatQ::zeros(),
+            dp: SMatrix::zeros(),
+            du: SMatrix::zeros(),
+            de: SMatrix::zeros(),
+        };
+        ladder_eom::rhs_jac(
+            q.as_slice(),
+            qd.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            j.dq.as_mut_slice(),
+            j.dqd.as_mut_slice(),
+            j.dp.as_mut_slice(),
+            j.du.as_mut_slice(),
+            j.de.as_mut_slice(),
+        );
+        j
+    }
+
+    /// d(M(q) a)/dq for a fixed vector a.
+    pub fn mass_times_jacobian(&self, q: &VecQ, a: &VecQ) -> MatQ {
+        let mut out = MatQ::zeros();
+        ladder_eom::mass_times_jac(q.as_slice(), a.as_slice(), &self.g, out.as_mut_slice());
+        out
+    }
+
+    /// xdot = [qd, M^-1 r].
+    pub fn xdot(&self, x: &VecX, u: &[f64; 3], s: &Contact) -> VecX {
+        let q: VecQ = x.fixed_rows::<NQ>(0).into();
+        let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
+        let m = self.mass_matrix(&q);
+        let r = self.rhs(&q, &qd, u, s);
+        let qdd = m.cholesky().map(|c| c.solve(&r)).unwrap_or_else(|| {
+            m.lu().solve(&r).unwrap_or_else(|| VecQ::from_element(f64::NAN))
+        });
+        let mut xd = VecX::zeros();
+        xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
+        xd.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
+        xd
+    }
+
+    /// df/dx of xdot = f(x) and df/du, with the acceleration qdd (reused by callers).
+    pub fn xdot_jacobian(
+        &self,
+        x: &VecX,
+        u: &[f64; 3],
+        s: &Contact,
+    ) -> (MatX, SMatrix<f64, 26, NU>, VecQ) {
+        let q: VecQ = x.fixed_rows::<NQ>(0).into();
+        let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
+        let m = self.mass_matrix(&q);
+        let chol = m.cholesky();
+        let solve = |b: &VecQ| -> VecQ {
+            match &chol {
+                Some(c) => c.solve(b),
+                None => m.lu().solve(b).unwrap_or_else(|| VecQ::from_element(f64::NAN)),
+            }
+        };
+        let r = self.rhs(&q, &qd, u, s);
+        let qdd = solve(&r);
+        let jr = self.rhs_jacobian(&q, &qd, u, s);
+        // d(M^-1 r)/dq = M^-1 (dr/dq - d(M a)/dq |_{a = qdd})
+        let dma = self.mass_times_jacobian(&q, &qdd);
+        let a_q = jr.dq - dma;
+        let mut jac = MatX::zeros();
+        jac.fixed_view_mut::<NQ, NQ>(0, NQ)
+            .copy_from(&MatQ::identity());
+        let (mut bq, mut bqd) = (MatQ::zeros(), MatQ::zeros());
+        let mut bu = SMatrix::<f64, NQ, NU>::zeros();
+        match &chol {
+            Some(c) => {
+                bq.copy_from(&c.solve(&a_q));
+                bqd.copy_from(&c.solve(&jr.dqd));
+                bu.copy_from(&c.solve(&jr.du));
+            }
+            None => {
+                let lu = m.lu();
+                bq = lu.solve(&a_q).unwrap_or_else(|| MatQ::from_element(f64::NAN));
+                bqd = lu.solve(&jr.dqd).unwrap_or_else(|| MatQ::from_element(f64::NAN));
+                bu = lu.solve(&jr.du).unwrap_or_else(|| SMatrix::from_element(f64::NAN));
+            }
+        }
+        jac.fixed_view_mut::<NQ, NQ>(NQ, 0).copy_from(&bq);
+        jac.fixed_view_mut::<NQ, NQ>(NQ, NQ).copy_from(&bqd);
+        let mut ju = SMatrix::<f64, 26, NU>::zeros();
+        ju.fixed_view_mut::<NQ, NU>(NQ, 0).copy_from(&bu);
+        (jac, ju, qdd)
+    }
+
+    /// Outputs y (MODEL.md sec. 5) for state x and flags s.
+    pub fn outputs(&self, q: &VecQ, qd: &VecQ, s: &Contact) -> VecY {
+        let mut y = VecY::zeros();
+        ladder_eom::outputs(
+            q.as_slice(),
+            qd.as_slice(),
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            y.as_mut_slice(),
+        );
+        y
+    }
+
+    pub fn gaps(&self, q: &VecQ, qd: &VecQ) -> Gaps {
+        let mut g = Gaps {
+            outrigger: [0.0; 4],
+            outrigger_rate: [0.0; 4],
+            wheel: [0.0; 4],
+            wheel_rate: [0.0; 4],
+        };
+        ladder_eom::contact(
+            q.as_slice(),
+            qd.as_slice(),
+            &self.e,
+            &self.g,
+            &mut g.outrigger,
+            &mut g.outrigger_rate,
+            &mut g.wheel,
+            &mut g.wheel_rate,
+        );
+        g
+    }
+
+    /// d gap_O / dq (4 x 13).
+    pub fn outrigger_gap_jacobian(&self, q: &VecQ) -> SMatrix<f64, 4, NQ> {
+        let mut jo = SMatrix::<f64, 4, NQ>::zeros();
+        let mut jw = SMatrix::<f64, 4, NQ>::zeros();
+        ladder_eom::contact_jac(
+            q.as_slice(),
+            &self.e,
+            &self.g,
+            jo.as_mut_slice(),
+            jw.as_mut_slice(),
+        );
+        jo
+    }
+
+    /// Kinetic and potential energy (J).
+    pub fn energy(&self, q: &VecQ, qd: &VecQ, s: &Contact) -> (f64, f64) {
+        let mut tv = [0.0; 2];
+        ladder_eom::energy(
+            q.as_slice(),
+            qd.as_slice(),
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            &mut tv,
+        );
+        (tv[0], tv[1])
+    }
+}

@@ -1,0 +1,169 @@
+//! Static equilibrium with unilateral outrigger contacts: active-set Newton, warm-started along
+//! a path of loads (MODEL.md sec. 4, "Static equilibrium").
+
+use crate::model::{Contact, MatQ, Model, VecQ, VecY};
+use nalgebra::SMatrix;
+
+/// A static equilibrium: coordinates, contact flags consistent with the switch, outputs.
+#[derive(Debug, Clone)]
+pub struct Equilibrium {
+    pub q: VecQ,
+    pub contact: Contact,
+    pub y: VecY,
+    /// Newton iterations used.
+    pub iterations: usize,
+}
+
+/// Settings of the equilibrium solver.
+#[derive(Debug, Clone, Copy)]
+pub struct StaticOptions {
+    /// Converged when the Newton step is below this (m or rad) and the flags are consistent.
+    pub step_tol: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for StaticOptions {
+    fn default() -> Self {
+        StaticOptions {
+            step_tol: 1e-13,
+            max_iterations: 60,
+        }
+    }
+}
+
+/// Why a static solve failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticFailure {
+    pub msg: String,
+}
+
+impl std::fmt::Display for StaticFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.msg)
+    }
+}
+
+/// Residual r(q, 0, u) and stiffness Jacobian dr/dq for fixed flags.
+fn residual_and_jacobian(model: &Model, q: &VecQ, u: &[f64; 3], s: &Contact) -> (VecQ, MatQ) {
+    let zero = VecQ::zeros();
+    let r = model.rhs(q, &zero, u, s);
+    let j = model.rhs_jacobian(q, &zero, u, s);
+    (r, j.dq)
+}
+
+/// Newton with fixed flags to convergence, then the flags the switch assigns to the result;
+/// repeated until the flags are consistent (active-set Newton). The system is nearly linear, so
+/// each inner solve takes two or three steps. Should a flag set come back (cycling near a
+/// grazing contact), only the most violated flag is flipped.
+pub fn equilibrium_from(
+    model: &Model,
+    u: &[f64; 3],
+    q0: &VecQ,
+    s0: &Contact,
+    opts: &StaticOptions,
+) -> Result<Equilibrium, StaticFailure> {
+    let mut q = *q0;
+    let mut s = *s0;
+    let mut seen: Vec<Contact> = Vec::new();
+    let mut iterations = 0;
+    while iterations < opts.max_iterations {
+        // Inner Newton on the smooth branch s.
+        let mut converged = false;
+        while iterations < opts.max_iterations {
+            iterations += 1;
+            let (r, k) = residual_and_jacobian(model, &q, u, &s);
+            if !r.iter().all(|x| x.is_finite()) {
+                return Err(StaticFailure {
+                    msg: format!("static residual is not finite (load u = {u:?})"),
+                });
+            }
+            let dq = k.lu().solve(&(-r)).ok_or_else(|| StaticFailure {
+                msg: format!(
+                    "stiffness matrix is singular with contact flags {s:?}: the support cannot \
+                     carry load u = {u:?}"
+                ),
+            })?;
+            q += dq;
+            if dq.amax() <= opts.step_tol * (1.0 + 1e3 * q.amax()) {
+                converged = true;
+                break;
+            }
+        }
+        if !converged {
+            break;
+        }
+        let gaps = model.gaps(&q, &VecQ::zeros()).outrigger;
+        let s_new = gaps.map(|gap| gap < 0.0);
+        if s_new == s {
+            let y = model.outputs(&q, &VecQ::zeros(), &s);
+            return Ok(Equilibrium {
+                q,
+                contact: s,
+                y,
+                iterations,
+            });
+        }
+        seen.push(s);
+        if seen.contains(&s_new) {
+            // Flip the single flag whose gap violates the switch the most.
+            let mut worst = 0;
+            let mut worst_v = -1.0;
+            for m in 0..4 {
+                if s_new[m] != s[m] && gaps[m].abs() > worst_v {
+                    worst = m;
+                    worst_v = gaps[m].abs();
+                }
+            }
+            s[worst] = !s[worst];
+        } else {
+            s = s_new;
+        }
+    }
+    Err(StaticFailure {
+        msg: format!(
+            "static equilibrium did not converge in {} Newton iterations for load u = {:?}",
+            opts.max_iterations, u
+        ),
+    })
+}
+
+/// Equilibrium from a start point, all outriggers assumed in contact at first.
+pub fn equilibrium(
+    model: &Model,
+    u: &[f64; 3],
+    q0: &VecQ,
+    opts: &StaticOptions,
+) -> Result<Equilibrium, StaticFailure> {
+    equilibrium_from(model, u, q0, &[true; 4], opts)
+}
+
+/// Equilibria along a path of loads, each warm-started from the previous one.
+pub fn static_path(
+    model: &Model,
+    loads: &[[f64; 3]],
+    opts: &StaticOptions,
+) -> Result<Vec<Equilibrium>, StaticFailure> {
+    let mut out = Vec::with_capacity(loads.len());
+    let mut q = VecQ::zeros();
+    let mut s = [true; 4];
+    for (i, u) in loads.iter().enumerate() {
+        let eq = equilibrium_from(model, u, &q, &s, opts).map_err(|e| StaticFailure {
+            msg: format!("load {i} of the path: {}", e.msg),
+        })?;
+        q = eq.q;
+        s = eq.contact;
+        out.push(eq);
+    }
+    Ok(out)
+}
+
+/// dq/dp and dy/dp of an equilibrium by the implicit-function theorem: K dq/dp = -dr/dp.
+pub fn equilibrium_sensitivity(
+    model: &Model,
+    eq: &Equilibrium,
+    u: &[f64; 3],
+) -> Option<SMatrix<f64, 13, 10>> {
+    let zero = VecQ::zeros();
+    let j = model.rhs_jacobian(&eq.q, &zero, u, &eq.contact);
+    j.dq.lu().solve(&(-j.dp))
+}
