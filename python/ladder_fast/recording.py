@@ -465,6 +465,8 @@ def _read_sidecar(p: Path) -> dict:
 def _read_csv_bytes(p: Path) -> bytes:
     """The CSV content (decompressed if gzip), BOM removed, line ends normalised to \\n."""
     raw = _read_bytes(p)
+    if not raw:
+        raise RecordingError(f"{p}: file is empty (expected a header row and data rows)")
     if raw[:2] == b"\x1f\x8b":
         try:
             raw = gzip.decompress(raw)
@@ -611,6 +613,10 @@ def _slow_parse(body: str, where: Path) -> np.ndarray:
     return np.array(rows, dtype=np.float64)
 
 
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
 def _first(mask: np.ndarray) -> tuple[int, int] | None:
     """(row, col) of the first True in a 2-D mask, in file order; None if none."""
     hits = np.flatnonzero(mask)
@@ -624,7 +630,9 @@ def _check_values(data: np.ndarray, where: Path | str) -> None:
     """Checks on parsed values shared by reading and writing (row/col as in the file)."""
     hit = _first(np.isinf(data))
     if hit:
-        raise RecordingError(f"{_loc(where, *hit)}: value {data[hit]!r} is out of range")
+        raise RecordingError(
+            f"{_loc(where, *hit)}: value out of range (reads as {_num(data[hit])})"
+        )
     npose = len(POSE_COLUMNS)
     hit = _first(np.isnan(data[:, :npose]))
     if hit:
@@ -637,8 +645,8 @@ def _check_values(data: np.ndarray, where: Path | str) -> None:
     if bad.size:
         r = int(bad[0]) + 1
         raise RecordingError(
-            f"{_loc(where, r, 0)}: t = {t[r]!r} s is not greater than the previous row's "
-            f"t = {t[r - 1]!r} s (t must strictly increase)"
+            f"{_loc(where, r, 0)}: t = {_num(t[r])} s is not greater than the previous row's "
+            f"t = {_num(t[r - 1])} s (t must strictly increase)"
         )
     checks = (
         (1, THETA_LIMIT, "theta"),
@@ -651,8 +659,8 @@ def _check_values(data: np.ndarray, where: Path | str) -> None:
             r = int(bad[0])
             unit = "rad/s" if name == "alpha_rate_cmd" else "rad"
             raise RecordingError(
-                f"{_loc(where, r, col)}: {name} = {data[r, col]!r} is beyond +-{limit:.3g} {unit}: "
-                f"this looks like degrees, {unit} are required"
+                f"{_loc(where, r, col)}: {name} = {_num(data[r, col])} is beyond +-{limit:.3g} {unit}: "
+                f"this looks like degrees, radians ({unit}) are required"
             )
     incl = slice(npose + len(SCALE_CHANNELS), npose + len(SENSOR_CHANNELS))
     with np.errstate(invalid="ignore"):
@@ -660,17 +668,17 @@ def _check_values(data: np.ndarray, where: Path | str) -> None:
     if hit:
         r, c = hit[0], hit[1] + incl.start
         raise RecordingError(
-            f"{_loc(where, r, c)}: inclinometer reading {data[r, c]!r} is beyond "
-            f"+-{INCL_LIMIT} rad: this looks like degrees, rad are required"
+            f"{_loc(where, r, c)}: inclinometer reading {_num(data[r, c])} is beyond "
+            f"+-{INCL_LIMIT} rad: this looks like degrees, radians are required"
         )
     bad = np.flatnonzero(data[:, 3] <= 0)
     if bad.size:
         r = int(bad[0])
-        raise RecordingError(f"{_loc(where, r, 3)}: ladder length L = {data[r, 3]!r} m must be > 0")
+        raise RecordingError(f"{_loc(where, r, 3)}: ladder length L = {_num(data[r, 3])} m must be > 0")
     bad = np.flatnonzero(data[:, 4] < 0)
     if bad.size:
         r = int(bad[0])
-        raise RecordingError(f"{_loc(where, r, 4)}: payload = {data[r, 4]!r} kg must be >= 0")
+        raise RecordingError(f"{_loc(where, r, 4)}: payload = {_num(data[r, 4])} kg must be >= 0")
 
 
 # ---------------------------------------------------------------------------------------------

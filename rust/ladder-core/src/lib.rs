@@ -1,5 +1,6 @@
 //! Pure-Rust core of ladder_fast (no Python): vehicle files, model, integration, statics, batches.
 
+pub mod batch;
 pub mod error;
 pub mod load;
 pub mod model;

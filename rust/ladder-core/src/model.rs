@@ -263,3 +263,57 @@ impl Model {
         (tv[0], tv[1])
     }
 }
+
+impl Model {
+    /// dy/dp (16 x 10) at fixed state and flags.
+    pub fn outputs_jacobian_p(&self, q: &VecQ, qd: &VecQ, s: &Contact) -> SMatrix<f64, NY, NP> {
+        let mut dq = SMatrix::<f64, NY, NQ>::zeros();
+        let mut dqd = SMatrix::<f64, NY, NQ>::zeros();
+        let mut dp = SMatrix::<f64, NY, NP>::zeros();
+        let mut de = SMatrix::<f64, NY, NE>::zeros();
+        ladder_eom::outputs_jac(
+            q.as_slice(),
+            qd.as_slice(),
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            dq.as_mut_slice(),
+            dqd.as_mut_slice(),
+            dp.as_mut_slice(),
+            de.as_mut_slice(),
+        );
+        dp
+    }
+}
+
+/// Origin of body b (1..=4) at q = 0 (MODEL.md eq. 7 with q = 0).
+fn body_origin(v: &ladder_eom::VehicleData, b: usize) -> [f64; 3] {
+    let l = v.lengths;
+    match b {
+        1 => [0.0, 0.0, 0.0],
+        2 => [-l[0] / 2.0 - l[1] / 2.0, 0.0, 0.0],
+        3 => [l[0] / 2.0 + l[2] / 2.0, 0.0, 0.0],
+        _ => [l[0] / 2.0 + l[2] + l[3] / 2.0, 0.0, v.h],
+    }
+}
+
+/// Contact points at q = 0 (m): outrigger feet RR RL FR FL, then wheels RR RL FR FL. Used to turn
+/// a ground plane into per-contact ground heights.
+pub fn contact_points(v: &ladder_eom::VehicleData) -> [[f64; 3]; 8] {
+    let mut out = [[0.0; 3]; 8];
+    for (m, o) in v.outriggers.iter().enumerate() {
+        let r = body_origin(v, o.body);
+        let d = [0.0, o.sigma * o.beta0.cos(), -o.beta0.sin()];
+        for k in 0..3 {
+            out[m][k] = r[k] + o.pivot[k] + o.length * d[k];
+        }
+    }
+    for (j, w) in v.wheels.iter().enumerate() {
+        let r = body_origin(v, w.body);
+        for k in 0..3 {
+            out[4 + j][k] = r[k] + w.point[k];
+        }
+    }
+    out
+}

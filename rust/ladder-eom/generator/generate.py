@@ -63,7 +63,7 @@ BINARY = {
 
 
 def contract_functions() -> list[dict[str, Any]]:
-    """The functions of CONTRACT.md: name, doc, inputs (name, symbol), outputs (name, expression)."""
+    """The functions of CONTRACT.md: name, doc, inputs and outputs as (name, casadi object)."""
     m = mdl.build(ca.SX, flags_symbolic=True)
     q, qd, u, p, e, s, g, a = (m[k] for k in ("q", "qd", "u", "p", "e", "s", "g", "a"))
     rhs, y = m["rhs"], m["y"]
@@ -72,7 +72,8 @@ def contract_functions() -> list[dict[str, Any]]:
             "name": "mass_matrix",
             "doc": "M(q) = d^2T/dqd^2 (13 x 13).",
             "inputs": [("q", q), ("g", g)],
-            "outputs": [("m_out", m["M"])],
+            "outputs": [("m_out", ca.tril(m["M"]))],
+            "symmetric": True,
         },
         {
             "name": "rhs",
@@ -156,86 +157,134 @@ def literal(x: float) -> str:
     return r if ("." in r or "e" in r or "n" in r) else r + ".0"
 
 
-def emit_function(spec: dict[str, Any], f: ca.Function) -> tuple[str, int]:
-    """Rust source of one function; returns (source, instruction count)."""
+CHUNK = 2000  # statements per Rust function: rustfmt overflows its stack on ~20k, LLVM slows down
+SIZES = {"q": "NQ", "qd": "NQ", "a": "NQ", "u": "NU", "p": "NP", "e": "NE", "s": "NS", "g": "NG"}
+
+
+def _algorithm(spec: dict[str, Any], f: ca.Function) -> tuple[list[tuple[str, set[str]]], list]:
+    """Rust statements of the SX algorithm, each with the argument names it touches."""
     in_names = [n for n, _ in spec["inputs"]]
     out_names = [n for n, _ in spec["outputs"]]
-    n_in = [f.nnz_in(i) for i in range(f.n_in())]
     for i in range(f.n_in()):
         if not f.sparsity_in(i).is_dense():
             raise ValueError(f"{spec['name']}: input {in_names[i]} must be dense")
-    n_out = [f.numel_out(i) for i in range(f.n_out())]
     dense_pos = []
     for i in range(f.n_out()):
         sp = f.sparsity_out(i)
         rows, cols = sp.get_triplet()
         dense_pos.append([c * sp.size1() + r for r, c in zip(rows, cols, strict=True)])
-
-    body: list[str] = []
-    used_in: set[int] = set()
+    body: list[tuple[str, set[str]]] = []
     written: list[set[int]] = [set() for _ in range(f.n_out())]
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         o = f.instruction_output(k)
         i = f.instruction_input(k)
         if op == ca.OP_INPUT:
-            used_in.add(i[0])
-            body.append(f"w[{o[0]}] = {in_names[i[0]]}[{i[1]}];")
+            body.append((f"w[{o[0]}] = {in_names[i[0]]}[{i[1]}];", {in_names[i[0]]}))
         elif op == ca.OP_OUTPUT:
+            name, nr = out_names[o[0]], f.size1_out(o[0])
             pos = dense_pos[o[0]][o[1]]
             written[o[0]].add(pos)
-            body.append(f"{out_names[o[0]]}[{pos}] = w[{i[0]}];")
+            body.append((f"{name}[{pos}] = w[{i[0]}];", {name}))
+            r, c = pos % nr, pos // nr
+            if spec.get("symmetric") and r != c:  # lower triangle computed, mirrored
+                written[o[0]].add(r * nr + c)
+                body.append((f"{name}[{r * nr + c}] = w[{i[0]}];", {name}))
         elif op == ca.OP_CONST:
-            body.append(f"w[{o[0]}] = {literal(f.instruction_constant(k))};")
+            body.append((f"w[{o[0]}] = {literal(f.instruction_constant(k))};", set()))
         elif op in UNARY:
-            body.append(f"w[{o[0]}] = " + UNARY[op].format(a=f"w[{i[0]}]") + ";")
+            body.append((f"w[{o[0]}] = " + UNARY[op].format(a=f"w[{i[0]}]") + ";", set()))
         elif op in BINARY:
             expr = BINARY[op].format(a=f"w[{i[0]}]", b=f"w[{i[1]}]")
-            body.append(f"w[{o[0]}] = {expr};")
+            body.append((f"w[{o[0]}] = {expr};", set()))
         else:
             raise ValueError(f"{spec['name']}: unsupported casadi operation {op}")
+    return body, written
 
-    sizes = {"q": "NQ", "qd": "NQ", "a": "NQ", "u": "NU", "p": "NP", "e": "NE", "s": "NS"}
-    sizes["g"] = "NG"
-    args = [f"{n}: &[f64]" for n in in_names] + [f"{n}: &mut [f64]" for n in out_names]
+
+def _signature(name: str, args: list[str], vis: str, indent: str = "") -> list[str]:
+    sig = f"{indent}{vis}fn {name}({', '.join(args)}) {{"
+    if len(sig) <= 100:
+        return [sig]
+    return [f"{indent}{vis}fn {name}(", *(f"{indent}    {a}," for a in args), f"{indent}) {{"]
+
+
+def emit_function(spec: dict[str, Any], f: ca.Function) -> tuple[str, int]:
+    """Rust source of one function; returns (source, instruction count)."""
+    name = spec["name"]
+    in_names = [n for n, _ in spec["inputs"]]
+    out_names = [n for n, _ in spec["outputs"]]
+    n_out = [f.numel_out(i) for i in range(f.n_out())]
+    body, written = _algorithm(spec, f)
+    sz_w = max(f.sz_w(), 1)
+
     lines = [HEADER.rstrip("\n")]
     lines.append(f"// {f.n_instructions()} instructions, work vector of {f.sz_w()}.")
     lines.append("")
-    lines.append("use super::layout::{" + ", ".join(sorted({sizes[n] for n in in_names})) + "};")
+    lines.append("use super::layout::{" + ", ".join(sorted({SIZES[n] for n in in_names})) + "};")
+    lines.append("use super::{arr, arr_mut};")
     lines.append("")
     lines.append(f"/// {spec['doc']}")
     lines.append("///")
+    shapes = [
+        f"`{n}` ({f.size1_out(j)} x {f.size2_out(j)})"
+        if f.size2_out(j) > 1
+        else f"`{n}` ({n_out[j]})"
+        for j, n in enumerate(out_names)
+    ]
     lines.append(
         "/// Inputs: "
-        + ", ".join(f"`{n}` ({n_in[j]})" for j, n in enumerate(in_names))
+        + ", ".join(f"`{n}` ({f.nnz_in(j)})" for j, n in enumerate(in_names))
         + "; outputs (dense, column-major): "
-        + ", ".join(
-            f"`{n}` ({f.size1_out(j)} x {f.size2_out(j)})" if f.size2_out(j) > 1 else f"`{n}` ({n_out[j]})"
-            for j, n in enumerate(out_names)
-        )
+        + ", ".join(shapes)
         + "."
     )
     lines.append("///")
     lines.append("/// Panics if a slice is shorter than its size.")
-    sig = f"pub fn {spec['name']}({', '.join(args)}) {{"
-    if len(sig) <= 100:
-        lines.append(sig)
-    else:
-        lines.append(f"pub fn {spec['name']}(")
-        lines.extend(f"    {a_}," for a_ in args)
-        lines.append(") {")
-    for j, n in enumerate(in_names):
-        if j in used_in:
-            lines.append(f"    let {n} = &{n}[..{sizes[n]}];")
+    args = [f"{n}: &[f64]" for n in in_names] + [f"{n}: &mut [f64]" for n in out_names]
+    lines += _signature(name, args, "pub ")
+    used = set().union(*(u for _, u in body))
+    for n in in_names:
+        if n in used:
+            lines.append(f"    let {n} = arr::<{SIZES[n]}>({n});")
         else:
-            lines.append(f"    let _ = &{n}[..{sizes[n]}];")
+            lines.append(f"    let _ = &{n}[..{SIZES[n]}];")
     for j, n in enumerate(out_names):
-        lines.append(f"    let {n} = &mut {n}[..{n_out[j]}];")
+        lines.append(f"    let {n} = arr_mut::<{n_out[j]}>({n});")
         if len(written[j]) < n_out[j]:
             lines.append(f"    {n}.fill(0.0);")
-    lines.append(f"    let mut w = [0.0_f64; {max(f.sz_w(), 1)}];")
-    lines.extend("    " + b for b in body)
-    lines.append("}")
+    lines.append(f"    let mut w = [0.0_f64; {sz_w}];")
+    chunks = [body[k : k + CHUNK] for k in range(0, len(body), CHUNK)]
+    if len(chunks) == 1:
+        lines.extend("    " + b for b, _ in body)
+        lines.append("}")
+    else:
+        params = [(n, f"&[f64; {SIZES[n]}]") for n in in_names]
+        params += [(n, f"&mut [f64; {n_out[j]}]") for j, n in enumerate(out_names)]
+        parts = []
+        for c, chunk in enumerate(chunks):
+            cu = set().union(*(u for _, u in chunk))
+            ps = [(n, t) for n, t in params if n in cu]
+            parts.append((f"{name}_{c}", ps, chunk))
+            call = f"    {name}_{c}(&mut w{''.join(', ' + n for n, _ in ps)});"
+            if len(call) > 100:
+                lines += [
+                    f"    {name}_{c}(",
+                    "        &mut w,",
+                    *(f"        {n}," for n, _ in ps),
+                    "    );",
+                ]
+            else:
+                lines.append(call)
+        lines.append("}")
+        for pname, ps, chunk in parts:
+            lines.append("")
+            lines.append("#[inline(never)]")
+            lines += _signature(
+                pname, [f"w: &mut [f64; {sz_w}]"] + [f"{n}: {t}" for n, t in ps], ""
+            )
+            lines.extend("    " + b for b, _ in chunk)
+            lines.append("}")
     return "\n".join(lines) + "\n", f.n_instructions()
 
 
@@ -256,7 +305,9 @@ def emit_layout() -> str:
         lines.append(f"/// {doc}")
         lines.append(f"pub const {name}: usize = {val};")
     lines.append("")
-    lines.append("/// Offsets into g (see model.py `_g_layout`); per-item fields are relative to the")
+    lines.append(
+        "/// Offsets into g (see model.py `_g_layout`); per-item fields are relative to the"
+    )
     lines.append("/// item's start, `BASE + index * STRIDE + FIELD`.")
     lines.append("pub mod g {")
     for name, val in mdl.G.items():
@@ -279,6 +330,22 @@ def emit_mod(specs: list[dict[str, Any]]) -> str:
     for n in mods:
         if n != "layout":
             lines.append(f"pub use {n}::{n};")
+    lines += [
+        "",
+        "/// An input slice as an array of the contract's size; panics (at the caller) if short.",
+        "#[inline(always)]",
+        "#[track_caller]",
+        "fn arr<const N: usize>(x: &[f64]) -> &[f64; N] {",
+        '    x.first_chunk().expect("input slice too short")',
+        "}",
+        "",
+        "/// An output slice as an array of the contract's size; panics (at the caller) if short.",
+        "#[inline(always)]",
+        "#[track_caller]",
+        "fn arr_mut<const N: usize>(x: &mut [f64]) -> &mut [f64; N] {",
+        '    x.first_chunk_mut().expect("output slice too short")',
+        "}",
+    ]
     return "\n".join(lines) + "\n"
 
 

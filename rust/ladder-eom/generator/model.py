@@ -167,7 +167,7 @@ def body_origins(q: Any, gv: Any) -> list[Any]:
 
 
 def _selected_frame(q: Any, gv: Any, w0: int) -> tuple[Any, Any]:
-    """Origin and rotation of the body picked by the one-hot weights g[w0:w0+4] (exact for one-hot)."""
+    """Origin and rotation of the body picked by the one-hot weights g[w0:w0+4] (exact, one-hot)."""
     ws = [gv[w0 + b] for b in range(4)]
     origins = body_origins(q, gv)
     r = sum((ws[b] * origins[b] for b in range(1, 4)), ws[0] * origins[0])
@@ -240,36 +240,47 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
     else:
         s = _vec(*(ca.if_else(gap_o[m] < 0, 1, 0) for m in range(4)))
 
-    # kinetic energy (eq. 15): 4 chassis bodies + 4 outrigger legs
-    t_kin = 0
-    v_pot = 0
+    # the 8 bodies (eq. 15): 4 chassis bodies + 4 outrigger legs, (mass, inertia, com, omega)
+    bodies = []
     for i in range(4):
-        mass = gv[body_off(i, "BODY_MASS")]
         com = _vec(*(gv[body_off(i, "BODY_COM") + k] for k in range(3)))
         inertia = ca.reshape(
             _vec(*(gv[body_off(i, "BODY_INERTIA") + k] for k in range(9))), 3, 3
         ).T  # row-major in g
         pos = origins[i] + ca.mtimes(rots[i], com)
-        vel = ca.jtimes(pos, q, qd)
-        t_kin += 0.5 * mass * ca.dot(vel, vel)
-        t_kin += 0.5 * ca.dot(omegas[i], ca.mtimes(inertia, omegas[i]))
-        v_pot += mass * GRAVITY * pos[2]
+        bodies.append((gv[body_off(i, "BODY_MASS")], inertia, pos, omegas[i]))
     for m in range(4):
         mass = gv[out_off(m, "OUT_MASS")]
         length = gv[out_off(m, "OUT_LENGTH")]
         sigma = gv[out_off(m, "OUT_SIGMA")]
         ws = [gv[out_off(m, "OUT_BODY_WEIGHT") + b] for b in range(4)]
-        pos = pts["legs"][m]
-        vel = ca.jtimes(pos, q, qd)
         # omega_leg = omega_b + (first column of R_b)(-sigma dbetadot_m)
         om_b = sum((ws[b] * omegas[b] for b in range(1, 4)), ws[0] * omegas[0])
         col_b = sum((ws[b] * rots[b][:, 0] for b in range(1, 4)), ws[0] * rots[0][:, 0])
         om = om_b + col_b * (-sigma * qd[m])
         d0 = _leg_direction(sigma, gv[out_off(m, "OUT_BETA0")])
         inertia = mass * length**2 / 12 * (sym.eye(3) - ca.mtimes(d0, d0.T))
-        t_kin += 0.5 * mass * ca.dot(vel, vel)
-        t_kin += 0.5 * ca.dot(om, ca.mtimes(inertia, om))
+        bodies.append((mass, inertia, pts["legs"][m], om))
+
+    t_kin = 0
+    v_pot = 0
+    mass_matrix = sym.zeros(NQ, NQ)
+    coriolis = sym.zeros(NQ, 1)
+    for mass, inertia, pos, om in bodies:
+        jv = ca.jacobian(pos, q)
+        vel = ca.mtimes(jv, qd)
+        jw = ca.jacobian(om, qd)
+        t_kin += 0.5 * mass * ca.dot(vel, vel) + 0.5 * ca.dot(om, ca.mtimes(inertia, om))
         v_pot += mass * GRAVITY * pos[2]
+        # Lagrange's d/dt dT/dqd - dT/dq = M qdd + coriolis, body by body: for the translation
+        # the terms in dJ/dq cancel (J is a gradient), leaving m J^T (dJ/dt qd).
+        mass_matrix += mass * ca.mtimes(jv.T, jv) + ca.mtimes([jw.T, inertia, jw])
+        acc0 = ca.jtimes(vel, q, qd)
+        jw_dot = ca.reshape(ca.jtimes(ca.vec(jw), q, qd), 3, NQ)
+        h = ca.mtimes(inertia, om)
+        coriolis += mass * ca.mtimes(jv.T, acc0)
+        coriolis += ca.mtimes([jw.T, inertia, ca.mtimes(jw_dot, qd)])
+        coriolis += ca.mtimes((jw_dot - ca.jacobian(om, q)).T, h)
 
     # potential energy (eqs. 16-17, 22) with the extensions
     kw = [
@@ -303,9 +314,6 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
     tau -= d_l * _vec(qd[0], qd[1], qd[2], qd[3], sym.zeros(9, 1))
 
     # Lagrange (eq. 12): M qdd = tau - dV/dq - (dM/dt qd - dT/dq)
-    dt_dqd = ca.gradient(t_kin, qd)
-    mass_matrix = ca.jacobian(dt_dqd, qd)
-    coriolis = ca.jtimes(dt_dqd, q, qd) - ca.gradient(t_kin, q)
     rhs = tau - ca.gradient(v_pot, q) - coriolis
 
     # outputs (eq. 18)
@@ -332,6 +340,7 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
         "tau": tau,
         "M": mass_matrix,
         "rhs": rhs,
+        "coriolis": coriolis,
         "y": y,
         "gap_o": gap_o,
         "gapdot_o": gapdot_o,
@@ -357,4 +366,47 @@ def check_kinematics(model: dict[str, Any], n: int = 5, seed: int = 1) -> float:
         qv = [rnd.uniform(-0.3, 0.3) for _ in range(NQ)]
         qdv = [rnd.uniform(-1, 1) for _ in range(NQ)]
         worst = max(worst, float(ca.norm_inf(f(qv, qdv))))
+    return worst
+
+
+def check_lagrange(model: dict[str, Any], n: int = 5, seed: int = 2) -> float:
+    """Largest relative difference of M and the velocity terms against the textbook Lagrange form.
+
+    M = d^2T/dqd^2 and dM/dt qd - dT/dq = d(dT/dqd)/dq qd - dT/dq, by AD of T, at random states
+    and vehicle constants (random one-hot body choices).
+    """
+    import random
+
+    rnd = random.Random(seed)
+    q, qd, gv, t_kin = model["q"], model["qd"], model["g"], model["T"]
+    dt_dqd = ca.gradient(t_kin, qd)
+    m_ref = ca.jacobian(dt_dqd, qd)
+    c_ref = ca.jtimes(dt_dqd, q, qd) - ca.gradient(t_kin, q)
+    f = ca.Function(
+        "lagrange_check",
+        [q, qd, gv],
+        [model["M"] - m_ref, model["coriolis"] - c_ref, m_ref, c_ref],
+    )
+    worst = 0.0
+    for _ in range(n):
+        gval = [rnd.uniform(0.5, 2.0) for _ in range(NG)]
+        for base in [out_off(m, "OUT_BODY_WEIGHT") for m in range(4)] + [
+            wheel_off(j, "WHEEL_BODY_WEIGHT") for j in range(4)
+        ]:
+            b = rnd.randrange(4)
+            for k in range(4):
+                gval[base + k] = 1.0 if k == b else 0.0
+        for i in range(4):  # inertia tensors are symmetric
+            k0 = body_off(i, "BODY_INERTIA")
+            for r in range(3):
+                for c in range(r):
+                    gval[k0 + 3 * r + c] = gval[k0 + 3 * c + r]
+        qv = [rnd.uniform(-0.05, 0.05) for _ in range(NQ)]
+        qdv = [rnd.uniform(-1, 1) for _ in range(NQ)]
+        dm, dc, mr, cr = f(qv, qdv, gval)
+        worst = max(
+            worst,
+            float(ca.norm_inf(dm)) / float(ca.norm_inf(mr)),
+            float(ca.norm_inf(dc)) / float(ca.norm_inf(cr)),
+        )
     return worst

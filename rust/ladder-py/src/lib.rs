@@ -1,8 +1,458 @@
-//! pyo3 bindings of ladder-core: convert inputs, call the core once with the GIL released, convert outputs.
+//! pyo3 bindings of ladder-core: convert inputs, call the core once with the GIL released,
+//! convert outputs. No model logic lives here.
+
+use ladder_core::batch::{static_path_batch, with_workers};
+use ladder_core::load::{LadderLoad, Pose};
+use ladder_core::model::{Model, VecQ, VecX};
+use ladder_core::statics::{static_path as core_static_path, StaticOptions};
+use ladder_core::{LadderError, Vehicle};
+use ladder_eom::{NE, NP, NQ, NY};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyTuple, PyType};
+
+/// The exception classes, made at import: `LadderError(Exception)` and below it
+/// `VehicleError`, `InputError` (both also `ValueError`: bad input) and `SimulationError`
+/// (also `RuntimeError`). Made with `type()` because a bad-input error must be both.
+static ERRORS: PyOnceLock<[Py<PyType>; 4]> = PyOnceLock::new();
+
+const VEHICLE: usize = 0;
+const INPUT: usize = 1;
+const SIMULATION: usize = 2;
+const BASE: usize = 3;
+
+fn make_errors(py: Python<'_>) -> PyResult<[Py<PyType>; 4]> {
+    let builtins = py.import("builtins")?;
+    let type_fn = builtins.getattr("type")?;
+    let make = |name: &str, bases: Vec<Bound<'_, PyAny>>, doc: &str| -> PyResult<Py<PyType>> {
+        let dict = PyDict::new(py);
+        dict.set_item("__doc__", doc)?;
+        dict.set_item("__module__", "ladder_fast")?;
+        let bases = PyTuple::new(py, bases)?;
+        Ok(type_fn
+            .call1((name, bases, dict))?
+            .cast_into::<PyType>()?
+            .unbind())
+    };
+    let base = make(
+        "LadderError",
+        vec![py.get_type::<PyException>().into_any()],
+        "Base class of every ladder_fast error.",
+    )?;
+    let value = py.get_type::<PyValueError>().into_any();
+    let runtime = py.get_type::<PyRuntimeError>().into_any();
+    let vehicle = make(
+        "VehicleError",
+        vec![base.bind(py).clone().into_any(), value.clone()],
+        "A vehicle file that cannot be read or validated; the message names file and key.",
+    )?;
+    let input = make(
+        "InputError",
+        vec![base.bind(py).clone().into_any(), value],
+        "Bad input to a core function; the message names the argument.",
+    )?;
+    let sim = make(
+        "SimulationError",
+        vec![base.bind(py).clone().into_any(), runtime],
+        "The integrator or the static solver failed.",
+    )?;
+    Ok([vehicle, input, sim, base])
+}
+
+fn raise(kind: usize, msg: String) -> PyErr {
+    Python::attach(|py| match ERRORS.get_or_try_init(py, || make_errors(py)) {
+        Ok(errs) => PyErr::from_type(errs[kind].bind(py).clone(), msg),
+        Err(e) => e,
+    })
+}
+
+/// The one conversion point from core errors into Python exceptions.
+fn to_py(e: LadderError) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        LadderError::Vehicle { .. } | LadderError::File { .. } => raise(VEHICLE, msg),
+        LadderError::Input { .. } => raise(INPUT, msg),
+        _ => raise(SIMULATION, msg),
+    }
+}
+
+fn sim_err(msg: impl Into<String>) -> PyErr {
+    raise(SIMULATION, msg.into())
+}
+
+fn input_err(msg: impl Into<String>) -> PyErr {
+    raise(INPUT, msg.into())
+}
+
+/// Release the GIL for core work: every solve goes through here.
+fn without_gil<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> T {
+    py.detach(f)
+}
+
+/// A vehicle file, parsed and validated by the core.
+#[pyclass(name = "Vehicle", module = "ladder_fast._core", frozen)]
+struct PyVehicle {
+    inner: Vehicle,
+}
+
+#[pymethods]
+impl PyVehicle {
+    /// Parse and validate a vehicle TOML file.
+    #[staticmethod]
+    fn from_path(path: std::path::PathBuf) -> PyResult<Self> {
+        Ok(PyVehicle {
+            inner: Vehicle::from_path(&path).map_err(to_py)?,
+        })
+    }
+
+    /// Parse and validate vehicle TOML text; `source` names it in error messages.
+    #[staticmethod]
+    fn from_toml_str(text: &str, source: &str) -> PyResult<Self> {
+        Ok(PyVehicle {
+            inner: Vehicle::from_toml_str(text, source).map_err(to_py)?,
+        })
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    #[getter]
+    fn description(&self) -> String {
+        self.inner.description.clone()
+    }
+
+    #[getter]
+    fn source(&self) -> String {
+        self.inner.source.clone()
+    }
+
+    /// Nominal stiffness p (10) of the file, in the order of PARAM_NAMES.
+    #[getter]
+    fn nominal_p<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.nominal_p().to_vec().into_pyarray(py)
+    }
+
+    /// The `[ladder]` section (angles in rad).
+    #[getter]
+    fn ladder<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let l = &self.inner.ladder;
+        let d = PyDict::new(py);
+        for (k, v) in [
+            ("mass", l.mass),
+            ("com_at_min", l.com_at_min),
+            ("com_per_length", l.com_per_length),
+            ("cage_mass", l.cage_mass),
+            ("pivot_offset", l.pivot_offset),
+            ("length_min", l.length_min),
+            ("length_max", l.length_max),
+            ("elevation_min", l.elevation_min),
+            ("elevation_max", l.elevation_max),
+            ("mode_freq_ref", l.mode_freq_ref),
+            ("mode_length_ref", l.mode_length_ref),
+            ("mode_freq_exponent", l.mode_freq_exponent),
+            ("mode_damping_ratio", l.mode_damping_ratio),
+            ("mode_mass", l.mode_mass),
+            ("elevation_rate_max", l.elevation_rate_max),
+            ("elevation_time_constant", l.elevation_time_constant),
+        ] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// The `[sensors]` section.
+    #[getter]
+    fn sensors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = &self.inner.sensors;
+        let d = PyDict::new(py);
+        for (k, v) in [
+            ("scale_resolution_kg", s.scale_resolution_kg),
+            ("scale_period", s.scale_period),
+            ("scale_noise", s.scale_noise),
+            ("plate_weight", s.plate_weight),
+            ("incl_resolution", s.incl_resolution),
+            ("incl_period", s.incl_period),
+            ("incl_noise", s.incl_noise),
+            ("strain_per_deflection", s.strain_per_deflection),
+        ] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// The `[damping]` section.
+    #[getter]
+    fn damping<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = &self.inner.damping;
+        let d = PyDict::new(py);
+        for (k, v) in [("dL", s.d_l), ("dG", s.d_g), ("dWR", s.d_wr), ("dWF", s.d_wf)] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// Contact points at q = 0 in the ground frame: (8, 3), outriggers RR RL FR FL then wheels.
+    fn contact_points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let pts = ladder_core::model::contact_points(&self.inner.vehicle_data());
+        let mut a = Array2::<f64>::zeros((8, 3));
+        for (i, p) in pts.iter().enumerate() {
+            for k in 0..3 {
+                a[[i, k]] = p[k];
+            }
+        }
+        a.into_pyarray(py)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Vehicle({:?} from {:?})", self.inner.name, self.inner.source)
+    }
+}
+
+fn fixed<const N: usize>(a: &[f64], what: &str) -> PyResult<[f64; N]> {
+    if a.len() != N {
+        return Err(input_err(format!(
+            "{what} must have {N} entries, got {}",
+            a.len()
+        )));
+    }
+    if let Some(i) = a.iter().position(|x| !x.is_finite()) {
+        return Err(input_err(format!("{what}[{i}] is not finite ({})", a[i])));
+    }
+    let mut out = [0.0; N];
+    out.copy_from_slice(a);
+    Ok(out)
+}
+
+fn rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<[f64; N]>> {
+    let v = a.as_array();
+    if v.ncols() != N {
+        return Err(input_err(format!(
+            "{what} must have shape (n, {N}), got {:?}",
+            v.shape()
+        )));
+    }
+    v.rows()
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| fixed::<N>(&r.to_vec(), &format!("{what} row {i}")))
+        .collect()
+}
+
+fn model_of(
+    vehicle: &PyVehicle,
+    p: Option<PyReadonlyArray1<f64>>,
+    e: Option<PyReadonlyArray1<f64>>,
+) -> PyResult<Model> {
+    let p = match p {
+        Some(p) => fixed::<NP>(p.as_slice()?, "p")?,
+        None => vehicle.inner.nominal_p(),
+    };
+    if let Some(i) = p.iter().position(|x| *x <= 0.0) {
+        return Err(input_err(format!(
+            "stiffness p[{i}] ({}) must be > 0, got {}",
+            ladder_core::model::PARAM_NAMES[i],
+            p[i]
+        )));
+    }
+    let mut model = Model::new(&vehicle.inner.vehicle_data(), p);
+    if let Some(e) = e {
+        model = model.with_extensions(fixed::<NE>(e.as_slice()?, "e")?);
+    }
+    Ok(model)
+}
+
+/// Loads u = [Fz, Mx, My] (n, 3) of poses (n, 4): theta, alpha (rad), L (m), payload (kg).
+#[pyfunction]
+fn pose_loads<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    poses: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let poses = rows::<4>(&poses, "poses")?;
+    let ladder = LadderLoad::from_vehicle(&vehicle.inner);
+    let mut out = Array2::<f64>::zeros((poses.len(), 3));
+    for (i, p) in poses.iter().enumerate() {
+        let u = ladder.load(&Pose::from_slice(p));
+        for k in 0..3 {
+            out[[i, k]] = u[k];
+        }
+    }
+    Ok(out.into_pyarray(py))
+}
+
+type StaticArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<bool>>,
+);
+
+/// Static equilibria along a path of loads (n, 3), warm-started: returns q (n, 13), y (n, 16),
+/// contact (n, 4).
+#[pyfunction]
+#[pyo3(signature = (vehicle, loads, p=None, e=None))]
+fn static_path<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    loads: PyReadonlyArray2<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<StaticArrays<'py>> {
+    let loads = rows::<3>(&loads, "loads")?;
+    let model = model_of(vehicle, p, e)?;
+    let path = without_gil(py, || core_static_path(&model, &loads, &StaticOptions::default()))
+        .map_err(|f| sim_err(f.msg))?;
+    let n = path.len();
+    let mut q = Array2::<f64>::zeros((n, NQ));
+    let mut y = Array2::<f64>::zeros((n, NY));
+    let mut c = Array2::<bool>::from_elem((n, 4), false);
+    for (i, eq) in path.iter().enumerate() {
+        for k in 0..NQ {
+            q[[i, k]] = eq.q[k];
+        }
+        for k in 0..NY {
+            y[[i, k]] = eq.y[k];
+        }
+        for k in 0..4 {
+            c[[i, k]] = eq.contact[k];
+        }
+    }
+    Ok((q.into_pyarray(py), y.into_pyarray(py), c.into_pyarray(py)))
+}
+
+type BatchArrays<'py> = (
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Vec<String>,
+);
+
+/// Static paths of one load history (n, 3) for k stiffness sets (k, 10), in parallel:
+/// returns y (k, n, 16) (NaN where a set failed), ok (k,), messages (k, "" where ok).
+#[pyfunction]
+#[pyo3(signature = (vehicle, loads, p_sets, e_sets=None, workers=None))]
+fn static_path_batch_y<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    loads: PyReadonlyArray2<'py, f64>,
+    p_sets: PyReadonlyArray2<'py, f64>,
+    e_sets: Option<PyReadonlyArray2<'py, f64>>,
+    workers: Option<usize>,
+) -> PyResult<BatchArrays<'py>> {
+    let loads = rows::<3>(&loads, "loads")?;
+    let p_sets = rows::<NP>(&p_sets, "p_sets")?;
+    let e_sets = match e_sets {
+        Some(e) => {
+            let e = rows::<NE>(&e, "e_sets")?;
+            if e.len() != p_sets.len() {
+                return Err(input_err(format!(
+                    "e_sets has {} rows but p_sets has {}",
+                    e.len(),
+                    p_sets.len()
+                )));
+            }
+            Some(e)
+        }
+        None => None,
+    };
+    let base = model_of(vehicle, None, None)?;
+    let results = without_gil(py, || {
+        with_workers(workers, || {
+            static_path_batch(
+                &base,
+                &loads,
+                &p_sets,
+                e_sets.as_deref(),
+                &StaticOptions::default(),
+            )
+        })
+    });
+    let (k, n) = (p_sets.len(), loads.len());
+    let mut y = Array3::<f64>::from_elem((k, n, NY), f64::NAN);
+    let mut ok = Array1::<bool>::from_elem(k, false);
+    let mut msgs = Vec::with_capacity(k);
+    for (i, r) in results.iter().enumerate() {
+        match r {
+            Ok(path) => {
+                ok[i] = true;
+                for (j, eq) in path.iter().enumerate() {
+                    for c in 0..NY {
+                        y[[i, j, c]] = eq.y[c];
+                    }
+                }
+                msgs.push(String::new());
+            }
+            Err(f) => msgs.push(f.msg.clone()),
+        }
+    }
+    Ok((y.into_pyarray(py), ok.into_pyarray(py), msgs))
+}
+
+/// Everything the model gives at one state: M, xdot, y, dy/dp, dxdot/dp, T, V (conformance).
+#[pyfunction]
+#[pyo3(signature = (vehicle, x, u, contact, p=None, e=None))]
+fn evaluate_state<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    x: PyReadonlyArray1<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    contact: [bool; 4],
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let x = fixed::<26>(x.as_slice()?, "x")?;
+    let u = fixed::<3>(u.as_slice()?, "u")?;
+    let model = model_of(vehicle, p, e)?;
+    let xv = VecX::from_column_slice(&x);
+    let q: VecQ = xv.fixed_rows::<NQ>(0).into();
+    let qd: VecQ = xv.fixed_rows::<NQ>(NQ).into();
+    let m = model.mass_matrix(&q);
+    let xdot = model.xdot(&xv, &u, &contact);
+    let y = model.outputs(&q, &qd, &contact);
+    let (t, v) = model.energy(&q, &qd, &contact);
+    let jr = model.rhs_jacobian(&q, &qd, &u, &contact);
+    let dqdd_dp = m
+        .lu()
+        .solve(&jr.dp)
+        .ok_or_else(|| sim_err("mass matrix is singular"))?;
+    let dy_dp = model.outputs_jacobian_p(&q, &qd, &contact);
+    let d = PyDict::new(py);
+    let to2 = |rows: usize, cols: usize, f: &dyn Fn(usize, usize) -> f64| {
+        Array2::from_shape_fn((rows, cols), |(r, c)| f(r, c))
+    };
+    d.set_item("M", to2(NQ, NQ, &|r, c| m[(r, c)]).into_pyarray(py))?;
+    d.set_item("xdot", xdot.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("y", y.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("dy_dp", to2(NY, NP, &|r, c| dy_dp[(r, c)]).into_pyarray(py))?;
+    d.set_item(
+        "dxdot_dp",
+        to2(26, NP, &|r, c| if r < NQ { 0.0 } else { dqdd_dp[(r - NQ, c)] }).into_pyarray(py),
+    )?;
+    d.set_item("T", t)?;
+    d.set_item("V", v)?;
+    Ok(d)
+}
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    let errs = ERRORS.get_or_try_init(py, || make_errors(py))?;
+    m.add("VehicleError", errs[VEHICLE].bind(py))?;
+    m.add("InputError", errs[INPUT].bind(py))?;
+    m.add("SimulationError", errs[SIMULATION].bind(py))?;
+    m.add("LadderError", errs[BASE].bind(py))?;
+    m.add("PARAM_NAMES", ladder_core::model::PARAM_NAMES.to_vec())?;
+    m.add("Q_NAMES", ladder_core::model::Q_NAMES.to_vec())?;
+    m.add("Y_NAMES", ladder_core::model::Y_NAMES.to_vec())?;
+    m.add("NE", NE)?;
+    m.add_class::<PyVehicle>()?;
+    m.add_function(wrap_pyfunction!(pose_loads, m)?)?;
+    m.add_function(wrap_pyfunction!(static_path, m)?)?;
+    m.add_function(wrap_pyfunction!(static_path_batch_y, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_state, m)?)?;
     Ok(())
 }

@@ -3,6 +3,7 @@
 // 829 instructions, work vector of 69.
 
 use super::layout::{NE, NG, NQ};
+use super::{arr, arr_mut};
 
 /// Gaps (negative = compressed) and their rates at the outriggers and tyres.
 ///
@@ -19,14 +20,14 @@ pub fn contact(
     gap_w: &mut [f64],
     gapdot_w: &mut [f64],
 ) {
-    let q = &q[..NQ];
-    let qd = &qd[..NQ];
-    let e = &e[..NE];
-    let g = &g[..NG];
-    let gap_o = &mut gap_o[..4];
-    let gapdot_o = &mut gapdot_o[..4];
-    let gap_w = &mut gap_w[..4];
-    let gapdot_w = &mut gapdot_w[..4];
+    let q = arr::<NQ>(q);
+    let qd = arr::<NQ>(qd);
+    let e = arr::<NE>(e);
+    let g = arr::<NG>(g);
+    let gap_o = arr_mut::<4>(gap_o);
+    let gapdot_o = arr_mut::<4>(gapdot_o);
+    let gap_w = arr_mut::<4>(gap_w);
+    let gapdot_w = arr_mut::<4>(gapdot_w);
     let mut w = [0.0_f64; 69];
     w[0] = g[57];
     w[1] = q[12];

@@ -3,6 +3,7 @@
 // 485 instructions, work vector of 32.
 
 use super::layout::{NE, NG, NQ};
+use super::{arr, arr_mut};
 
 /// d gap_o / dq and d gap_w / dq (4 x 13 each).
 ///
@@ -10,12 +11,12 @@ use super::layout::{NE, NG, NQ};
 ///
 /// Panics if a slice is shorter than its size.
 pub fn contact_jac(q: &[f64], e: &[f64], g: &[f64], dgapo_dq: &mut [f64], dgapw_dq: &mut [f64]) {
-    let q = &q[..NQ];
+    let q = arr::<NQ>(q);
     let _ = &e[..NE];
-    let g = &g[..NG];
-    let dgapo_dq = &mut dgapo_dq[..52];
+    let g = arr::<NG>(g);
+    let dgapo_dq = arr_mut::<52>(dgapo_dq);
     dgapo_dq.fill(0.0);
-    let dgapw_dq = &mut dgapw_dq[..52];
+    let dgapw_dq = arr_mut::<52>(dgapw_dq);
     dgapw_dq.fill(0.0);
     let mut w = [0.0_f64; 32];
     w[0] = g[66];

@@ -24,3 +24,17 @@ pub use outputs::outputs;
 pub use outputs_jac::outputs_jac;
 pub use rhs::rhs;
 pub use rhs_jac::rhs_jac;
+
+/// An input slice as an array of the contract's size; panics (at the caller) if short.
+#[inline(always)]
+#[track_caller]
+fn arr<const N: usize>(x: &[f64]) -> &[f64; N] {
+    x.first_chunk().expect("input slice too short")
+}
+
+/// An output slice as an array of the contract's size; panics (at the caller) if short.
+#[inline(always)]
+#[track_caller]
+fn arr_mut<const N: usize>(x: &mut [f64]) -> &mut [f64; N] {
+    x.first_chunk_mut().expect("output slice too short")
+}

@@ -3,6 +3,7 @@
 // 940 instructions, work vector of 51.
 
 use super::layout::{NE, NG, NP, NQ, NS};
+use super::{arr, arr_mut};
 
 /// y (16, MODEL.md sec. 5) with the extensions.
 ///
@@ -18,13 +19,13 @@ pub fn outputs(
     g: &[f64],
     y_out: &mut [f64],
 ) {
-    let q = &q[..NQ];
-    let qd = &qd[..NQ];
-    let p = &p[..NP];
-    let e = &e[..NE];
-    let s = &s[..NS];
-    let g = &g[..NG];
-    let y_out = &mut y_out[..16];
+    let q = arr::<NQ>(q);
+    let qd = arr::<NQ>(qd);
+    let p = arr::<NP>(p);
+    let e = arr::<NE>(e);
+    let s = arr::<NS>(s);
+    let g = arr::<NG>(g);
+    let y_out = arr_mut::<16>(y_out);
     let mut w = [0.0_f64; 51];
     w[0] = s[0];
     w[1] = p[1];

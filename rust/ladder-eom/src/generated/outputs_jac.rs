@@ -3,6 +3,7 @@
 // 2064 instructions, work vector of 174.
 
 use super::layout::{NE, NG, NP, NQ, NS};
+use super::{arr, arr_mut};
 
 /// Partial derivatives of y by q, qd, p and e (flags fixed).
 ///
@@ -21,21 +22,38 @@ pub fn outputs_jac(
     dy_dp: &mut [f64],
     dy_de: &mut [f64],
 ) {
-    let q = &q[..NQ];
-    let qd = &qd[..NQ];
-    let p = &p[..NP];
-    let e = &e[..NE];
-    let s = &s[..NS];
-    let g = &g[..NG];
-    let dy_dq = &mut dy_dq[..208];
+    let q = arr::<NQ>(q);
+    let qd = arr::<NQ>(qd);
+    let p = arr::<NP>(p);
+    let e = arr::<NE>(e);
+    let s = arr::<NS>(s);
+    let g = arr::<NG>(g);
+    let dy_dq = arr_mut::<208>(dy_dq);
     dy_dq.fill(0.0);
-    let dy_dqd = &mut dy_dqd[..208];
+    let dy_dqd = arr_mut::<208>(dy_dqd);
     dy_dqd.fill(0.0);
-    let dy_dp = &mut dy_dp[..160];
+    let dy_dp = arr_mut::<160>(dy_dp);
     dy_dp.fill(0.0);
-    let dy_de = &mut dy_de[..320];
+    let dy_de = arr_mut::<320>(dy_de);
     dy_de.fill(0.0);
     let mut w = [0.0_f64; 174];
+    outputs_jac_0(&mut w, q, qd, p, e, s, g, dy_dq, dy_dqd, dy_dp);
+    outputs_jac_1(&mut w, dy_dp, dy_de);
+}
+
+#[inline(never)]
+fn outputs_jac_0(
+    w: &mut [f64; 174],
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dy_dq: &mut [f64; 208],
+    dy_dqd: &mut [f64; 208],
+    dy_dp: &mut [f64; 160],
+) {
     w[0] = s[0];
     w[1] = p[1];
     w[2] = e[8];
@@ -2036,6 +2054,10 @@ pub fn outputs_jac(
     w[78] = -w[78];
     dy_dp[148] = w[78];
     w[82] = w[116] * w[82];
+}
+
+#[inline(never)]
+fn outputs_jac_1(w: &mut [f64; 174], dy_dp: &mut [f64; 160], dy_de: &mut [f64; 320]) {
     w[82] = -w[82];
     dy_dp[149] = w[82];
     w[113] = w[129] * w[113];

@@ -1,0 +1,738 @@
+"""The `ladder-fast` command line: subcommands, common options, exit codes, JSON and progress."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from .recording import SENSOR_CHANNELS, Recording, read_recording
+from .vehicles import bundled_recording, find_vehicle, list_bundled
+
+__all__ = [
+    "COMMANDS",
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERNAL",
+    "EXIT_OK",
+    "Command",
+    "Context",
+    "InputError",
+    "load_params_file",
+    "main",
+    "parse_pose",
+    "register",
+]
+
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_BAD_INPUT = 2
+
+#: The stiffness parameters p in MODEL.md order (eq. 45); the names of every JSON file.
+PARAM_NAMES = ("kL", "kG", "kT1", "kT2", "kT3", "kB1", "kB2", "kB3", "kWR", "kWF")
+OUTRIGGERS = ("RR", "RL", "FR", "FL")
+PROG = "ladder-fast"
+
+
+class InputError(ValueError):
+    """Bad input found by the command line; the message names the file, option or key."""
+
+
+class NativeModuleMissing(RuntimeError):
+    """The simulator (ladder_fast.sim and the native module) cannot be imported."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argparse parser whose usage errors become one line (exit 2), never a usage dump."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise InputError(f"{self.prog}: error: {message} (see {self.prog} --help)")
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    def __init__(self, prog: str) -> None:
+        super().__init__(prog, max_help_position=32, width=100)
+
+
+# ---------------------------------------------------------------------------------------------
+# Commands and their context
+
+
+@dataclass
+class Context:
+    """What a command gets: its parsed arguments, the random generator, progress and output."""
+
+    command: str
+    args: argparse.Namespace
+    rng: np.random.Generator
+    workers: int
+    summary: TextIO
+    started: float
+
+    def say(self, text: str = "") -> None:
+        """A line of the human summary (stdout; stderr when --json - takes stdout)."""
+        print(text, file=self.summary)
+
+    def progress(self, total: int | None = None, desc: str = "", unit: str = "it"):
+        """A tqdm bar on stderr, shown only for work over about a second, on a terminal and
+        without --quiet (a disabled bar otherwise; use as a context manager, call update())."""
+        from tqdm import tqdm
+
+        enabled = not self.args.quiet and sys.stderr.isatty()
+        return tqdm(
+            total=total, desc=desc, unit=unit, file=sys.stderr, disable=not enabled, delay=1.0,
+            leave=False,
+        )
+
+
+@dataclass(frozen=True)
+class Command:
+    """A subcommand: `add_arguments(parser)` adds its options, `run(ctx)` returns its JSON dict
+    (with key "vehicle" set to the vehicle's name; command, version and wall_s are added)."""
+
+    name: str
+    help: str
+    description: str
+    epilog: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[Context], dict]
+
+
+COMMANDS: dict[str, Command] = {}
+
+
+def register(command: Command) -> Command:
+    """Add a subcommand to `ladder-fast`."""
+    COMMANDS[command.name] = command
+    return command
+
+
+def _common_options() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    g = common.add_argument_group("common options")
+    g.add_argument(
+        "--vehicle",
+        metavar="PATH",
+        help="vehicle file (TOML) or a vehicle name; default: the recording's sidecar 'vehicle', "
+        "looked for as NAME.toml beside the recording, in ../vehicles/, then among the bundled "
+        "vehicles",
+    )
+    g.add_argument(
+        "--json", metavar="PATH", help="write the result as one JSON object to PATH ('-': stdout)"
+    )
+    g.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR (created if needed)")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument(
+        "--seed", type=int, metavar="N", help="seed for every random choice (reproducible runs)"
+    )
+    g.add_argument(
+        "--workers", type=int, metavar="N", help="number of cores to use (default: all)"
+    )
+    return common
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `ladder-fast` parser with every registered subcommand."""
+    parser = _Parser(
+        prog=PROG,
+        formatter_class=_HelpFormatter,
+        description="Simulate a turntable-ladder chassis (Rust core), compare it with recordings.",
+        epilog=(
+            "Run 'ladder-fast COMMAND --help' for a command's options and examples.\n"
+            "Exit codes: 0 success, 2 bad input (one line on stderr naming file, row, column or "
+            "key), 1 internal error.\n"
+            f"Bundled recordings (give the name instead of a path): {', '.join(list_bundled())}"
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    common = _common_options()
+    for command in COMMANDS.values():
+        p = sub.add_parser(
+            command.name,
+            help=command.help,
+            description=command.description,
+            epilog=command.epilog,
+            parents=[common],
+            formatter_class=_HelpFormatter,
+        )
+        command.add_arguments(p)
+    return parser
+
+
+def package_version() -> str:
+    """The package's version (ladder_fast.__version__, else the installed metadata)."""
+    package = sys.modules.get(__package__ or "ladder_fast")
+    version = getattr(package, "__version__", None)
+    if isinstance(version, str) and version:
+        return version
+    try:
+        from importlib.metadata import PackageNotFoundError
+        from importlib.metadata import version as dist_version
+
+        return dist_version("ladder_fast")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+# ---------------------------------------------------------------------------------------------
+# Entry point
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run `ladder-fast`; returns the exit code (0 ok, 2 bad input, 1 internal error)."""
+    started = time.perf_counter()
+    argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    try:
+        args = build_parser().parse_args(argv)
+    except InputError as exc:
+        return _fail(exc, EXIT_BAD_INPUT)
+    except SystemExit as exc:  # --help, --version
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
+    if args.command is None:
+        return _fail(
+            InputError(f"{PROG}: error: give a command ({', '.join(COMMANDS)}); see {PROG} --help"),
+            EXIT_BAD_INPUT,
+        )
+    try:
+        return _run(args, started)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # The reader of stdout went away (e.g. `| head`): not an error worth a message.
+        sys.stderr.close()
+        return EXIT_OK
+    except NativeModuleMissing as exc:
+        return _fail(exc, EXIT_INTERNAL)
+    except Exception as exc:
+        if _is_bad_input(exc):
+            return _fail(exc, EXIT_BAD_INPUT)
+        if os.environ.get("LADDER_FAST_DEBUG"):
+            traceback.print_exc()
+        print(
+            f"{PROG}: internal error: {type(exc).__name__}: {_one_line(str(exc))} "
+            "(a bug: please report it; LADDER_FAST_DEBUG=1 shows the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+
+
+_NEGATIVE_LIST = re.compile(r"-\.?\d[\d.,eE+-]*")
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """'--pose -90,45,20,0' -> '--pose=-90,45,20,0': argparse takes '-90,...' for an option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if arg.startswith("--") and "=" not in arg and nxt and _NEGATIVE_LIST.fullmatch(nxt):
+            out.append(f"{arg}={nxt}")
+            i += 2
+            continue
+        out.append(arg)
+        i += 1
+    return out
+
+
+def _is_bad_input(exc: BaseException) -> bool:
+    """Bad input: a ValueError subclass of this package (recording, vehicle, core input errors)."""
+    return isinstance(exc, ValueError) and type(exc).__module__.startswith("ladder_fast")
+
+
+def _one_line(text: str) -> str:
+    return "; ".join(part.strip() for part in text.strip().splitlines() if part.strip())
+
+
+def _fail(exc: BaseException, code: int) -> int:
+    if os.environ.get("LADDER_FAST_DEBUG"):
+        traceback.print_exc()
+    message = _one_line(str(exc)) or type(exc).__name__
+    prefix = f"{PROG}: " if not message.startswith(PROG) else ""
+    kind = "error" if code == EXIT_BAD_INPUT else "internal error"
+    print(f"{prefix}{kind}: {message}" if prefix else message, file=sys.stderr)
+    return code
+
+
+def _run(args: argparse.Namespace, started: float) -> int:
+    if args.workers is not None:
+        if args.workers < 1:
+            raise InputError(f"--workers {args.workers}: must be at least 1")
+        # Read by the Rust thread pool (rayon) when it starts, so set before the core loads.
+        os.environ["RAYON_NUM_THREADS"] = str(args.workers)
+    json_to_stdout = args.json == "-"
+    if args.json and not json_to_stdout:
+        _check_writable_file(Path(args.json), "--json")
+    if args.plots:
+        _make_dir(Path(args.plots), "--plots")
+    ctx = Context(
+        command=args.command,
+        args=args,
+        rng=np.random.default_rng(args.seed),
+        workers=args.workers or os.cpu_count() or 1,
+        summary=sys.stderr if json_to_stdout else sys.stdout,
+        started=started,
+    )
+    result = COMMANDS[args.command].run(ctx)
+    head = {
+        "command": args.command,
+        "version": package_version(),
+        "vehicle": result.pop("vehicle", None),
+        "wall_s": round(time.perf_counter() - started, 6),
+    }
+    result = {**head, **result}
+    if args.json:
+        text = json.dumps(_jsonable(result), indent=2, allow_nan=False) + "\n"
+        if json_to_stdout:
+            sys.stdout.write(text)
+            sys.stdout.flush()
+        else:
+            _write_text(Path(args.json), text, "--json")
+    return EXIT_OK
+
+
+def _jsonable(obj: Any) -> Any:
+    """Plain JSON values: numpy to Python, NaN and inf to null, paths to strings."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+# ---------------------------------------------------------------------------------------------
+# Input helpers shared by the commands
+
+
+def _check_writable_file(p: Path, option: str) -> None:
+    if p.is_dir():
+        raise InputError(f"{option} {p}: is a directory, expected a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{option} {p}: folder {parent} does not exist")
+
+
+def _make_dir(p: Path, option: str) -> None:
+    if p.exists() and not p.is_dir():
+        raise InputError(f"{option} {p}: exists and is not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{option} {p}: cannot create the folder ({exc.strerror or exc})") from None
+
+
+def _write_text(p: Path, text: str, option: str) -> None:
+    try:
+        p.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{option} {p}: cannot write ({exc.strerror or exc})") from None
+
+
+def resolve_recording_arg(arg: str) -> Path:
+    """A recording argument as a path: a file path, or the name of a bundled recording."""
+    p = Path(arg)
+    if p.exists() or p.with_name(p.name + ".json").exists():
+        return p
+    if p.name == arg and arg in list_bundled():
+        return bundled_recording(arg)
+    return p  # read_recording names what is missing
+
+
+def load_recording_arg(arg: str) -> Recording:
+    """Read a recording given on the command line (path or bundled name)."""
+    p = resolve_recording_arg(arg)
+    if not p.exists() and not p.with_name(p.name + ".json").exists():
+        raise InputError(
+            f"{p}: no such recording (give NAME.csv, NAME.csv.gz or NAME.json, or a bundled "
+            f"name: {', '.join(list_bundled())})"
+        )
+    return read_recording(p)
+
+
+def parse_pose(text: str) -> tuple[float, float, float, float]:
+    """--pose THETA_DEG,ALPHA_DEG,L,PAYLOAD -> (theta rad, alpha rad, L m, payload kg)."""
+    parts = [s.strip() for s in text.split(",")]
+    usage = "expected THETA_DEG,ALPHA_DEG,L,PAYLOAD, e.g. 90,45,20,0"
+    if len(parts) != 4:
+        raise InputError(f"--pose {text!r}: {usage} (4 numbers, got {len(parts)})")
+    values = []
+    for label, s in zip(("THETA_DEG", "ALPHA_DEG", "L", "PAYLOAD"), parts, strict=True):
+        try:
+            v = float(s)
+        except ValueError:
+            raise InputError(f"--pose {text!r}: {label} {s!r} is not a number; {usage}") from None
+        if not math.isfinite(v):
+            raise InputError(f"--pose {text!r}: {label} must be finite, got {s!r}")
+        values.append(v)
+    theta_deg, alpha_deg, length, payload = values
+    if not -90.0 <= alpha_deg <= 90.0:
+        raise InputError(f"--pose {text!r}: ALPHA_DEG {alpha_deg:g} must be within -90..90 deg")
+    if length <= 0:
+        raise InputError(f"--pose {text!r}: L {length:g} m must be > 0")
+    if payload < 0:
+        raise InputError(f"--pose {text!r}: PAYLOAD {payload:g} kg must be >= 0")
+    return math.radians(theta_deg), math.radians(alpha_deg), length, payload
+
+
+def load_params_file(path: str | os.PathLike) -> dict[str, float]:
+    """Stiffness parameters from --params: {"p": {name: value}} (identify's JSON), {"p": [10]},
+    or a flat {name: value}. A subset is allowed (the rest keeps the vehicle's nominal values).
+    Raises InputError naming the file and key."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{p}: no such file" if not p.exists() else f"{p}: not a file")
+    try:
+        obj = json.loads(p.read_text(encoding="utf-8-sig"))
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(
+            f"{p}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
+        ) from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    expected = ", ".join(PARAM_NAMES)
+    if not isinstance(obj, dict):
+        raise InputError(f"{p}: expected a JSON object with key 'p' (as written by identify)")
+    if "p" in obj:
+        values, prefix = obj["p"], "p."
+    elif obj and set(obj) <= set(PARAM_NAMES):
+        values, prefix = obj, ""
+    else:
+        raise InputError(
+            f"{p}: key 'p' is missing (expected {{\"p\": {{\"kL\": ..., ...}}}} with names "
+            f"{expected})"
+        )
+    if isinstance(values, list):
+        if len(values) != len(PARAM_NAMES):
+            raise InputError(
+                f"{p}: key 'p' is a list of {len(values)} values, expected {len(PARAM_NAMES)} "
+                f"({expected}) or an object by name"
+            )
+        values = dict(zip(PARAM_NAMES, values, strict=True))
+    if not isinstance(values, dict):
+        raise InputError(f"{p}: key 'p' must be an object {{name: value}} ({expected})")
+    if not values:
+        raise InputError(f"{p}: key 'p' holds no parameters (names: {expected})")
+    out: dict[str, float] = {}
+    for name, value in values.items():
+        key = f"{prefix}{name}"
+        if name not in PARAM_NAMES:
+            raise InputError(f"{p}: key '{key}': unknown parameter (expected one of {expected})")
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise InputError(f"{p}: key '{key}': expected a number, got {value!r}")
+        if not math.isfinite(value) or value <= 0:
+            raise InputError(f"{p}: key '{key}': a stiffness must be finite and > 0, got {value!r}")
+        out[name] = float(value)
+    return out
+
+
+def import_sim():
+    """The simulator module (imported lazily: reading and checking input needs no native code)."""
+    try:
+        from . import sim
+    except ImportError as exc:
+        raise NativeModuleMissing(
+            f"{PROG}: internal error: the simulator is not available ({exc}); build the native "
+            "module with 'maturin develop' or install the package with 'pip install .'"
+        ) from exc
+    if tuple(sim.PARAM_NAMES) != PARAM_NAMES or tuple(sim.Y_NAMES) != SENSOR_CHANNELS:
+        raise RuntimeError("ladder_fast.sim PARAM_NAMES / Y_NAMES disagree with MODEL.md")
+    return sim
+
+
+def load_vehicle(sim, path: Path):
+    """sim.load_vehicle, with any complaint about the file reported as bad input naming it."""
+    try:
+        return sim.load_vehicle(path)
+    except (ValueError, OSError, KeyError, TypeError) as exc:
+        message = _one_line(str(exc))
+        if str(path) not in message and path.name not in message:
+            message = f"{path}: {message}"
+        raise InputError(message) from None
+
+
+def params_vector(vehicle, overrides: dict[str, float]) -> np.ndarray:
+    """The vehicle's nominal p (10) with the given values put in by name."""
+    p = np.array(vehicle.nominal_p, dtype=np.float64).copy()
+    for name, value in overrides.items():
+        p[PARAM_NAMES.index(name)] = value
+    return p
+
+
+# ---------------------------------------------------------------------------------------------
+# simulate
+
+_SIMULATE_DESCRIPTION = """\
+Replay a recording's pose history through the model, or hold one ladder pose, and write the
+16 model outputs (outrigger forces FO_*, tyre forces FW_*, chassis angles phi*, psi*) to a CSV.
+
+With a recording, the outputs are compared with what the scales and inclinometers logged: the
+RMS residual per channel (over the cells holding a reading, the plate weight added to FO_*)
+next to the noise a channel should show (sqrt(noise^2 + resolution^2/12)).
+
+Modes: --static solves the static equilibrium at every logged pose (quasi-static, fast);
+--dynamic integrates the equations of motion with the ladder's elevation drive and bending
+mode (MODEL.md sec. 7), locating each outrigger lift-off and touch-down.
+Default: --dynamic for impulse recordings, --static for sweep and lift-off recordings (their
+2 deg/s and 0.1 m/s are quasi-static) and for --pose.
+
+Stiffness: the vehicle file's nominal values, or --params P.json as written by
+'ladder-fast identify' ({"p": {"kL": ..., "kT1": ..., ...}}; names kL kG kT1 kT2 kT3 kB1 kB2
+kB3 kWR kWF, N/m or N m/rad; values not given keep their nominal value).
+"""
+
+_SIMULATE_EPILOG = """\
+examples:
+  # replay the bundled identification sweep, figures into figs/, result as JSON
+  ladder-fast simulate alpha_sweep_clean --plots figs --json result.json
+
+  # a recording of your own, dynamically, with identified stiffness
+  ladder-fast simulate runs/sweep_0815.csv.gz --dynamic --params identified.json --out sim.csv
+
+  # one pose on the bundled vehicle: theta 90 deg (right side), alpha 45 deg, L 28 m, 180 kg
+  ladder-fast simulate --vehicle alpha --pose 90,45,28,180
+  ladder-fast simulate --vehicle alpha --pose -90,45,28,180 --dynamic --duration 5
+
+output CSV: t (s), then FO_RR FO_RL FO_FR FO_FL FW_RR FW_RL FW_FR FW_FL (N, model forces
+without plate weight), phi1..phi4, psi1..psi4 (rad). Default --out: NAME_simulated.csv in the
+current folder (NAME = recording name, or 'pose').
+JSON keys: command, version, vehicle, wall_s, mode, recording, outputs_csv, events (list of
+{t, outrigger, kind: liftoff|touchdown}; static mode: the first row showing the new contact
+state), rms_residual and noise (per channel, null without a recording), params, rows, plots.
+"""
+
+
+def _add_simulate_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "recording",
+        nargs="?",
+        metavar="RECORDING",
+        help="NAME.csv, NAME.csv.gz or NAME.json (the pair is found from either), or the name "
+        "of a bundled recording",
+    )
+    p.add_argument(
+        "--pose",
+        metavar="THETA_DEG,ALPHA_DEG,L,PAYLOAD",
+        help="hold one pose instead of a recording (needs --vehicle): swing angle and elevation "
+        "in degrees, ladder length in m, cage payload in kg",
+    )
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--static", dest="mode", action="store_const", const="static", help="static equilibria"
+    )
+    mode.add_argument(
+        "--dynamic", dest="mode", action="store_const", const="dynamic", help="time integration"
+    )
+    p.add_argument("--params", metavar="P.json", help="stiffness parameters (default: nominal)")
+    p.add_argument("--out", metavar="OUT.csv", help="outputs CSV (default: NAME_simulated.csv)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="with --pose --dynamic: how long to hold the pose (s, default 10)",
+    )
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=0.01,
+        metavar="S",
+        help="with --pose --dynamic: output step (s, default 0.01)",
+    )
+
+
+def _events_from_contact(t: np.ndarray, contact: np.ndarray) -> list[dict]:
+    """Lift-offs and touch-downs of a static path: the first row showing the new contact state."""
+    c = np.asarray(contact, dtype=bool)
+    events = []
+    for r in np.flatnonzero(np.any(c[1:] != c[:-1], axis=1)) + 1:
+        for m in np.flatnonzero(c[r] != c[r - 1]):
+            kind = "touchdown" if c[r, m] else "liftoff"
+            events.append({"t": float(t[r]), "outrigger": OUTRIGGERS[m], "kind": kind})
+    return events
+
+
+def _normalise_events(events: Iterable[Any]) -> list[dict]:
+    out = []
+    for ev in events or []:
+        if not isinstance(ev, dict):
+            ev = {"t": ev[0], "outrigger": ev[1], "kind": ev[2]}
+        who = ev["outrigger"]
+        if isinstance(who, int | np.integer):
+            who = OUTRIGGERS[int(who)]
+        out.append({"t": float(ev["t"]), "outrigger": str(who), "kind": str(ev["kind"])})
+    return out
+
+
+def write_outputs_csv(path: Path, t: np.ndarray, y: np.ndarray) -> None:
+    """t and the 16 model outputs, one row per time (forces to 1 mN, angles to 10 significant)."""
+    fmt = ",".join(["%.6f"] + ["%.3f"] * 8 + ["%.9e"] * 8)
+    lines = [",".join(("t",) + SENSOR_CHANNELS)]
+    lines += [fmt % tuple(row) for row in np.column_stack([t, y]).tolist()]
+    _write_text(path, "\n".join(lines) + "\n", "--out")
+
+
+def _run_simulate(ctx: Context) -> dict:
+    from .sensors import noise_by_channel, residuals, rms_by_channel, sensor_view
+
+    args = ctx.args
+    if args.recording and args.pose:
+        raise InputError("simulate: give either RECORDING or --pose, not both")
+    if not args.recording and not args.pose:
+        raise InputError("simulate: give a RECORDING, or --vehicle V --pose THETA,ALPHA,L,PAYLOAD")
+    rec: Recording | None = None
+    if args.pose:
+        if not args.vehicle:
+            raise InputError("simulate --pose needs --vehicle PATH (or a bundled name: alpha)")
+        pose = parse_pose(args.pose)
+        vehicle_path = find_vehicle(args.vehicle)
+        name = "pose"
+    else:
+        rec = load_recording_arg(args.recording)
+        vehicle_path = find_vehicle(
+            args.vehicle,
+            name=rec.vehicle,
+            recording_path=rec.path,
+            source=f"{rec.sidecar_path} key 'vehicle'",
+        )
+        name = rec.name
+    overrides = load_params_file(args.params) if args.params else {}
+    mode = args.mode or ("dynamic" if rec is not None and rec.test == "impulse" else "static")
+    if args.pose and mode == "dynamic":
+        if not (args.duration > 0 and math.isfinite(args.duration)):
+            raise InputError(f"--duration {args.duration}: must be > 0 s")
+        if not (0 < args.dt <= args.duration):
+            raise InputError(f"--dt {args.dt}: must be > 0 s and at most --duration")
+    out_path = Path(args.out) if args.out else Path.cwd() / f"{name}_simulated.csv"
+    _check_writable_file(out_path, "--out")
+
+    with ctx.progress(total=4, desc=f"simulate {name}", unit="step") as bar:
+        sim = import_sim()
+        vehicle = load_vehicle(sim, vehicle_path)
+        p = params_vector(vehicle, overrides)
+        bar.update()
+        if rec is not None:
+            t = rec.t
+            poses = np.asarray(sim.poses_from_recording(rec), dtype=np.float64)
+        elif mode == "static":
+            t = np.zeros(1)
+            poses = np.array([[*pose, 0.0]])
+        else:
+            t = np.arange(0.0, args.duration + 0.5 * args.dt, args.dt)
+            poses = np.tile([*pose, 0.0], (len(t), 1))
+        if mode == "static":
+            result = sim.simulate_static(vehicle, poses, p=p)
+            y = np.asarray(result.y, dtype=np.float64)
+            events = _events_from_contact(t, result.contact)
+        else:
+            result = sim.simulate_dynamic(vehicle, t, poses, t_out=t, p=p)
+            t_res = np.asarray(result.t, dtype=np.float64)
+            y = np.asarray(result.y, dtype=np.float64)
+            if len(t_res) != len(t) or not np.allclose(t_res, t, rtol=0, atol=1e-9):
+                y = np.column_stack([np.interp(t, t_res, y[:, i]) for i in range(y.shape[1])])
+            events = _normalise_events(result.events)
+        bar.update()
+        write_outputs_csv(out_path, t, y)
+        rms = noise = None
+        if rec is not None:
+            sensors = rec.sensors.with_vehicle_noise(vehicle.sensors, where=str(vehicle_path))
+            rms = rms_by_channel(residuals(rec, y, sensors))
+            noise = noise_by_channel(sensors)
+        bar.update()
+        plots: list[Path] = []
+        if args.plots:
+            from .plots import plot_channels
+
+            if rec is not None:
+                x, x_label = _x_axis(rec)
+                sim_view = sensor_view(y, rec.sensors)
+                plots = plot_channels(
+                    args.plots, name, x, x_label, sim_view, rec.y,
+                    title=f"{name} ({mode}; measured vs simulated as the sensors see it)",
+                )
+            else:
+                plots = plot_channels(
+                    args.plots, name, t, "t (s)", y, None, title=f"{name} ({mode})"
+                )
+        bar.update()
+
+    ctx.say(
+        f"simulate: {name}"
+        + (f" ({rec.test}, {len(rec)} rows)" if rec is not None else f" {args.pose}")
+        + f" on vehicle {vehicle.name} ({vehicle_path}), {mode}, "
+        + (f"params from {args.params}" if args.params else "nominal stiffness")
+    )
+    ctx.say(f"outputs: {out_path} ({len(t)} rows)")
+    if events:
+        shown = ", ".join(f"{e['outrigger']} {e['kind']} at t={e['t']:.3f} s" for e in events[:8])
+        more = f" (+{len(events) - 8} more)" if len(events) > 8 else ""
+        ctx.say(f"events: {len(events)}: {shown}{more}")
+    else:
+        ctx.say("events: none (no outrigger lifts off or touches down)")
+    if rms is not None and noise is not None:
+        ctx.say(f"{'channel':<8} {'rms residual':>14} {'noise':>12} {'ratio':>7}")
+        for key in SENSOR_CHANNELS:
+            r, s = rms[key], noise[key]
+            unit = "N" if key.startswith("F") else "rad"
+            if r is None:
+                ctx.say(f"{key:<8} {'no samples':>14} {s:>10.4g} {unit:<3}")
+            else:
+                ctx.say(f"{key:<8} {r:>12.4g} {unit:<3} {s:>8.4g} {unit:<3} {r / s:>5.2f}")
+    for path in plots:
+        ctx.say(f"plot: {path}")
+    return {
+        "vehicle": vehicle.name,
+        "mode": mode,
+        "recording": rec.name if rec is not None else None,
+        "vehicle_file": str(vehicle_path),
+        "outputs_csv": str(out_path),
+        "rows": len(t),
+        "events": events,
+        "rms_residual": rms,
+        "noise": noise,
+        "params": dict(zip(PARAM_NAMES, p.tolist(), strict=True)),
+        "params_file": args.params,
+        "plots": [str(x) for x in plots],
+    }
+
+
+def _x_axis(rec: Recording) -> tuple[np.ndarray, str]:
+    """What a recording is best plotted against: swing angle, ladder length or time."""
+    if rec.test == "sweep":
+        return np.degrees(rec.theta), "swing angle theta (deg)"
+    if rec.test == "liftoff":
+        return rec.L, "ladder length L (m)"
+    return rec.t, "t (s)"
+
+
+register(
+    Command(
+        name="simulate",
+        help="replay a recording (or hold one pose) through the model",
+        description=_SIMULATE_DESCRIPTION,
+        epilog=_SIMULATE_EPILOG,
+        add_arguments=_add_simulate_arguments,
+        run=_run_simulate,
+    )
+)

@@ -1,0 +1,143 @@
+"""Python face of the Rust core: vehicles, static paths and dynamic simulations of the model."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+
+PARAM_NAMES: list[str] = list(_core.PARAM_NAMES)
+Q_NAMES: list[str] = list(_core.Q_NAMES)
+Y_NAMES: list[str] = list(_core.Y_NAMES)
+CORNERS = ("RR", "RL", "FR", "FL")
+
+
+class Vehicle:
+    """A parsed, validated vehicle file (MODEL.md sec. 1), ready for the core."""
+
+    def __init__(self, core: _core.Vehicle, path: Path | None = None):
+        self.core = core
+        self.path = path
+        self.name: str = core.name
+        self.description: str = core.description
+        self.nominal_p: np.ndarray = np.asarray(core.nominal_p, dtype=np.float64)
+        self.ladder: dict = dict(core.ladder)
+        self.sensors: dict = dict(core.sensors)
+        self.damping: dict = dict(core.damping)
+
+    def contact_points(self) -> np.ndarray:
+        """(8, 3) contact points at q = 0: outrigger feet RR RL FR FL, then the four tyres."""
+        return np.asarray(self.core.contact_points())
+
+    def __repr__(self) -> str:
+        return f"Vehicle({self.name!r}, path={str(self.path)!r})"
+
+
+def load_vehicle(path: str | os.PathLike) -> Vehicle:
+    """Read and validate a vehicle TOML file; errors name the file and the key."""
+    p = Path(path)
+    return Vehicle(_core.Vehicle.from_path(str(p)), p)
+
+
+@dataclass
+class Extensions:
+    """Model extensions beyond MODEL.md (all neutral by default), the core's vector e.
+
+    ground_outrigger/ground_wheel: ground height (m) under each plate / tyre, which shifts the
+    compression (setup offset, ground step, slope); kG_factor: ground stiffness factor under
+    each plate; joint_k3 (N m/rad^3) and tyre_k3 (N/m^3): cubic stiffening.
+    """
+
+    ground_outrigger: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    ground_wheel: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    kG_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
+    joint_k3: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    tyre_k3: np.ndarray = field(default_factory=lambda: np.zeros(4))
+
+    def vector(self) -> np.ndarray:
+        e = np.concatenate(
+            [
+                self.ground_outrigger,
+                self.ground_wheel,
+                self.kG_factor,
+                self.joint_k3,
+                self.tyre_k3,
+            ]
+        ).astype(np.float64)
+        if e.shape != (_core.NE,):
+            raise ValueError(f"extensions must give 4 values per field, got {e.shape[0]} in all")
+        return e
+
+
+def _p_vector(vehicle: Vehicle, p) -> np.ndarray:
+    if p is None:
+        return vehicle.nominal_p.copy()
+    if isinstance(p, dict):
+        out = vehicle.nominal_p.copy()
+        for k, v in p.items():
+            if k not in PARAM_NAMES:
+                raise ValueError(f"unknown parameter {k!r} (expected one of {PARAM_NAMES})")
+            out[PARAM_NAMES.index(k)] = float(v)
+        return out
+    out = np.ascontiguousarray(p, dtype=np.float64)
+    if out.shape != (10,):
+        raise ValueError(f"p must have shape (10,), got {out.shape}")
+    return out
+
+
+def _e_vector(ext) -> np.ndarray | None:
+    if ext is None:
+        return None
+    if isinstance(ext, Extensions):
+        return ext.vector()
+    return np.ascontiguousarray(ext, dtype=np.float64)
+
+
+def poses_from_recording(rec) -> np.ndarray:
+    """(n, 5) pose history of a recording: theta, alpha, L, payload, alpha_rate_cmd."""
+    return np.column_stack([rec.theta, rec.alpha, rec.L, rec.payload, rec.alpha_rate_cmd]).astype(
+        np.float64
+    )
+
+
+def pose_loads(vehicle: Vehicle, poses: np.ndarray) -> np.ndarray:
+    """Loads u = [Fz, Mx, My] (n, 3) of poses (n, >=4) by the static load model (MODEL.md sec. 6)."""
+    poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64)[:, :4])
+    return np.asarray(_core.pose_loads(vehicle.core, poses))
+
+
+@dataclass
+class StaticResult:
+    """Static equilibria along a path: q (n, 13), y (n, 16), contact (n, 4) bool."""
+
+    q: np.ndarray
+    y: np.ndarray
+    contact: np.ndarray
+
+
+def simulate_static(vehicle: Vehicle, poses: np.ndarray, p=None, ext=None) -> StaticResult:
+    """Static equilibrium at every pose (n, >=4), warm-started along the path."""
+    loads = pose_loads(vehicle, poses)
+    q, y, c = _core.static_path(vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext))
+    return StaticResult(np.asarray(q), np.asarray(y), np.asarray(c))
+
+
+def static_outputs_batch(
+    vehicle: Vehicle,
+    poses: np.ndarray,
+    p_sets: np.ndarray,
+    e_sets: np.ndarray | None = None,
+    workers: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Outputs y (k, n, 16) of the static path for k stiffness sets, in parallel on `workers`
+    cores (default all). Returns y (NaN where a set failed), ok (k,), messages (k,)."""
+    loads = pose_loads(vehicle, poses)
+    p_sets = np.ascontiguousarray(p_sets, dtype=np.float64)
+    if e_sets is not None:
+        e_sets = np.ascontiguousarray(e_sets, dtype=np.float64)
+    y, ok, msgs = _core.static_path_batch_y(vehicle.core, loads, p_sets, e_sets, workers)
+    return np.asarray(y), np.asarray(ok), list(msgs)

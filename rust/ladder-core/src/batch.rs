@@ -1,0 +1,42 @@
+//! Many parameter sets or load cases at once, in parallel on all cores (rayon).
+//!
+//! A batch never fails as a whole for one bad sample: each sample carries its own status.
+
+use crate::model::Model;
+use crate::statics::{static_path, Equilibrium, StaticFailure, StaticOptions};
+use ladder_eom::{NE, NP};
+use rayon::prelude::*;
+
+/// Run `f` on a pool of `workers` threads (None = all cores).
+pub fn with_workers<R: Send>(workers: Option<usize>, f: impl FnOnce() -> R + Send) -> R {
+    match workers {
+        None | Some(0) => f(),
+        Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
+            Ok(pool) => pool.install(f),
+            Err(_) => f(),
+        },
+    }
+}
+
+/// Static paths of one load history for many stiffness sets (one row of `p_sets` each) and,
+/// optionally, one extension vector per set. The result keeps the order of `p_sets`.
+pub fn static_path_batch(
+    base: &Model,
+    loads: &[[f64; 3]],
+    p_sets: &[[f64; NP]],
+    e_sets: Option<&[[f64; NE]]>,
+    opts: &StaticOptions,
+) -> Vec<Result<Vec<Equilibrium>, StaticFailure>> {
+    p_sets
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut model = base.clone();
+            model.p = *p;
+            if let Some(e) = e_sets {
+                model.e = e[i];
+            }
+            static_path(&model, loads, opts)
+        })
+        .collect()
+}

@@ -1,0 +1,370 @@
+"""The command line: bad input exits 2 with one line (no traceback); simulate end to end."""
+
+from __future__ import annotations
+
+import gzip
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ladder_fast.cli as cli
+from ladder_fast.recording import SENSOR_CHANNELS, read_recording, write_recording
+from ladder_fast.sensors import noise_by_channel, synthesize_recording
+from ladder_fast.vehicles import bundled_recording, bundled_vehicle
+
+PACKAGE_PARENT = Path(cli.__file__).resolve().parents[1]
+
+
+def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """`python -m ladder_fast ARGS` with the package the tests import."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PACKAGE_PARENT), env.get("PYTHONPATH")) if p)
+    env.pop("LADDER_FAST_DEBUG", None)
+    return subprocess.run(
+        [sys.executable, "-m", "ladder_fast", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+class Inputs:
+    """Writes the files a case needs into a folder."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+
+    def file(self, name: str, text: str) -> str:
+        p = self.folder / name
+        p.write_text(text)
+        return str(p)
+
+    def params(self, obj) -> str:
+        return self.file("params.json", obj if isinstance(obj, str) else json.dumps(obj))
+
+    def recording(self, name: str = "rec", vehicle: str = "alpha", edit=None) -> str:
+        src = bundled_recording("alpha_sweep_clean")
+        lines = gzip.decompress(src.read_bytes()).decode().splitlines()[:30]
+        if edit:
+            edit(lines)
+        sidecar = json.loads(src.with_name("alpha_sweep_clean.json").read_text())
+        sidecar["vehicle"] = vehicle
+        (self.folder / f"{name}.csv").write_text("\n".join(lines) + "\n")
+        return self.file(f"{name}.json", json.dumps(sidecar))
+
+
+def _t_backwards(lines: list[str]) -> None:
+    cells = lines[12].split(",")
+    cells[0] = "0.300"
+    lines[12] = ",".join(cells)
+
+
+REC = "alpha_sweep_clean"  # a bundled recording, given by name
+Case = tuple[str, Callable[[Inputs], list[str]], list[str]]
+BAD_INPUT: list[Case] = [
+    ("missing_csv", lambda w: ["simulate", "missing.csv"], ["missing.csv", "no such"]),
+    ("missing_json", lambda w: ["simulate", "missing.json"], ["missing.json"]),
+    ("missing_gz", lambda w: ["simulate", "sub/missing.csv.gz"], ["missing.csv.gz"]),
+    (
+        "pose_three_numbers",
+        lambda w: ["simulate", "--vehicle", "alpha", "--pose", "1,2,3"],
+        ["--pose", "'1,2,3'", "4 numbers"],
+    ),
+    (
+        "pose_not_numbers",
+        lambda w: ["simulate", "--vehicle", "alpha", "--pose", "a,b,c,d"],
+        ["--pose", "THETA_DEG 'a'"],
+    ),
+    (
+        "pose_alpha_out_of_range",
+        lambda w: ["simulate", "--vehicle", "alpha", "--pose", "0,95,20,0"],
+        ["--pose", "ALPHA_DEG"],
+    ),
+    (
+        "pose_negative_length",
+        lambda w: ["simulate", "--vehicle", "alpha", "--pose", "0,45,-3,0"],
+        ["--pose", "L -3"],
+    ),
+    (
+        "pose_nan",
+        lambda w: ["simulate", "--vehicle", "alpha", "--pose", "0,45,20,nan"],
+        ["--pose", "PAYLOAD", "finite"],
+    ),
+    (
+        "pose_negative_payload",
+        lambda w: ["simulate", "--vehicle", "alpha", "--pose=-90,45,20,-5"],
+        ["--pose", "PAYLOAD -5"],
+    ),
+    ("pose_without_vehicle", lambda w: ["simulate", "--pose", "0,45,20,0"], ["--vehicle"]),
+    (
+        "pose_and_recording",
+        lambda w: ["simulate", REC, "--vehicle", "alpha", "--pose", "0,45,20,0"],
+        ["not both"],
+    ),
+    ("nothing_to_simulate", lambda w: ["simulate"], ["RECORDING"]),
+    ("params_missing", lambda w: ["simulate", REC, "--params", "nope.json"], ["nope.json"]),
+    (
+        "params_not_json",
+        lambda w: ["simulate", REC, "--params", w.params('{"p": {"kL": 2e7,}}')],
+        ["params.json", "not valid JSON", "line 1"],
+    ),
+    (
+        "params_no_p",
+        lambda w: ["simulate", REC, "--params", w.params({"cost": 1.0})],
+        ["params.json", "key 'p'"],
+    ),
+    (
+        "params_unknown_name",
+        lambda w: ["simulate", REC, "--params", w.params({"p": {"kX": 1e6}})],
+        ["params.json", "key 'p.kX'", "unknown parameter"],
+    ),
+    (
+        "params_string_value",
+        lambda w: ["simulate", REC, "--params", w.params({"p": {"kL": "2e7"}})],
+        ["params.json", "key 'p.kL'", "number"],
+    ),
+    (
+        "params_negative",
+        lambda w: ["simulate", REC, "--params", w.params({"p": {"kT1": -1.0}})],
+        ["params.json", "key 'p.kT1'", "> 0"],
+    ),
+    (
+        "params_wrong_length",
+        lambda w: ["simulate", REC, "--params", w.params({"p": [1.0, 2.0]})],
+        ["params.json", "key 'p'", "10"],
+    ),
+    (
+        "params_not_object",
+        lambda w: ["simulate", REC, "--params", w.params({"p": "stiff"})],
+        ["params.json", "key 'p'"],
+    ),
+    (
+        "vehicle_unknown_name",
+        lambda w: ["simulate", "--vehicle", "beta", "--pose", "0,45,20,0"],
+        ["'beta'", "searched", "beta.toml"],
+    ),
+    (
+        "vehicle_missing_file",
+        lambda w: ["simulate", REC, "--vehicle", "/nonexistent/x.toml"],
+        ["/nonexistent/x.toml", "no such file"],
+    ),
+    (
+        "vehicle_of_sidecar_unknown",
+        lambda w: ["simulate", w.recording(vehicle="beta")],
+        ["'beta'", "rec.json key 'vehicle'", "searched"],
+    ),
+    (
+        "recording_t_backwards",
+        lambda w: ["simulate", w.recording(edit=_t_backwards)],
+        ["rec.csv", "data row 12", "column 't'"],
+    ),
+    ("workers_zero", lambda w: ["simulate", REC, "--workers", "0"], ["--workers"]),
+    ("workers_text", lambda w: ["simulate", REC, "--workers", "all"], ["--workers"]),
+    ("unknown_option", lambda w: ["simulate", REC, "--frobnicate"], ["--frobnicate"]),
+    ("unknown_command", lambda w: ["frobnicate"], ["frobnicate"]),
+    ("no_command", lambda w: [], ["command"]),
+    (
+        "json_into_missing_folder",
+        lambda w: ["simulate", REC, "--json", "no/such/dir/out.json"],
+        ["--json", "does not exist"],
+    ),
+    (
+        "out_into_missing_folder",
+        lambda w: ["simulate", REC, "--out", "no/such/dir/out.csv"],
+        ["--out", "does not exist"],
+    ),
+    (
+        "plots_is_a_file",
+        lambda w: ["simulate", REC, "--plots", w.file("figs", "x")],
+        ["--plots", "not a folder"],
+    ),
+]
+
+
+@pytest.mark.parametrize(("build", "expected"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT])
+def test_bad_input_exits_2_with_one_line(tmp_path, build, expected):
+    args = build(Inputs(tmp_path))
+    proc = run_cli(*args, cwd=tmp_path)
+    err = proc.stderr.strip()
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("ladder-fast")
+    for part in expected:
+        assert part in err, f"{part!r} not in {err!r}"
+    assert proc.stdout == ""
+
+
+def test_help_explains_with_an_example(tmp_path):
+    proc = run_cli("simulate", "--help", cwd=tmp_path)
+    assert proc.returncode == 0
+    for part in ("examples:", "--pose", "--static", "--dynamic", "--params", "--json", "Default"):
+        assert part in proc.stdout
+    top = run_cli("--help", cwd=tmp_path)
+    assert top.returncode == 0 and "simulate" in top.stdout and "Exit codes" in top.stdout
+    version = run_cli("--version", cwd=tmp_path)
+    assert version.returncode == 0 and version.stdout.startswith("ladder-fast ")
+
+
+def test_internal_error_exits_1_with_one_line(tmp_path, fake_sim, capsys):
+    def broken(poses, p):
+        raise RuntimeError("solver exploded")
+
+    fake_sim.outputs = broken
+    code = cli.main(["simulate", REC, "--out", str(tmp_path / "o.csv")])
+    err = capsys.readouterr().err.strip()
+    assert code == 1
+    assert len(err.splitlines()) == 1 and "internal error" in err and "solver exploded" in err
+
+
+def test_parse_pose_converts_degrees():
+    theta, alpha, length, payload = cli.parse_pose("90, 45, 28, 180")
+    assert (theta, alpha, length, payload) == pytest.approx((np.pi / 2, np.pi / 4, 28.0, 180.0))
+
+
+def test_negative_pose_value_needs_no_equals_sign():
+    assert cli._join_negative_values(["--pose", "-90,45,20,0", "x"]) == ["--pose=-90,45,20,0", "x"]
+    assert cli._join_negative_values(["--seed", "3"]) == ["--seed", "3"]
+
+
+def test_params_file_forms(tmp_path):
+    w = Inputs(tmp_path)
+    assert cli.load_params_file(w.params({"p": {"kL": 2e7, "kWF": 4e6}, "cost": 3})) == {
+        "kL": 2e7,
+        "kWF": 4e6,
+    }
+    assert cli.load_params_file(w.params({"kT1": 3e7})) == {"kT1": 3e7}
+    full = cli.load_params_file(w.params({"p": list(range(1, 11))}))
+    assert list(full) == list(cli.PARAM_NAMES) and full["kWF"] == 10.0
+
+
+# ---------------------------------------------------------------------------------------------
+# simulate end to end, on the stand-in simulator (tests/conftest.py)
+
+
+def _simulate(tmp_path: Path, *args: str) -> tuple[int, dict, str, str]:
+    out_json = tmp_path / "result.json"
+    code = cli.main(["simulate", *args, "--json", str(out_json), "--quiet"])
+    result = json.loads(out_json.read_text()) if out_json.exists() else {}
+    return code, result, "", ""
+
+
+def test_simulate_static_recording(tmp_path, fake_sim, capsys):
+    out_csv = tmp_path / "sim.csv"
+    code, result, _, _ = _simulate(tmp_path, REC, "--out", str(out_csv))
+    stdout = capsys.readouterr().out
+    assert code == 0
+    for key in ("command", "version", "vehicle", "wall_s", "outputs_csv", "events", "mode"):
+        assert key in result
+    assert result["command"] == "simulate" and result["vehicle"] == "alpha"
+    assert result["mode"] == "static" and result["recording"] == REC
+    assert result["wall_s"] >= 0
+    assert set(result["rms_residual"]) == set(result["noise"]) == set(SENSOR_CHANNELS)
+    assert result["noise"]["FO_RR"] == pytest.approx(34.669, abs=1e-3)
+    # The stand-in unloads outriggers as the ladder swings: events from the contact flags.
+    kinds = {(e["outrigger"], e["kind"]) for e in result["events"]}
+    assert ("RR", "liftoff") in kinds and ("RR", "touchdown") in kinds
+    for e in result["events"]:
+        assert set(e) == {"t", "outrigger", "kind"}
+    lines = out_csv.read_text().splitlines()
+    assert lines[0] == ",".join(("t",) + SENSOR_CHANNELS)
+    assert len(lines) == 1 + len(read_recording(bundled_recording(REC)))
+    assert "rms residual" in stdout and "outputs:" in stdout
+    assert fake_sim.calls[0][0] == "static"
+
+
+def test_simulate_default_mode_is_dynamic_for_impulse(tmp_path, fake_sim, capsys):
+    code, result, _, _ = _simulate(tmp_path, "alpha_impulse_mode", "--out", str(tmp_path / "o.csv"))
+    assert code == 0 and result["mode"] == "dynamic"
+    assert result["events"] == [
+        {"t": pytest.approx(10.0, abs=0.1), "outrigger": "FL", "kind": "liftoff"}
+    ]
+    code, result, _, _ = _simulate(
+        tmp_path, "alpha_impulse_mode", "--static", "--out", str(tmp_path / "o.csv")
+    )
+    assert result["mode"] == "static"
+
+
+def test_simulate_json_to_stdout_keeps_stdout_clean(tmp_path, fake_sim, capsys):
+    code = cli.main(["simulate", REC, "--json", "-", "--out", str(tmp_path / "o.csv")])
+    captured = capsys.readouterr()
+    assert code == 0
+    result = json.loads(captured.out)  # nothing but the JSON object on stdout
+    assert result["command"] == "simulate"
+    assert "rms residual" in captured.err  # the human summary moved to stderr
+
+
+def test_simulate_params_and_plots(tmp_path, fake_sim, capsys):
+    params = Inputs(tmp_path).params({"p": {"kT1": 6.4e7}})
+    code, result, _, _ = _simulate(
+        tmp_path, REC, "--params", params, "--plots", str(tmp_path / "figs"),
+        "--out", str(tmp_path / "o.csv"),
+    )  # fmt: skip
+    assert code == 0
+    assert result["params"]["kT1"] == 6.4e7 and result["params"]["kL"] == 2.0e7
+    assert fake_sim.calls[0][1]["p"][2] == 6.4e7
+    assert len(result["plots"]) == 4
+    for path in result["plots"]:
+        assert Path(path).stat().st_size > 1000 and path.endswith(".png")
+
+
+def test_simulate_pose(tmp_path, fake_sim, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, result, _, _ = _simulate(tmp_path, "--vehicle", "alpha", "--pose", "90,45,28,180")
+    assert code == 0 and result["mode"] == "static" and result["rows"] == 1
+    assert result["rms_residual"] is None and result["noise"] is None
+    assert Path(result["outputs_csv"]) == tmp_path / "pose_simulated.csv"
+    code, result, _, _ = _simulate(
+        tmp_path, "--vehicle", str(bundled_vehicle("alpha")), "--pose", "-90,45,28,180",
+        "--dynamic", "--duration", "1", "--dt", "0.1",
+    )  # fmt: skip
+    assert code == 0 and result["mode"] == "dynamic" and result["rows"] == 11
+
+
+def test_simulate_residual_is_at_the_noise_level(tmp_path, fake_sim, capsys):
+    """Synthesise a recording from the stand-in's own outputs: the residual is the sensor noise."""
+    rec = read_recording(bundled_recording(REC))
+    vehicle = fake_sim.load_vehicle(bundled_vehicle("alpha"))
+    y = fake_sim.outputs(rec.pose, vehicle.nominal_p)
+    sensors = rec.sensors.with_vehicle_noise(vehicle.sensors)
+    synth = synthesize_recording(
+        "synth", rec.t, rec.pose, y, sensors, scale_phase=0.2, rng=11
+    )
+    path, _ = write_recording(synth, tmp_path / "synth.csv.gz")
+    code, result, _, _ = _simulate(tmp_path, str(path), "--out", str(tmp_path / "o.csv"))
+    assert code == 0
+    noise = noise_by_channel(sensors)
+    for key in SENSOR_CHANNELS:
+        assert result["noise"][key] == pytest.approx(noise[key])
+        ratio = result["rms_residual"][key] / noise[key]
+        assert 0.5 < ratio < 1.3, (key, ratio)
+
+
+# ---------------------------------------------------------------------------------------------
+# With the real simulator
+
+
+@pytest.mark.parametrize("mode", ["--static", "--dynamic"])
+def test_replay_clean_sweep_with_true_stiffness_is_within_noise(tmp_path, shared_dir, keys, mode):
+    pytest.importorskip("ladder_fast._core")
+    pytest.importorskip("ladder_fast.sim")
+    truth = dict(zip(cli.PARAM_NAMES, keys["alpha_sweep_clean"]["p_true"], strict=True))
+    params = Inputs(tmp_path).params({"p": truth})
+    rec = shared_dir / "recordings" / "alpha_sweep_clean.json"
+    proc = run_cli(
+        "simulate", str(rec), mode, "--params", params, "--json", "r.json", "--quiet",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((tmp_path / "r.json").read_text())
+    for key in SENSOR_CHANNELS:
+        ratio = result["rms_residual"][key] / result["noise"][key]
+        assert ratio < 1.5, (key, ratio, result["rms_residual"][key])
