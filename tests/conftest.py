@@ -115,9 +115,7 @@ class FakeSim(types.ModuleType):
         p = vehicle.nominal_p if p is None else np.asarray(p)
         self.calls.append(("static", {"n": len(poses), "p": p}))
         y = self.outputs(np.asarray(poses), p)
-        return types.SimpleNamespace(
-            y=y, q=np.zeros((len(y), 13)), contact=y[:, :4] > 0
-        )
+        return types.SimpleNamespace(y=y, q=np.zeros((len(y), 13)), contact=y[:, :4] > 0)
 
     def simulate_dynamic(self, vehicle, t, poses, t_out=None, p=None):
         p = vehicle.nominal_p if p is None else np.asarray(p)

@@ -10,10 +10,9 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import ladder_fast.cli as cli
 import numpy as np
 import pytest
-
-import ladder_fast.cli as cli
 from ladder_fast.recording import SENSOR_CHANNELS, read_recording, write_recording
 from ladder_fast.sensors import noise_by_channel, synthesize_recording
 from ladder_fast.vehicles import bundled_recording, bundled_vehicle
@@ -24,7 +23,9 @@ PACKAGE_PARENT = Path(cli.__file__).resolve().parents[1]
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     """`python -m ladder_fast ARGS` with the package the tests import."""
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PACKAGE_PARENT), env.get("PYTHONPATH")) if p)
+    env["PYTHONPATH"] = os.pathsep.join(
+        p for p in (str(PACKAGE_PARENT), env.get("PYTHONPATH")) if p
+    )
     env.pop("LADDER_FAST_DEBUG", None)
     return subprocess.run(
         [sys.executable, "-m", "ladder_fast", *args],
@@ -189,7 +190,9 @@ BAD_INPUT: list[Case] = [
 ]
 
 
-@pytest.mark.parametrize(("build", "expected"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT])
+@pytest.mark.parametrize(
+    ("build", "expected"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT]
+)
 def test_bad_input_exits_2_with_one_line(tmp_path, build, expected):
     args = build(Inputs(tmp_path))
     proc = run_cli(*args, cwd=tmp_path)
@@ -335,9 +338,7 @@ def test_simulate_residual_is_at_the_noise_level(tmp_path, fake_sim, capsys):
     vehicle = fake_sim.load_vehicle(bundled_vehicle("alpha"))
     y = fake_sim.outputs(rec.pose, vehicle.nominal_p)
     sensors = rec.sensors.with_vehicle_noise(vehicle.sensors)
-    synth = synthesize_recording(
-        "synth", rec.t, rec.pose, y, sensors, scale_phase=0.2, rng=11
-    )
+    synth = synthesize_recording("synth", rec.t, rec.pose, y, sensors, scale_phase=0.2, rng=11)
     path, _ = write_recording(synth, tmp_path / "synth.csv.gz")
     code, result, _, _ = _simulate(tmp_path, str(path), "--out", str(tmp_path / "o.csv"))
     assert code == 0

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from ladder_fast.recording import (
     COLUMNS,
     FORMAT,
@@ -160,8 +159,16 @@ CASES: list[tuple[str, Callable[[Files], None], list[str]]] = [
         ["{json}", "key 'columns'", "col 19", "'psi2'", "'psi1'"],
     ),
     # cells
-    ("non_numeric", lambda f: cell(f, 5, "theta", "abc"), ["data row 5", "column 'theta'", "'abc'"]),
-    ("two_points", lambda f: cell(f, 6, "L", "29.0.0"), ["data row 6", "column 'L'", "not a number"]),
+    (
+        "non_numeric",
+        lambda f: cell(f, 5, "theta", "abc"),
+        ["data row 5", "column 'theta'", "'abc'"],
+    ),
+    (
+        "two_points",
+        lambda f: cell(f, 6, "L", "29.0.0"),
+        ["data row 6", "column 'L'", "not a number"],
+    ),
     ("quoted", lambda f: cell(f, 2, "t", '"0.100"'), ["data row 2", "column 't'", "not a number"]),
     ("nan_text", lambda f: cell(f, 3, "FO_RR", "nan"), ["data row 3", "column 'FO_RR'", "'nan'"]),
     ("inf_text", lambda f: cell(f, 4, "phi1", "-inf"), ["data row 4", "column 'phi1'", "'-inf'"]),
@@ -174,7 +181,11 @@ CASES: list[tuple[str, Callable[[Files], None], list[str]]] = [
         lambda f: cell(f, 40, "alpha_rate_cmd", ""),
         ["data row 40", "file line 41", "column 'alpha_rate_cmd'"],
     ),
-    ("short_row", lambda f: f.lines.__setitem__(6, f.lines[6].rsplit(",", 1)[0]), ["data row 6", "22 cells"]),
+    (
+        "short_row",
+        lambda f: f.lines.__setitem__(6, f.lines[6].rsplit(",", 1)[0]),
+        ["data row 6", "22 cells"],
+    ),
     ("long_row", lambda f: f.lines.__setitem__(6, f.lines[6] + ",1"), ["data row 6", "24 cells"]),
     ("blank_line", lambda f: f.lines.insert(11, ""), ["data row 11", "empty line"]),
     ("latin1_byte", lambda f: cell(f, 9, "FO_RR", "4\xe90"), ["data row 9", "FO_RR"]),
@@ -184,9 +195,17 @@ CASES: list[tuple[str, Callable[[Files], None], list[str]]] = [
         lambda f: cell(f, 10, "t", f.lines[9].split(",")[0]),
         ["data row 10", "column 't'", "strictly increase"],
     ),
-    ("t_decreasing", lambda f: cell(f, 20, "t", "0.500"), ["data row 20", "column 't'", "increase"]),
+    (
+        "t_decreasing",
+        lambda f: cell(f, 20, "t", "0.500"),
+        ["data row 20", "column 't'", "increase"],
+    ),
     # degrees where radians are required
-    ("theta_degrees", lambda f: cell(f, 12, "theta", "90.000000"), ["data row 12", "'theta'", "degrees"]),
+    (
+        "theta_degrees",
+        lambda f: cell(f, 12, "theta", "90.000000"),
+        ["data row 12", "'theta'", "degrees"],
+    ),
     (
         "theta_column_degrees",
         lambda f: column_map(f, "theta", lambda v: math.degrees(v) + 7.0, "%.6f"),
@@ -197,7 +216,11 @@ CASES: list[tuple[str, Callable[[Files], None], list[str]]] = [
         lambda f: column_map(f, "alpha", math.degrees, "%.6f"),
         ["data row 1", "column 'alpha'", "degrees"],
     ),
-    ("incl_degrees", lambda f: cell(f, 8, "psi1", "5.431000e-01"), ["data row 8", "'psi1'", "degrees"]),
+    (
+        "incl_degrees",
+        lambda f: cell(f, 8, "psi1", "5.431000e-01"),
+        ["data row 8", "'psi1'", "degrees"],
+    ),
     (
         "rate_degrees",
         lambda f: cell(f, 5, "alpha_rate_cmd", "3.000000"),
@@ -444,9 +467,7 @@ def test_every_shared_recording_reads(shared_recording_path):
     # One scale sample per scale_period, all eight scales together, at the recording's phase.
     assert np.all(have[:, : len(SCALE_CHANNELS)] == have[:, :1])
     phase = rec.t[scale_rows[0]] - rec.t[0]
-    np.testing.assert_array_equal(
-        have[:, 0], sample_mask(rec.t, rec.sensors.scale_period, phase)
-    )
+    np.testing.assert_array_equal(have[:, 0], sample_mask(rec.t, rec.sensors.scale_period, phase))
     # Inclinometers on every row: the file's rows are the inclinometer ticks.
     assert have[:, len(SCALE_CHANNELS) :].all()
     assert np.allclose(np.diff(rec.t), rec.sensors.incl_period)

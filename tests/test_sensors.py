@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from ladder_fast.recording import (
     SENSOR_CHANNELS,
     RecordingError,
@@ -87,7 +86,9 @@ def test_readings_are_multiples_of_the_resolutions():
 
 
 def test_quantize_rounds_to_nearest_multiple():
-    np.testing.assert_allclose(quantize([49.0, 49.1, 147.0, -49.1], SCALE_RES), [0, 98.1, 98.1, -98.1])
+    np.testing.assert_allclose(
+        quantize([49.0, 49.1, 147.0, -49.1], SCALE_RES), [0, 98.1, 98.1, -98.1]
+    )
 
 
 def test_noise_level_formula():

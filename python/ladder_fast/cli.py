@@ -90,7 +90,12 @@ class Context:
 
         enabled = not self.args.quiet and sys.stderr.isatty()
         return tqdm(
-            total=total, desc=desc, unit=unit, file=sys.stderr, disable=not enabled, delay=1.0,
+            total=total,
+            desc=desc,
+            unit=unit,
+            file=sys.stderr,
+            disable=not enabled,
+            delay=1.0,
             leave=False,
         )
 
@@ -135,9 +140,7 @@ def _common_options() -> argparse.ArgumentParser:
     g.add_argument(
         "--seed", type=int, metavar="N", help="seed for every random choice (reproducible runs)"
     )
-    g.add_argument(
-        "--workers", type=int, metavar="N", help="number of cores to use (default: all)"
-    )
+    g.add_argument("--workers", type=int, metavar="N", help="number of cores to use (default: all)")
     return common
 
 
@@ -338,7 +341,9 @@ def _make_dir(p: Path, option: str) -> None:
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputError(f"{option} {p}: cannot create the folder ({exc.strerror or exc})") from None
+        raise InputError(
+            f"{option} {p}: cannot create the folder ({exc.strerror or exc})"
+        ) from None
 
 
 def _write_text(p: Path, text: str, option: str) -> None:
@@ -420,7 +425,7 @@ def load_params_file(path: str | os.PathLike) -> dict[str, float]:
         values, prefix = obj, ""
     else:
         raise InputError(
-            f"{p}: key 'p' is missing (expected {{\"p\": {{\"kL\": ..., ...}}}} with names "
+            f'{p}: key \'p\' is missing (expected {{"p": {{"kL": ..., ...}}}} with names '
             f"{expected})"
         )
     if isinstance(values, list):
@@ -668,7 +673,12 @@ def _run_simulate(ctx: Context) -> dict:
                 x, x_label = _x_axis(rec)
                 sim_view = sensor_view(y, rec.sensors)
                 plots = plot_channels(
-                    args.plots, name, x, x_label, sim_view, rec.y,
+                    args.plots,
+                    name,
+                    x,
+                    x_label,
+                    sim_view,
+                    rec.y,
                     title=f"{name} ({mode}; measured vs simulated as the sensors see it)",
                 )
             else:

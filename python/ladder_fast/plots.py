@@ -51,9 +51,7 @@ def plot_channels(
             if measured is not None:
                 col = measured[:, i]
                 have = ~np.isnan(col)
-                ax.plot(
-                    x[have], col[have] * scale, ".", ms=3, color="0.45", label="measured"
-                )
+                ax.plot(x[have], col[have] * scale, ".", ms=3, color="0.45", label="measured")
             style = "o" if len(x) == 1 else "-"
             ax.plot(x, simulated[:, i] * scale, style, lw=1.2, color="C0", label="simulated")
             ax.set_title(channel)

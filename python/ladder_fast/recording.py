@@ -1,4 +1,4 @@
-"""Read, validate and write recordings (MODEL.md sec. 9): NAME.csv[.gz] plus the NAME.json sidecar."""
+"""Read, validate and write recordings (MODEL.md sec. 9): NAME.csv[.gz] plus NAME.json."""
 
 from __future__ import annotations
 
@@ -92,7 +92,7 @@ _FAST_CHARS = b"0123456789eE+-.,\n"
 
 
 class RecordingError(ValueError):
-    """A recording (or a recording path) is malformed; the message names file, row, column or key."""
+    """A malformed recording or recording path; the message names file, row, column or key."""
 
 
 @dataclass(frozen=True)
@@ -270,7 +270,9 @@ class Recording:
                 raise ValueError(f"column {key!r} has shape {arr.shape}, expected ({n},)")
             data[:, _COL_INDEX[key]] = arr
         sidecar = _make_sidecar(name, vehicle, test, sensors, notes=notes)
-        return cls(name=name, vehicle=vehicle, test=test, sensors=sensors, data=data, sidecar=sidecar)
+        return cls(
+            name=name, vehicle=vehicle, test=test, sensors=sensors, data=data, sidecar=sidecar
+        )
 
     def __len__(self) -> int:
         return self.data.shape[0]
@@ -366,7 +368,10 @@ def recording_paths(path: str | os.PathLike) -> tuple[Path, Path]:
     if name.endswith(".json"):
         _require_file(p)
         stem = _stem_path(p)
-        for candidate in (stem.with_name(stem.name + ".csv"), stem.with_name(stem.name + ".csv.gz")):
+        for candidate in (
+            stem.with_name(stem.name + ".csv"),
+            stem.with_name(stem.name + ".csv.gz"),
+        ):
             if candidate.exists():
                 _require_file(candidate)
                 return candidate, p
@@ -443,9 +448,7 @@ def _read_sidecar(p: Path) -> dict:
         if key not in sidecar:
             raise RecordingError(f"{p}: key '{key}' is missing")
     if sidecar["format"] != FORMAT:
-        raise RecordingError(
-            f"{p}: key 'format' is {sidecar['format']!r}, expected {FORMAT!r}"
-        )
+        raise RecordingError(f"{p}: key 'format' is {sidecar['format']!r}, expected {FORMAT!r}")
     for key in ("name", "vehicle"):
         if not isinstance(sidecar[key], str) or not sidecar[key].strip():
             raise RecordingError(f"{p}: key '{key}' must be a non-empty string")
@@ -659,8 +662,8 @@ def _check_values(data: np.ndarray, where: Path | str) -> None:
             r = int(bad[0])
             unit = "rad/s" if name == "alpha_rate_cmd" else "rad"
             raise RecordingError(
-                f"{_loc(where, r, col)}: {name} = {_num(data[r, col])} is beyond +-{limit:.3g} {unit}: "
-                f"this looks like degrees, radians ({unit}) are required"
+                f"{_loc(where, r, col)}: {name} = {_num(data[r, col])} is beyond "
+                f"+-{limit:.3g} {unit}: this looks like degrees, radians ({unit}) are required"
             )
     incl = slice(npose + len(SCALE_CHANNELS), npose + len(SENSOR_CHANNELS))
     with np.errstate(invalid="ignore"):
@@ -674,7 +677,9 @@ def _check_values(data: np.ndarray, where: Path | str) -> None:
     bad = np.flatnonzero(data[:, 3] <= 0)
     if bad.size:
         r = int(bad[0])
-        raise RecordingError(f"{_loc(where, r, 3)}: ladder length L = {_num(data[r, 3])} m must be > 0")
+        raise RecordingError(
+            f"{_loc(where, r, 3)}: ladder length L = {_num(data[r, 3])} m must be > 0"
+        )
     bad = np.flatnonzero(data[:, 4] < 0)
     if bad.size:
         r = int(bad[0])

@@ -6,11 +6,11 @@ import numpy as np
 
 from .recording import (
     COLUMNS,
-    G,
     INCL_CHANNELS,
     OUTRIGGER_CHANNELS,
     SCALE_CHANNELS,
     SENSOR_CHANNELS,
+    G,
     Recording,
     SensorSettings,
 )
@@ -253,9 +253,7 @@ def synthesize_recording(
         column[incl_rows] = quantize(s, STRAIN_RESOLUTION)
         columns["ladder_strain"] = column
     assert set(columns) <= set(COLUMNS)
-    return Recording.from_columns(
-        name, columns, sensors, vehicle=vehicle, test=test, notes=notes
-    )
+    return Recording.from_columns(name, columns, sensors, vehicle=vehicle, test=test, notes=notes)
 
 
 def residuals(rec: Recording, y: np.ndarray, sensors: SensorSettings | None = None) -> np.ndarray:
@@ -279,4 +277,3 @@ def rms_by_channel(res: np.ndarray) -> dict[str, float | None]:
         col = col[~np.isnan(col)]
         out[key] = float(np.sqrt(np.mean(col**2))) if col.size else None
     return out
-

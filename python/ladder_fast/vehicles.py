@@ -110,7 +110,9 @@ def find_vehicle(
         raise VehicleNotFoundError("no vehicle given: use --vehicle PATH (or a recording)")
     origin = f" (from {source})" if source else ""
     if not _is_plain_name(name):
-        raise VehicleNotFoundError(f"vehicle name {name!r}{origin} must be a plain name, not a path")
+        raise VehicleNotFoundError(
+            f"vehicle name {name!r}{origin} must be a plain name, not a path"
+        )
     places = vehicle_search_path(name, recording_path)
     for p in places:
         if p.is_file():

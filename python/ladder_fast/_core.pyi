@@ -1,0 +1,59 @@
+"""Type stub of the native module ladder_fast._core (Rust, pyo3); checked by mypy stubtest in CI."""
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+PARAM_NAMES: list[str]
+Q_NAMES: list[str]
+Y_NAMES: list[str]
+NE: int
+
+class LadderError(Exception): ...
+class VehicleError(LadderError, ValueError): ...
+class InputError(LadderError, ValueError): ...
+class SimulationError(LadderError, RuntimeError): ...
+
+class Vehicle:
+    @staticmethod
+    def from_path(path: str) -> Vehicle: ...
+    @staticmethod
+    def from_toml_str(text: str, source: str) -> Vehicle: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def description(self) -> str: ...
+    @property
+    def source(self) -> str: ...
+    @property
+    def nominal_p(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def ladder(self) -> dict[str, float]: ...
+    @property
+    def sensors(self) -> dict[str, float]: ...
+    @property
+    def damping(self) -> dict[str, float]: ...
+    def contact_points(self) -> npt.NDArray[np.float64]: ...
+
+def pose_loads(vehicle: Vehicle, poses: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def static_path(
+    vehicle: Vehicle,
+    loads: npt.NDArray[np.float64],
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
+def static_path_batch_y(
+    vehicle: Vehicle,
+    loads: npt.NDArray[np.float64],
+    p_sets: npt.NDArray[np.float64],
+    e_sets: npt.NDArray[np.float64] | None = None,
+    workers: int | None = None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_], list[str]]: ...
+def evaluate_state(
+    vehicle: Vehicle,
+    x: npt.NDArray[np.float64],
+    u: npt.NDArray[np.float64],
+    contact: tuple[bool, bool, bool, bool] | list[bool],
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+) -> dict[str, object]: ...

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# What CI checks besides the tests: formatting, clippy, ruff, the generated code and the stub.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo fmt --all --check
+cargo clippy --workspace --all-targets -- -D warnings
+ruff check python tests benches rust/ladder-eom/generator
+ruff format --check python tests benches rust/ladder-eom/generator
+if python -c "import casadi" 2>/dev/null; then
+  python rust/ladder-eom/generator/generate.py --check
+else
+  echo "casadi not installed: generated-code check skipped"
+fi
+python -m mypy.stubtest ladder_fast._core --allowlist .ci/stubtest-allowlist.txt
