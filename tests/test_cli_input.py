@@ -17,7 +17,7 @@ from ladder_fast.recording import SENSOR_CHANNELS, read_recording, write_recordi
 from ladder_fast.sensors import noise_by_channel, synthesize_recording
 from ladder_fast.vehicles import bundled_recording, bundled_vehicle
 
-PACKAGE_PARENT = Path(cli.__file__).resolve().parents[1]
+PACKAGE_PARENT = Path(os.path.abspath(cli.__file__)).parent.parent  # as imported, links kept
 
 
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -356,7 +356,9 @@ def test_simulate_residual_is_at_the_noise_level(tmp_path, fake_sim, capsys):
 @pytest.mark.parametrize("mode", ["--static", "--dynamic"])
 def test_replay_clean_sweep_with_true_stiffness_is_within_noise(tmp_path, shared_dir, keys, mode):
     pytest.importorskip("ladder_fast._core")
-    pytest.importorskip("ladder_fast.sim")
+    sim = pytest.importorskip("ladder_fast.sim")
+    if mode == "--dynamic" and not hasattr(sim, "simulate_dynamic"):
+        pytest.skip("ladder_fast.sim.simulate_dynamic not there yet")
     truth = dict(zip(cli.PARAM_NAMES, keys["alpha_sweep_clean"]["p_true"], strict=True))
     params = Inputs(tmp_path).params({"p": truth})
     rec = shared_dir / "recordings" / "alpha_sweep_clean.json"

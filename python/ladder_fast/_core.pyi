@@ -57,3 +57,14 @@ def evaluate_state(
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
 ) -> dict[str, object]: ...
+def static_path_sensitivity(
+    vehicle: Vehicle,
+    loads: npt.NDArray[np.float64],
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+]: ...

@@ -221,6 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         if _is_bad_input(exc):
             return _fail(exc, EXIT_BAD_INPUT)
+        if _is_simulation_failure(exc):
+            print(f"{PROG}: simulation failed: {_one_line(str(exc))}", file=sys.stderr)
+            return EXIT_INTERNAL
         if os.environ.get("LADDER_FAST_DEBUG"):
             traceback.print_exc()
         print(
@@ -253,6 +256,11 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 def _is_bad_input(exc: BaseException) -> bool:
     """Bad input: a ValueError subclass of this package (recording, vehicle, core input errors)."""
     return isinstance(exc, ValueError) and type(exc).__module__.startswith("ladder_fast")
+
+
+def _is_simulation_failure(exc: BaseException) -> bool:
+    """The core could not solve (e.g. no static equilibrium: the vehicle would tip over)."""
+    return isinstance(exc, RuntimeError) and type(exc).__module__.startswith("ladder_fast")
 
 
 def _one_line(text: str) -> str:
@@ -694,6 +702,13 @@ def _run_simulate(ctx: Context) -> dict:
         + (f"params from {args.params}" if args.params else "nominal stiffness")
     )
     ctx.say(f"outputs: {out_path} ({len(t)} rows)")
+    if rec is None and len(t) == 1:
+        for key, value in zip(SENSOR_CHANNELS, y[0] + 0.0, strict=True):  # + 0.0: no "-0"
+            if key.startswith("F"):
+                note = "  (unloaded: lifted off)" if key.startswith("FO") and value == 0 else ""
+                ctx.say(f"{key:<8} {value:>12.1f} N{note}")
+            else:
+                ctx.say(f"{key:<8} {value:>12.4e} rad")
     if events:
         shown = ", ".join(f"{e['outrigger']} {e['kind']} at t={e['t']:.3f} s" for e in events[:8])
         more = f" (+{len(events) - 8} more)" if len(events) > 8 else ""

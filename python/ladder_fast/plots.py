@@ -48,12 +48,12 @@ def plot_channels(
         axes = fig.subplots(2, 2, sharex=True).ravel()
         for ax, channel in zip(axes, channels, strict=True):
             i = SENSOR_CHANNELS.index(channel)
-            if measured is not None:
-                col = measured[:, i]
-                have = ~np.isnan(col)
-                ax.plot(x[have], col[have] * scale, ".", ms=3, color="0.45", label="measured")
             style = "o" if len(x) == 1 else "-"
             ax.plot(x, simulated[:, i] * scale, style, lw=1.2, color="C0", label="simulated")
+            if measured is not None:  # on top of the line, so the samples stay visible
+                col = measured[:, i]
+                have = ~np.isnan(col)
+                ax.plot(x[have], col[have] * scale, ".", ms=2.5, color="C3", label="measured")
             ax.set_title(channel)
             ax.set_ylabel(unit)
             ax.grid(True, lw=0.3)

@@ -141,3 +141,23 @@ def static_outputs_batch(
         e_sets = np.ascontiguousarray(e_sets, dtype=np.float64)
     y, ok, msgs = _core.static_path_batch_y(vehicle.core, loads, p_sets, e_sets, workers)
     return np.asarray(y), np.asarray(ok), list(msgs)
+
+
+@dataclass
+class StaticSensitivity:
+    """Static path with total output derivatives: y (n, 16), dy_dp (n, 16, 10),
+    dy_de (n, 16, 20) (e in the order of Extensions.vector), contact (n, 4)."""
+
+    y: np.ndarray
+    dy_dp: np.ndarray
+    dy_de: np.ndarray
+    contact: np.ndarray
+
+
+def static_sensitivity(vehicle: Vehicle, poses: np.ndarray, p=None, ext=None) -> StaticSensitivity:
+    """Static path and dy/dp, dy/de by the implicit-function theorem (flags held)."""
+    loads = pose_loads(vehicle, poses)
+    y, dp, de, c = _core.static_path_sensitivity(
+        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext)
+    )
+    return StaticSensitivity(np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c))

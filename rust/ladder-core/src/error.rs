@@ -8,7 +8,11 @@ pub enum LadderError {
     /// A vehicle file that cannot be read, parsed or validated; `key` is the TOML key path,
     /// e.g. `outrigger[2].mass` (array indices 0-based).
     #[error("{file}: {key} {msg}")]
-    Vehicle { file: String, key: String, msg: String },
+    Vehicle {
+        file: String,
+        key: String,
+        msg: String,
+    },
 
     /// A file that cannot be read or is not valid syntax (TOML, JSON, CSV).
     #[error("{file}: {msg}")]

@@ -264,13 +264,22 @@ impl Model {
     }
 }
 
+/// Partial derivatives of the outputs y at fixed state and flags.
+pub struct OutputJacobian {
+    pub dq: SMatrix<f64, NY, NQ>,
+    pub dqd: SMatrix<f64, NY, NQ>,
+    pub dp: SMatrix<f64, NY, NP>,
+    pub de: SMatrix<f64, NY, NE>,
+}
+
 impl Model {
-    /// dy/dp (16 x 10) at fixed state and flags.
-    pub fn outputs_jacobian_p(&self, q: &VecQ, qd: &VecQ, s: &Contact) -> SMatrix<f64, NY, NP> {
-        let mut dq = SMatrix::<f64, NY, NQ>::zeros();
-        let mut dqd = SMatrix::<f64, NY, NQ>::zeros();
-        let mut dp = SMatrix::<f64, NY, NP>::zeros();
-        let mut de = SMatrix::<f64, NY, NE>::zeros();
+    pub fn outputs_jacobian(&self, q: &VecQ, qd: &VecQ, s: &Contact) -> OutputJacobian {
+        let mut j = OutputJacobian {
+            dq: SMatrix::zeros(),
+            dqd: SMatrix::zeros(),
+            dp: SMatrix::zeros(),
+            de: SMatrix::zeros(),
+        };
         ladder_eom::outputs_jac(
             q.as_slice(),
             qd.as_slice(),
@@ -278,12 +287,17 @@ impl Model {
             &self.e,
             &flags(s),
             &self.g,
-            dq.as_mut_slice(),
-            dqd.as_mut_slice(),
-            dp.as_mut_slice(),
-            de.as_mut_slice(),
+            j.dq.as_mut_slice(),
+            j.dqd.as_mut_slice(),
+            j.dp.as_mut_slice(),
+            j.de.as_mut_slice(),
         );
-        dp
+        j
+    }
+
+    /// dy/dp (16 x 10) at fixed state and flags.
+    pub fn outputs_jacobian_p(&self, q: &VecQ, qd: &VecQ, s: &Contact) -> SMatrix<f64, NY, NP> {
+        self.outputs_jacobian(q, qd, s).dp
     }
 }
 

@@ -167,3 +167,32 @@ pub fn equilibrium_sensitivity(
     let j = model.rhs_jacobian(&eq.q, &zero, u, &eq.contact);
     j.dq.lu().solve(&(-j.dp))
 }
+
+/// Outputs and their total derivatives along a static path: dy/dp (16 x 10) and dy/de
+/// (16 x 20) of each equilibrium, by the implicit-function theorem K dq/dθ = -dr/dθ.
+/// At an unloaded outrigger the flags are held (the derivative of the smooth branch).
+pub struct OutputSensitivity {
+    pub dy_dp: SMatrix<f64, 16, 10>,
+    pub dy_de: SMatrix<f64, 16, 20>,
+}
+
+pub fn output_sensitivity(
+    model: &Model,
+    eq: &Equilibrium,
+    u: &[f64; 3],
+) -> Result<OutputSensitivity, StaticFailure> {
+    let zero = VecQ::zeros();
+    let j = model.rhs_jacobian(&eq.q, &zero, u, &eq.contact);
+    let lu = j.dq.lu();
+    let dq_dp = lu.solve(&(-j.dp)).ok_or_else(|| StaticFailure {
+        msg: "singular stiffness matrix in the sensitivity".into(),
+    })?;
+    let dq_de = lu.solve(&(-j.de)).ok_or_else(|| StaticFailure {
+        msg: "singular stiffness matrix in the sensitivity".into(),
+    })?;
+    let oj = model.outputs_jacobian(&eq.q, &zero, &eq.contact);
+    Ok(OutputSensitivity {
+        dy_dp: oj.dq * dq_dp + oj.dp,
+        dy_de: oj.dq * dq_de + oj.de,
+    })
+}

@@ -130,7 +130,9 @@ impl Stiffness {
     /// p = [kL, kG, kT1, kT2, kT3, kB1, kB2, kB3, kWR, kWF] (MODEL.md sec. 2).
     pub fn p(&self) -> [f64; 10] {
         let (t, b) = (self.k_t, self.k_b);
-        [self.k_l, self.k_g, t[0], t[1], t[2], b[0], b[1], b[2], self.k_wr, self.k_wf]
+        [
+            self.k_l, self.k_g, t[0], t[1], t[2], b[0], b[1], b[2], self.k_wr, self.k_wf,
+        ]
     }
 }
 
@@ -217,12 +219,17 @@ impl Vehicle {
 
     /// Parse and validate vehicle TOML text; `source_name` names it in errors.
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self> {
-        let table: Table = text.parse().map_err(|e: toml::de::Error| LadderError::File {
-            file: source_name.to_string(),
-            msg: format!("not a valid TOML file: {}", e.to_string().trim_end()),
-        })?;
+        let table: Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| LadderError::File {
+                file: source_name.to_string(),
+                msg: format!("not a valid TOML file: {}", e.to_string().trim_end()),
+            })?;
         let cx = Cx { file: source_name };
-        let root = Node { table: &table, path: String::new() };
+        let root = Node {
+            table: &table,
+            path: String::new(),
+        };
         parse_vehicle(&cx, &root)
     }
 
@@ -281,7 +288,11 @@ struct Cx<'a> {
 
 impl Cx<'_> {
     fn err(&self, key: &str, msg: impl Into<String>) -> LadderError {
-        LadderError::Vehicle { file: self.file.to_string(), key: key.to_string(), msg: msg.into() }
+        LadderError::Vehicle {
+            file: self.file.to_string(),
+            key: key.to_string(),
+            msg: msg.into(),
+        }
     }
 }
 
@@ -320,13 +331,21 @@ impl<'a> Node<'a> {
     }
 
     fn get(&self, cx: &Cx, k: &str) -> Result<&'a Value> {
-        self.table.get(k).ok_or_else(|| cx.err(&self.key(k), "is missing"))
+        self.table
+            .get(k)
+            .ok_or_else(|| cx.err(&self.key(k), "is missing"))
     }
 
     fn table(&self, cx: &Cx, k: &str) -> Result<Node<'a>> {
         match self.get(cx, k)? {
-            Value::Table(t) => Ok(Node { table: t, path: self.key(k) }),
-            v => Err(cx.err(&self.key(k), format!("must be a table, got {}", type_name(v)))),
+            Value::Table(t) => Ok(Node {
+                table: t,
+                path: self.key(k),
+            }),
+            v => Err(cx.err(
+                &self.key(k),
+                format!("must be a table, got {}", type_name(v)),
+            )),
         }
     }
 
@@ -336,7 +355,10 @@ impl<'a> Node<'a> {
         let arr = match self.get(cx, k)? {
             Value::Array(a) => a,
             v => {
-                return Err(cx.err(&key, format!("must be an array of tables, got {}", type_name(v))))
+                return Err(cx.err(
+                    &key,
+                    format!("must be an array of tables, got {}", type_name(v)),
+                ))
             }
         };
         if arr.len() != n {
@@ -345,8 +367,14 @@ impl<'a> Node<'a> {
         arr.iter()
             .enumerate()
             .map(|(i, v)| match v {
-                Value::Table(t) => Ok(Node { table: t, path: format!("{key}[{i}]") }),
-                v => Err(cx.err(&format!("{key}[{i}]"), format!("must be a table, got {}", type_name(v)))),
+                Value::Table(t) => Ok(Node {
+                    table: t,
+                    path: format!("{key}[{i}]"),
+                }),
+                v => Err(cx.err(
+                    &format!("{key}[{i}]"),
+                    format!("must be a table, got {}", type_name(v)),
+                )),
             })
             .collect()
     }
@@ -354,7 +382,10 @@ impl<'a> Node<'a> {
     fn string(&self, cx: &Cx, k: &str) -> Result<String> {
         match self.get(cx, k)? {
             Value::String(s) => Ok(s.clone()),
-            v => Err(cx.err(&self.key(k), format!("must be a string, got {}", type_name(v)))),
+            v => Err(cx.err(
+                &self.key(k),
+                format!("must be a string, got {}", type_name(v)),
+            )),
         }
     }
 
@@ -371,7 +402,10 @@ impl<'a> Node<'a> {
     fn integer(&self, cx: &Cx, k: &str) -> Result<i64> {
         match self.get(cx, k)? {
             Value::Integer(i) => Ok(*i),
-            v => Err(cx.err(&self.key(k), format!("must be an integer, got {}", type_name(v)))),
+            v => Err(cx.err(
+                &self.key(k),
+                format!("must be an integer, got {}", type_name(v)),
+            )),
         }
     }
 
@@ -394,7 +428,11 @@ impl<'a> Node<'a> {
     fn choice(&self, cx: &Cx, k: &str, choices: &[&str]) -> Result<usize> {
         let s = self.string(cx, k)?;
         choices.iter().position(|c| *c == s).ok_or_else(|| {
-            let list = choices.iter().map(|c| format!("\"{c}\"")).collect::<Vec<_>>().join(" or ");
+            let list = choices
+                .iter()
+                .map(|c| format!("\"{c}\""))
+                .collect::<Vec<_>>()
+                .join(" or ");
             cx.err(&self.key(k), format!("must be {list}, got \"{s}\""))
         })
     }
@@ -434,7 +472,12 @@ fn check_number(cx: &Cx, key: &str, v: &Value, range: Range) -> Result<f64> {
 fn numbers_of<const N: usize>(cx: &Cx, key: &str, v: &Value, range: Range) -> Result<[f64; N]> {
     let arr = match v {
         Value::Array(a) => a,
-        v => return Err(cx.err(key, format!("must be an array of {N} numbers, got {}", type_name(v)))),
+        v => {
+            return Err(cx.err(
+                key,
+                format!("must be an array of {N} numbers, got {}", type_name(v)),
+            ))
+        }
     };
     if arr.len() != N {
         return Err(cx.err(key, format!("must have {N} entries, got {}", arr.len())));
@@ -484,7 +527,8 @@ fn parse_vehicle(cx: &Cx, root: &Node) -> Result<Vehicle> {
 }
 
 fn four<T>(v: Vec<T>) -> [T; 4] {
-    v.try_into().unwrap_or_else(|_| unreachable!("tables() checked the count"))
+    v.try_into()
+        .unwrap_or_else(|_| unreachable!("tables() checked the count"))
 }
 
 fn parse_chassis(cx: &Cx, n: &Node) -> Result<Chassis> {
@@ -495,7 +539,11 @@ fn parse_chassis(cx: &Cx, n: &Node) -> Result<Chassis> {
         .iter()
         .map(|b| parse_body(cx, b))
         .collect::<Result<Vec<_>>>()?;
-    Ok(Chassis { lengths, h, bodies: four(bodies) })
+    Ok(Chassis {
+        lengths,
+        h,
+        bodies: four(bodies),
+    })
 }
 
 fn parse_body(cx: &Cx, n: &Node) -> Result<Body> {
@@ -533,7 +581,12 @@ fn parse_body(cx: &Cx, n: &Node) -> Result<Body> {
             }
         }
     }
-    Ok(Body { name, mass, com, inertia })
+    Ok(Body {
+        name,
+        mass,
+        com,
+        inertia,
+    })
 }
 
 fn parse_outrigger(cx: &Cx, n: &Node, i: usize) -> Result<Outrigger> {
@@ -601,7 +654,10 @@ fn parse_ladder(cx: &Cx, n: &Node) -> Result<Ladder> {
     if l.length_max < l.length_min {
         return Err(cx.err(
             &n.key("length_max"),
-            format!("must be >= length_min = {}, got {}", l.length_min, l.length_max),
+            format!(
+                "must be >= length_min = {}, got {}",
+                l.length_min, l.length_max
+            ),
         ));
     }
     if l.elevation_max < l.elevation_min {
@@ -627,4 +683,150 @@ fn parse_sensors(cx: &Cx, n: &Node) -> Result<Sensors> {
         incl_noise: n.number(cx, "incl_noise", Range::NonNegative)?,
         strain_per_deflection: n.number(cx, "strain_per_deflection", Range::Any)?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn alpha_text() -> String {
+        let dir = match std::env::var_os("LADDER_SHARED") {
+            Some(d) => std::path::PathBuf::from(d),
+            None => {
+                let manifest = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+                manifest
+                    .canonicalize()
+                    .unwrap_or(manifest)
+                    .join("../../../shared")
+            }
+        };
+        let path = dir.join("vehicles/alpha.toml");
+        std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{}: {e} (set LADDER_SHARED)", path.display()))
+    }
+
+    /// Replace the first `from` after the `k`-th occurrence of `header` (k = 0 the first).
+    fn edit(text: &str, header: &str, k: usize, from: &str, to: &str) -> String {
+        let mut at = 0;
+        for _ in 0..=k {
+            at += text[at..].find(header).expect("header") + header.len();
+        }
+        let pos = at + text[at..].find(from).expect("from");
+        format!("{}{to}{}", &text[..pos], &text[pos + from.len()..])
+    }
+
+    /// Drop the `k`-th `[[header]]` table (up to the next table header).
+    fn drop_table(text: &str, header: &str, k: usize) -> String {
+        let starts: Vec<usize> = text.match_indices(header).map(|(i, _)| i).collect();
+        let s = starts[k];
+        let e = text[s + 1..].find("\n[").map_or(text.len(), |i| s + 2 + i);
+        format!("{}{}", &text[..s], &text[e..])
+    }
+
+    #[test]
+    fn alpha_parses() {
+        let v = Vehicle::from_toml_str(&alpha_text(), "alpha.toml").unwrap();
+        assert_eq!(v.name, "alpha");
+        assert_eq!(v.outriggers[2].body, 3);
+        assert_eq!(v.outriggers[1].side, Side::Left);
+        assert!((v.outriggers[0].beta0 - 32f64.to_radians()).abs() < 1e-15);
+        assert_eq!(v.wheels[3].axle, Axle::Front);
+        assert_eq!(
+            v.nominal_p(),
+            [2.0e7, 1.0e8, 3.2e7, 2.1e7, 9.0e5, 4.8e7, 2.9e7, 1.5e6, 1.0e6, 4.0e6]
+        );
+        assert!((v.ladder.elevation_rate_max - 3f64.to_radians()).abs() < 1e-15);
+        assert!((v.ladder.elevation_min + 15f64.to_radians()).abs() < 1e-15);
+        assert_eq!(v.sensors.plate_weight, 490.0);
+        let d = v.vehicle_data();
+        assert_eq!(d.outriggers[0].sigma, -1.0);
+        assert!(d.wheels[0].rear && !d.wheels[2].rear);
+    }
+
+    #[test]
+    fn malformed_files_name_file_and_key() {
+        let a = alpha_text();
+        let ob = "[[outrigger]]";
+        let wb = "[[wheel]]";
+        let cb = "[[chassis.body]]";
+        #[rustfmt::skip]
+        let table: Vec<(String, &str, &str)> = vec![
+            (a.replace("kWF = 4.0e6", ""), "stiffness.kWF", "is missing"),
+            (a.replace("[ladder]", "[ladders]"), "ladder", "is missing"),
+            (edit(&a, cb, 0, "mass = 4400.0", "mass = \"heavy\""), "chassis.body[0].mass", "must be a number, got a string"),
+            (edit(&a, ob, 2, "mass = 320.0", "mass = -3"), "outrigger[2].mass", "must be > 0, got -3"),
+            (edit(&a, wb, 1, "preload = 20000.0", "preload = -1.0"), "wheel[1].preload", "must be >= 0, got -1"),
+            (a.replace("lengths = [1.6, 1.4, 1.2, 2.6]", "lengths = [1.6, 0.0, 1.2, 2.6]"), "chassis.lengths[1]", "must be > 0, got 0"),
+            (a.replace("lengths = [1.6, 1.4, 1.2, 2.6]", "lengths = [1.6, 1.4, 1.2]"), "chassis.lengths", "must have 4 entries, got 3"),
+            (a.replace("kT = [3.2e7, 2.1e7, 9.0e5]", "kT = [3.2e7, -2.1e7, 9.0e5]"), "stiffness.kT[1]", "must be > 0, got -21000000"),
+            (a.replace("kG = 1.0e8", "kG = 0.0"), "stiffness.kG", "must be > 0, got 0"),
+            (a.replace("kL = 2.0e7", "kL = \"stiff\""), "stiffness.kL", "must be a number"),
+            (edit(&a, ob, 1, "length = 2.3", "length = 0"), "outrigger[1].length", "must be > 0, got 0"),
+            (edit(&a, cb, 0, "com = [0.0, 0.0, 0.9]", "com = [0.0, 0.9]"), "chassis.body[0].com", "must have 3 entries, got 2"),
+            (edit(&a, cb, 1, "[0.0, 300.0, 0.0]", "[0.0, -300.0, 0.0]"), "chassis.body[1].inertia[1][1]", "must be > 0"),
+            (edit(&a, cb, 1, "[0.0, 300.0, 0.0]", "[5.0, 300.0, 0.0]"), "chassis.body[1].inertia", "must be symmetric"),
+            (drop_table(&a, ob, 3), "outrigger", "must have 4 entries, got 3"),
+            (drop_table(&a, wb, 0), "wheel", "must have 4 entries, got 3"),
+            (drop_table(&a, cb, 2), "chassis.body", "must have 4 entries, got 3"),
+            (edit(&a, ob, 0, "name = \"RR\"", "name = \"RL\""), "outrigger[0].name", "must be \"RR\" (order RR, RL, FR, FL), got \"RL\""),
+            (edit(&a, wb, 2, "name = \"FR\"", "name = \"FL\""), "wheel[2].name", "must be \"FR\""),
+            (edit(&a, ob, 0, "body = 2", "body = 5"), "outrigger[0].body", "must be a body index 1..=4, got 5"),
+            (edit(&a, wb, 3, "body = 4", "body = 0"), "wheel[3].body", "must be a body index 1..=4, got 0"),
+            (edit(&a, ob, 1, "body = 2", "body = 2.0"), "outrigger[1].body", "must be an integer, got a number"),
+            (edit(&a, ob, 1, "side = \"left\"", "side = \"up\""), "outrigger[1].side", "must be \"right\" or \"left\", got \"up\""),
+            (edit(&a, wb, 2, "axle = \"front\"", "axle = \"middle\""), "wheel[2].axle", "must be \"rear\" or \"front\", got \"middle\""),
+            (edit(&a, ob, 3, "beta0_deg = 32.0", "beta0 = 32.0"), "outrigger[3].beta0_deg", "is missing"),
+            (a.replace("dG = 1.0e4", "dG = -1.0"), "damping.dG", "must be >= 0, got -1"),
+            (a.replace("cage_mass = 280.0", "cage_mass = 0.0"), "ladder.cage_mass", "must be > 0, got 0"),
+            (a.replace("length_max = 32.0", "length_max = 10.0"), "ladder.length_max", "must be >= length_min"),
+            (a.replace("incl_period = 0.02", "incl_period = 0"), "sensors.incl_period", "must be > 0, got 0"),
+            (a.replace("name = \"alpha\"", "name = 7"), "name", "must be a string, got an integer"),
+            (a.replace("[[outrigger]]", "[outrigger_x]"), "outrigger", "is missing"),
+        ];
+        for (text, key, msg) in &table {
+            match Vehicle::from_toml_str(text, "alpha.toml") {
+                Err(LadderError::Vehicle {
+                    file,
+                    key: k,
+                    msg: m,
+                }) => {
+                    assert_eq!(file, "alpha.toml");
+                    assert_eq!(k, *key, "wrong key for '{msg}': {m}");
+                    assert!(m.contains(msg), "{key}: message '{m}' lacks '{msg}'");
+                    let shown = LadderError::Vehicle {
+                        file,
+                        key: k,
+                        msg: m,
+                    }
+                    .to_string();
+                    assert!(shown.starts_with(&format!("alpha.toml: {key} ")), "{shown}");
+                }
+                other => panic!("{key}: expected a vehicle error, got {other:?}"),
+            }
+        }
+        // the example of the brief, verbatim
+        let bad = edit(&a, ob, 2, "mass = 320.0", "mass = -3");
+        let err = Vehicle::from_toml_str(&bad, "alpha.toml").unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "alpha.toml: outrigger[2].mass must be > 0, got -3"
+        );
+    }
+
+    #[test]
+    fn syntax_errors_and_missing_files_name_the_file() {
+        let err = Vehicle::from_toml_str("name = \"x\"\n[chassis\n", "broken.toml").unwrap_err();
+        assert!(matches!(err, LadderError::File { .. }), "{err:?}");
+        assert!(
+            err.to_string()
+                .starts_with("broken.toml: not a valid TOML file"),
+            "{err}"
+        );
+        let err = Vehicle::from_path("/nonexistent/beta.toml").unwrap_err();
+        assert!(
+            err.to_string()
+                .starts_with("/nonexistent/beta.toml: cannot read"),
+            "{err}"
+        );
+    }
 }

@@ -14,7 +14,10 @@ fn shared_dir() -> PathBuf {
         Some(d) => PathBuf::from(d),
         None => {
             let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-            manifest.canonicalize().unwrap_or(manifest).join("../../../shared")
+            manifest
+                .canonicalize()
+                .unwrap_or(manifest)
+                .join("../../../shared")
         }
     };
     assert!(
@@ -26,7 +29,11 @@ fn shared_dir() -> PathBuf {
 }
 
 fn vec_of(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
 }
 
 /// A JSON matrix (list of rows) as column-major data.
@@ -46,7 +53,11 @@ fn mat_of(v: &Value) -> (usize, usize, Vec<f64>) {
 /// max|a - b| / max|b|.
 fn rel_err(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
-    let num = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let num = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
     let den = b.iter().map(|y| y.abs()).fold(0.0, f64::max);
     if den == 0.0 {
         num
@@ -86,22 +97,46 @@ fn conformance_states() {
         let (mut dr_dq, mut dr_dqd) = ([0.0; NQ * NQ], [0.0; NQ * NQ]);
         let (mut dr_dp, mut dr_du, mut dr_de) = ([0.0; NQ * NP], [0.0; NQ * 3], [0.0; NQ * NE]);
         ladder_eom::rhs_jac(
-            q, qd, &u, &p, &e, &s, &g, &mut dr_dq, &mut dr_dqd, &mut dr_dp, &mut dr_du, &mut dr_de,
+            q,
+            qd,
+            &u,
+            &p,
+            &e,
+            &s,
+            &g,
+            &mut dr_dq,
+            &mut dr_dqd,
+            &mut dr_dp,
+            &mut dr_du,
+            &mut dr_de,
         );
         let mut y = [0.0; NY];
         ladder_eom::outputs(q, qd, &p, &e, &s, &g, &mut y);
         let (mut dy_dq, mut dy_dqd) = ([0.0; NY * NQ], [0.0; NY * NQ]);
         let (mut dy_dp, mut dy_de) = ([0.0; NY * NP], [0.0; NY * NE]);
         ladder_eom::outputs_jac(
-            q, qd, &p, &e, &s, &g, &mut dy_dq, &mut dy_dqd, &mut dy_dp, &mut dy_de,
+            q,
+            qd,
+            &p,
+            &e,
+            &s,
+            &g,
+            &mut dy_dq,
+            &mut dy_dqd,
+            &mut dy_dp,
+            &mut dy_de,
         );
         let mut tv = [0.0; 2];
         ladder_eom::energy(q, qd, &p, &e, &s, &g, &mut tv);
 
         let lu = DMatrix::from_column_slice(NQ, NQ, &m).lu();
-        let qdd = lu.solve(&DVector::from_column_slice(&r)).expect("M singular");
+        let qdd = lu
+            .solve(&DVector::from_column_slice(&r))
+            .expect("M singular");
         let xdot: Vec<f64> = qd.iter().chain(qdd.iter()).copied().collect();
-        let dqdd_dp = lu.solve(&DMatrix::from_column_slice(NQ, NP, &dr_dp)).unwrap();
+        let dqdd_dp = lu
+            .solve(&DMatrix::from_column_slice(NQ, NP, &dr_dp))
+            .unwrap();
         let mut dxdot_dp = DMatrix::<f64>::zeros(NX, NP);
         dxdot_dp.view_mut((NQ, 0), (NQ, NP)).copy_from(&dqdd_dp);
 
@@ -130,6 +165,9 @@ fn conformance_states() {
         }
     }
     for (n, w) in names.iter().zip(worst) {
-        println!("conformance {n:9}: largest relative error {w:.3e} over {} states", states.len());
+        println!(
+            "conformance {n:9}: largest relative error {w:.3e} over {} states",
+            states.len()
+        );
     }
 }

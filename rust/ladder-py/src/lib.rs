@@ -4,7 +4,7 @@
 use ladder_core::batch::{static_path_batch, with_workers};
 use ladder_core::load::{LadderLoad, Pose};
 use ladder_core::model::{Model, VecQ, VecX};
-use ladder_core::statics::{static_path as core_static_path, StaticOptions};
+use ladder_core::statics::{output_sensitivity, static_path as core_static_path, StaticOptions};
 use ladder_core::{LadderError, Vehicle};
 use ladder_eom::{NE, NP, NQ, NY};
 use numpy::ndarray::{Array1, Array2, Array3};
@@ -391,6 +391,64 @@ fn static_path_batch_y<'py>(
     Ok((y.into_pyarray(py), ok.into_pyarray(py), msgs))
 }
 
+type SensitivityArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray2<bool>>,
+);
+
+/// Static path with output sensitivities: y (n, 16), dy/dp (n, 16, 10), dy/de (n, 16, 20),
+/// contact (n, 4). Derivatives are total (through the equilibrium), flags held.
+#[pyfunction]
+#[pyo3(signature = (vehicle, loads, p=None, e=None))]
+fn static_path_sensitivity<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    loads: PyReadonlyArray2<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<SensitivityArrays<'py>> {
+    let loads = rows::<3>(&loads, "loads")?;
+    let model = model_of(vehicle, p, e)?;
+    let result = without_gil(py, || {
+        let path = core_static_path(&model, &loads, &StaticOptions::default())?;
+        let sens = path
+            .iter()
+            .zip(&loads)
+            .map(|(eq, u)| output_sensitivity(&model, eq, u))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok::<_, ladder_core::statics::StaticFailure>((path, sens))
+    })
+    .map_err(|f| sim_err(f.msg))?;
+    let (path, sens) = result;
+    let n = path.len();
+    let mut y = Array2::<f64>::zeros((n, NY));
+    let mut dp = Array3::<f64>::zeros((n, NY, NP));
+    let mut de = Array3::<f64>::zeros((n, NY, NE));
+    let mut c = Array2::<bool>::from_elem((n, 4), false);
+    for i in 0..n {
+        for r in 0..NY {
+            y[[i, r]] = path[i].y[r];
+            for k in 0..NP {
+                dp[[i, r, k]] = sens[i].dy_dp[(r, k)];
+            }
+            for k in 0..NE {
+                de[[i, r, k]] = sens[i].dy_de[(r, k)];
+            }
+        }
+        for k in 0..4 {
+            c[[i, k]] = path[i].contact[k];
+        }
+    }
+    Ok((
+        y.into_pyarray(py),
+        dp.into_pyarray(py),
+        de.into_pyarray(py),
+        c.into_pyarray(py),
+    ))
+}
+
 /// Everything the model gives at one state: M, xdot, y, dy/dp, dxdot/dp, T, V (conformance).
 #[pyfunction]
 #[pyo3(signature = (vehicle, x, u, contact, p=None, e=None))]
@@ -454,5 +512,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(static_path, m)?)?;
     m.add_function(wrap_pyfunction!(static_path_batch_y, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_state, m)?)?;
+    m.add_function(wrap_pyfunction!(static_path_sensitivity, m)?)?;
     Ok(())
 }
