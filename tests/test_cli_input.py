@@ -371,3 +371,44 @@ def test_replay_clean_sweep_with_true_stiffness_is_within_noise(tmp_path, shared
     for key in SENSOR_CHANNELS:
         ratio = result["rms_residual"][key] / result["noise"][key]
         assert ratio < 1.5, (key, ratio, result["rms_residual"][key])
+
+
+_PROGRESS_DEMO = """
+import argparse, sys, time
+import numpy as np
+from ladder_fast.cli import Context
+ctx = Context("demo", argparse.Namespace(quiet=QUIET), np.random.default_rng(), 1, sys.stdout, 0.0)
+with ctx.progress(total=2, desc="demo", unit="step") as bar:
+    bar.stage("waiting")
+    time.sleep(1.6)  # one long blocking step, like a call into the core
+    bar.update(2)
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
+@pytest.mark.parametrize("quiet", [False, True])
+def test_progress_bar_only_on_a_terminal_and_not_quiet(tmp_path, quiet):
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    env = dict(os.environ, PYTHONPATH=str(PACKAGE_PARENT))
+    code = _PROGRESS_DEMO.replace("QUIET", str(quiet))
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=slave, env=env, cwd=tmp_path)
+    os.close(slave)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    assert proc.wait(timeout=60) == 0
+    os.close(master)
+    shown = "demo:" in out.decode(errors="replace")
+    assert shown == (not quiet), out

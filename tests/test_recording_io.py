@@ -473,3 +473,71 @@ def test_every_shared_recording_reads(shared_recording_path):
     assert np.allclose(np.diff(rec.t), rec.sensors.incl_period)
     assert np.isnan(rec.ladder_strain).all() == (rec.test != "impulse")
     assert len(INCL_CHANNELS) == 8
+
+
+def test_dotted_names_keep_their_stem(tmp_path):
+    rec = read_recording(bundled_recording(SOURCE))
+    csv_path, json_path = write_recording(rec, tmp_path / "run.v2.csv.gz")
+    assert json_path == tmp_path / "run.v2.json"
+    back = read_recording(json_path)
+    assert back.name == "run.v2" and back.sidecar_path == json_path
+
+
+# ---------------------------------------------------------------------------------------------
+# Vehicle files and bundled data
+
+
+def test_vehicle_search_order(tmp_path):
+    from ladder_fast.vehicles import VehicleNotFoundError, bundled_vehicle, find_vehicle
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    rec = runs / "r.json"
+    # Nothing beside the recording: the bundled vehicle.
+    assert find_vehicle(name="alpha", recording_path=rec) == bundled_vehicle("alpha")
+    # ../vehicles/ beats the bundled one, the recording's own folder beats both.
+    (tmp_path / "vehicles").mkdir()
+    (tmp_path / "vehicles" / "alpha.toml").write_text("x")
+    assert find_vehicle(name="alpha", recording_path=rec) == tmp_path / "vehicles" / "alpha.toml"
+    (runs / "alpha.toml").write_text("x")
+    assert find_vehicle(name="alpha", recording_path=rec) == runs / "alpha.toml"
+    # --vehicle wins, as a path or as a name.
+    other = tmp_path / "other.toml"
+    other.write_text("x")
+    assert find_vehicle(other, name="alpha", recording_path=rec) == other
+    assert find_vehicle("alpha") == bundled_vehicle("alpha")
+    with pytest.raises(VehicleNotFoundError) as info:
+        find_vehicle(name="beta", recording_path=rec, source="r.json key 'vehicle'")
+    message = str(info.value)
+    assert "'beta'" in message and "r.json key 'vehicle'" in message
+    assert (
+        str(runs / "beta.toml") in message and str(tmp_path / "vehicles" / "beta.toml") in message
+    )
+    with pytest.raises(VehicleNotFoundError, match="plain name"):
+        find_vehicle(name="../alpha", recording_path=rec)
+    with pytest.raises(VehicleNotFoundError, match="no such file"):
+        find_vehicle(tmp_path / "missing.toml")
+
+
+def test_bundled_data():
+    from ladder_fast.vehicles import bundled_vehicle, list_bundled_vehicles
+
+    assert list_bundled() == ["alpha_impulse_mode", "alpha_liftoff_p120", "alpha_sweep_clean"]
+    assert list_bundled_vehicles() == ["alpha"]
+    for name in list_bundled():
+        path = bundled_recording(name)
+        assert path.name == f"{name}.csv.gz" and read_recording(path).vehicle == "alpha"
+    assert bundled_vehicle("alpha").read_text().startswith('# Vehicle "alpha"')
+    with pytest.raises(ValueError, match="alpha_sweep_clean"):
+        bundled_recording("nope")
+
+
+def test_bundled_files_equal_the_shared_ones(shared_dir):
+    from ladder_fast.vehicles import bundled_vehicle
+
+    assert (
+        bundled_vehicle("alpha").read_bytes() == (shared_dir / "vehicles/alpha.toml").read_bytes()
+    )
+    for name in list_bundled():
+        path = bundled_recording(name)
+        assert path.read_bytes() == (shared_dir / "recordings" / path.name).read_bytes()

@@ -8,6 +8,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -83,21 +84,59 @@ class Context:
         """A line of the human summary (stdout; stderr when --json - takes stdout)."""
         print(text, file=self.summary)
 
-    def progress(self, total: int | None = None, desc: str = "", unit: str = "it"):
-        """A tqdm bar on stderr, shown only for work over about a second, on a terminal and
-        without --quiet (a disabled bar otherwise; use as a context manager, call update())."""
+    def progress(self, total: int | None = None, desc: str = "", unit: str = "it") -> _Progress:
+        """A progress bar on stderr for work over about a second, only on a terminal and without
+        --quiet. Use as a context manager; `update()` per step, `stage(text)` to say what runs."""
         from tqdm import tqdm
 
         enabled = not self.args.quiet and sys.stderr.isatty()
-        return tqdm(
+        bar = tqdm(
             total=total,
             desc=desc,
             unit=unit,
             file=sys.stderr,
             disable=not enabled,
-            delay=1.0,
+            delay=_PROGRESS_DELAY,
             leave=False,
         )
+        return _Progress(bar, enabled)
+
+
+_PROGRESS_DELAY = 1.0  # s: shorter work shows no bar
+
+
+class _Progress:
+    """A tqdm bar that keeps its clock running while one long call (the Rust core) blocks."""
+
+    def __init__(self, bar: Any, enabled: bool) -> None:
+        self.bar = bar
+        self._enabled = enabled
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._start = time.monotonic()
+
+    def __enter__(self) -> _Progress:
+        if self._enabled:
+            self._thread = threading.Thread(target=self._tick, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        self.bar.close()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(0.5):
+            if time.monotonic() - self._start >= _PROGRESS_DELAY:
+                self.bar.refresh()
+
+    def update(self, n: int = 1) -> None:
+        self.bar.update(n)
+
+    def stage(self, text: str) -> None:
+        self.bar.set_postfix_str(text, refresh=False)
 
 
 @dataclass(frozen=True)
@@ -213,8 +252,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
-        # The reader of stdout went away (e.g. `| head`): not an error worth a message.
-        sys.stderr.close()
+        # The reader of stdout went away (e.g. `| head`): not worth a message. Point stdout at
+        # devnull so the interpreter's final flush does not complain either.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
         return EXIT_OK
     except NativeModuleMissing as exc:
         return _fail(exc, EXIT_INTERNAL)
@@ -641,10 +682,12 @@ def _run_simulate(ctx: Context) -> dict:
     _check_writable_file(out_path, "--out")
 
     with ctx.progress(total=4, desc=f"simulate {name}", unit="step") as bar:
+        bar.stage("loading the vehicle")
         sim = import_sim()
         vehicle = load_vehicle(sim, vehicle_path)
         p = params_vector(vehicle, overrides)
         bar.update()
+        bar.stage(f"{mode} simulation")
         if rec is not None:
             t = rec.t
             poses = np.asarray(sim.poses_from_recording(rec), dtype=np.float64)
@@ -666,6 +709,7 @@ def _run_simulate(ctx: Context) -> dict:
                 y = np.column_stack([np.interp(t, t_res, y[:, i]) for i in range(y.shape[1])])
             events = _normalise_events(result.events)
         bar.update()
+        bar.stage("writing outputs")
         write_outputs_csv(out_path, t, y)
         rms = noise = None
         if rec is not None:
@@ -673,6 +717,7 @@ def _run_simulate(ctx: Context) -> dict:
             rms = rms_by_channel(residuals(rec, y, sensors))
             noise = noise_by_channel(sensors)
         bar.update()
+        bar.stage("plotting")
         plots: list[Path] = []
         if args.plots:
             from .plots import plot_channels

@@ -43,7 +43,9 @@ def plot_channels(
     simulated = np.asarray(simulated, dtype=np.float64)
     written = []
     for suffix, group_title, channels, scale, unit in CHANNEL_GROUPS:
-        fig = Figure(figsize=(10, 6.5), layout="constrained")
+        fig = Figure(figsize=(10, 6.5))
+        # A fixed layout: constrained layout costs several extra draws per figure.
+        fig.subplots_adjust(left=0.08, right=0.98, bottom=0.09, top=0.9, hspace=0.3, wspace=0.22)
         FigureCanvasAgg(fig)
         axes = fig.subplots(2, 2, sharex=True).ravel()
         for ax, channel in zip(axes, channels, strict=True):

@@ -333,7 +333,10 @@ class Recording:
 
     @property
     def sidecar_path(self) -> Path | None:
-        return None if self.path is None else _stem_path(self.path).with_suffix(".json")
+        if self.path is None:
+            return None
+        stem = _stem_path(Path(self.path))
+        return stem.with_name(stem.name + ".json")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -2,6 +2,8 @@
 
 pub mod batch;
 pub mod error;
+pub mod events;
+pub mod integrator;
 pub mod load;
 pub mod model;
 pub mod statics;

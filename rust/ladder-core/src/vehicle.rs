@@ -781,7 +781,8 @@ mod tests {
             (a.replace("length_max = 32.0", "length_max = 10.0"), "ladder.length_max", "must be >= length_min"),
             (a.replace("incl_period = 0.02", "incl_period = 0"), "sensors.incl_period", "must be > 0, got 0"),
             (a.replace("name = \"alpha\"", "name = 7"), "name", "must be a string, got an integer"),
-            (a.replace("[[outrigger]]", "[outrigger_x]"), "outrigger", "is missing"),
+            (a.replace("[[wheel]]", "[[wheels]]"), "wheel", "is missing"),
+            (a.replace("[damping]", "[damping_x]").replace("\n[chassis]", "damping = 3\n[chassis]"), "damping", "must be a table, got an integer"),
         ];
         for (text, key, msg) in &table {
             match Vehicle::from_toml_str(text, "alpha.toml") {

@@ -157,7 +157,7 @@ def literal(x: float) -> str:
     return r if ("." in r or "e" in r or "n" in r) else r + ".0"
 
 
-CHUNK = 2000  # statements per Rust function: rustfmt overflows its stack on ~20k, LLVM slows down
+CHUNK = 8000  # statements per Rust function: rustfmt overflows its stack on ~20k, LLVM slows down
 SIZES = {"q": "NQ", "qd": "NQ", "a": "NQ", "u": "NU", "p": "NP", "e": "NE", "s": "NS", "g": "NG"}
 
 

@@ -60,3 +60,61 @@ pub fn geometry_vector(v: &VehicleData) -> [f64; NG] {
     g[D_WF] = v.d_wf;
     g
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle_data::{BodyData, OutriggerData, WheelData};
+
+    #[test]
+    fn one_hot_weights_and_offsets() {
+        let b0 = BodyData {
+            mass: 1.0,
+            com: [0.1, 0.2, 0.3],
+            inertia: [[2.0, 0.0, 0.0]; 3],
+        };
+        let o = OutriggerData {
+            body: 3,
+            sigma: -1.0,
+            pivot: [1.0, 2.0, 3.0],
+            length: 2.3,
+            beta0: 0.5,
+            mass: 320.0,
+            com_along: 1.0,
+        };
+        let w = WheelData {
+            body: 4,
+            rear: false,
+            point: [4.0, 5.0, 6.0],
+            preload: 7.0,
+        };
+        let v = VehicleData {
+            lengths: [1.0, 2.0, 3.0, 4.0],
+            h: 0.35,
+            bodies: [b0.clone(), b0.clone(), b0.clone(), b0],
+            outriggers: [o.clone(), o.clone(), o.clone(), o],
+            wheels: [w.clone(), w.clone(), w.clone(), w],
+            d_l: 1.0,
+            d_g: 2.0,
+            d_wr: 3.0,
+            d_wf: 4.0,
+        };
+        let g = geometry_vector(&v);
+        assert_eq!(NG, D_WF + 1);
+        assert_eq!(
+            g[outrigger(2, OUT_BODY_WEIGHT)..outrigger(2, OUT_BODY_WEIGHT) + 4],
+            [0.0, 0.0, 1.0, 0.0]
+        );
+        assert_eq!(
+            g[wheel(1, WHEEL_BODY_WEIGHT)..wheel(1, WHEEL_BODY_WEIGHT) + 4],
+            [0.0, 0.0, 0.0, 1.0]
+        );
+        assert_eq!(g[wheel(3, WHEEL_REAR)], 0.0);
+        assert_eq!(g[wheel(3, WHEEL_PRELOAD)], 7.0);
+        assert_eq!(g[body(3, BODY_COM) + 2], 0.3);
+        assert_eq!(g[outrigger(3, OUT_COM_ALONG)], 1.0);
+        assert_eq!(g[H], 0.35);
+        assert_eq!(g[LENGTHS + 3], 4.0);
+        assert_eq!([g[D_L], g[D_G], g[D_WR], g[D_WF]], [1.0, 2.0, 3.0, 4.0]);
+    }
+}

@@ -15,12 +15,6 @@ pub fn mass_matrix(q: &[f64], g: &[f64], m_out: &mut [f64]) {
     let g = arr::<NG>(g);
     let m_out = arr_mut::<169>(m_out);
     let mut w = [0.0_f64; 239];
-    mass_matrix_0(&mut w, q, g, m_out);
-    mass_matrix_1(&mut w, g, m_out);
-}
-
-#[inline(never)]
-fn mass_matrix_0(w: &mut [f64; 239], q: &[f64; NQ], g: &[f64; NG], m_out: &mut [f64; 169]) {
     w[0] = g[67];
     w[1] = g[66];
     w[2] = q[0];
@@ -2021,10 +2015,6 @@ fn mass_matrix_0(w: &mut [f64; 239], q: &[f64; NQ], g: &[f64; NG], m_out: &mut [
     w[47] = w[47] + w[118];
     w[114] = w[114] + w[47];
     w[47] = w[171] * w[171];
-}
-
-#[inline(never)]
-fn mass_matrix_1(w: &mut [f64; 239], g: &[f64; NG], m_out: &mut [f64; 169]) {
     w[118] = w[173] * w[173];
     w[47] = w[47] + w[118];
     w[118] = w[174] * w[174];

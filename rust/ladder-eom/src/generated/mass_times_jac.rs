@@ -18,12 +18,7 @@ pub fn mass_times_jac(q: &[f64], a: &[f64], g: &[f64], out: &mut [f64]) {
     out.fill(0.0);
     let mut w = [0.0_f64; 859];
     mass_times_jac_0(&mut w, q, a, g, out);
-    mass_times_jac_1(&mut w, q, a, g, out);
-    mass_times_jac_2(&mut w, g, out);
-    mass_times_jac_3(&mut w, g, out);
-    mass_times_jac_4(&mut w, g, out);
-    mass_times_jac_5(&mut w, g, out);
-    mass_times_jac_6(&mut w, g, out);
+    mass_times_jac_1(&mut w, g, out);
 }
 
 #[inline(never)]
@@ -2034,16 +2029,6 @@ fn mass_times_jac_0(
     w[185] = w[185] + w[225];
     w[185] = w[125] * w[185];
     w[185] = w[67] * w[185];
-}
-
-#[inline(never)]
-fn mass_times_jac_1(
-    w: &mut [f64; 859],
-    q: &[f64; NQ],
-    a: &[f64; NQ],
-    g: &[f64; NG],
-    out: &mut [f64; 169],
-) {
     w[124] = w[124] + w[185];
     w[185] = w[165] * w[192];
     w[225] = w[193] * w[136];
@@ -4044,10 +4029,6 @@ fn mass_times_jac_1(
     w[420] = w[420] + w[389];
     w[389] = w[431] * w[361];
     w[409] = w[432] * w[300];
-}
-
-#[inline(never)]
-fn mass_times_jac_2(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[389] = w[389] - w[409];
     w[428] = w[428] + w[389];
     w[420] = w[420] + w[428];
@@ -6048,10 +6029,6 @@ fn mass_times_jac_2(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[669] = w[669] + w[691];
     w[670] = w[79] * w[670];
     w[670] = w[125] * w[670];
-}
-
-#[inline(never)]
-fn mass_times_jac_3(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[691] = w[23] * w[670];
     w[669] = w[669] - w[691];
     out[80] = w[669];
@@ -8055,7 +8032,7 @@ fn mass_times_jac_3(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
 }
 
 #[inline(never)]
-fn mass_times_jac_4(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
+fn mass_times_jac_1(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[833] = g[51];
     w[833] = w[833] * w[22];
     w[837] = g[53];
@@ -10056,10 +10033,6 @@ fn mass_times_jac_4(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[596] = w[376] * w[581];
     w[597] = w[597] - w[596];
     w[583] = w[583] + w[597];
-}
-
-#[inline(never)]
-fn mass_times_jac_5(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[303] = w[303] + w[583];
     w[303] = w[32] * w[303];
     w[327] = w[327] + w[303];
@@ -12060,10 +12033,6 @@ fn mass_times_jac_5(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[27] = w[27] * w[82];
     w[4] = w[40] * w[4];
     w[27] = w[27] + w[4];
-}
-
-#[inline(never)]
-fn mass_times_jac_6(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[27] = w[1] * w[27];
     w[5] = w[5] - w[27];
     w[5] = w[102] * w[5];

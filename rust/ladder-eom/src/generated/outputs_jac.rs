@@ -37,23 +37,6 @@ pub fn outputs_jac(
     let dy_de = arr_mut::<320>(dy_de);
     dy_de.fill(0.0);
     let mut w = [0.0_f64; 174];
-    outputs_jac_0(&mut w, q, qd, p, e, s, g, dy_dq, dy_dqd, dy_dp);
-    outputs_jac_1(&mut w, dy_dp, dy_de);
-}
-
-#[inline(never)]
-fn outputs_jac_0(
-    w: &mut [f64; 174],
-    q: &[f64; NQ],
-    qd: &[f64; NQ],
-    p: &[f64; NP],
-    e: &[f64; NE],
-    s: &[f64; NS],
-    g: &[f64; NG],
-    dy_dq: &mut [f64; 208],
-    dy_dqd: &mut [f64; 208],
-    dy_dp: &mut [f64; 160],
-) {
     w[0] = s[0];
     w[1] = p[1];
     w[2] = e[8];
@@ -2054,10 +2037,6 @@ fn outputs_jac_0(
     w[78] = -w[78];
     dy_dp[148] = w[78];
     w[82] = w[116] * w[82];
-}
-
-#[inline(never)]
-fn outputs_jac_1(w: &mut [f64; 174], dy_dp: &mut [f64; 160], dy_de: &mut [f64; 320]) {
     w[82] = -w[82];
     dy_dp[149] = w[82];
     w[113] = w[129] * w[113];

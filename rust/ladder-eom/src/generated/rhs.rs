@@ -29,23 +29,6 @@ pub fn rhs(
     let g = arr::<NG>(g);
     let r_out = arr_mut::<13>(r_out);
     let mut w = [0.0_f64; 383];
-    rhs_0(&mut w, q, qd, u, p, e, s, g, r_out);
-    rhs_1(&mut w, u, p, e, g, r_out);
-    rhs_2(&mut w, r_out);
-}
-
-#[inline(never)]
-fn rhs_0(
-    w: &mut [f64; 383],
-    q: &[f64; NQ],
-    qd: &[f64; NQ],
-    u: &[f64; NU],
-    p: &[f64; NP],
-    e: &[f64; NE],
-    s: &[f64; NS],
-    g: &[f64; NG],
-    r_out: &mut [f64; 13],
-) {
     w[0] = g[66];
     w[1] = q[0];
     w[2] = w[0] + w[1];
@@ -2046,17 +2029,6 @@ fn rhs_0(
     w[379] = w[379] + w[380];
     w[380] = w[356] * w[76];
     w[379] = w[379] + w[380];
-}
-
-#[inline(never)]
-fn rhs_1(
-    w: &mut [f64; 383],
-    u: &[f64; NU],
-    p: &[f64; NP],
-    e: &[f64; NE],
-    g: &[f64; NG],
-    r_out: &mut [f64; 13],
-) {
     w[380] = w[330] * w[8];
     w[381] = w[352] * w[11];
     w[380] = w[380] + w[381];
@@ -4057,10 +4029,6 @@ fn rhs_1(
     r_out[11] = w[60];
     w[60] = u[0];
     w[18] = w[62] * w[18];
-}
-
-#[inline(never)]
-fn rhs_2(w: &mut [f64; 383], r_out: &mut [f64; 13]) {
     w[140] = w[163] * w[140];
     w[18] = w[18] + w[140];
     w[203] = w[226] * w[203];

@@ -42,18 +42,9 @@ pub fn rhs_jac(
     let dr_de = arr_mut::<260>(dr_de);
     dr_de.fill(0.0);
     let mut w = [0.0_f64; 1274];
-    rhs_jac_0(&mut w, q, qd, p, e, s, g, dr_dq);
-    rhs_jac_1(&mut w, u, p, e, g, dr_dq);
-    rhs_jac_2(&mut w, g, dr_dq);
-    rhs_jac_3(&mut w, p, g, dr_dq);
-    rhs_jac_4(&mut w, p, g, dr_dq);
-    rhs_jac_5(&mut w, g, dr_dq);
-    rhs_jac_6(&mut w, p, g, dr_dq);
-    rhs_jac_7(&mut w, g, dr_dq, dr_dqd);
-    rhs_jac_8(&mut w, g, dr_dqd);
-    rhs_jac_9(&mut w, g, dr_dqd);
-    rhs_jac_10(&mut w, dr_dqd);
-    rhs_jac_11(&mut w, dr_dqd, dr_dp, dr_du, dr_de);
+    rhs_jac_0(&mut w, q, qd, u, p, e, s, g, dr_dq);
+    rhs_jac_1(&mut w, p, g, dr_dq, dr_dqd);
+    rhs_jac_2(&mut w, g, dr_dqd, dr_dp, dr_du, dr_de);
 }
 
 #[inline(never)]
@@ -61,6 +52,7 @@ fn rhs_jac_0(
     w: &mut [f64; 1274],
     q: &[f64; NQ],
     qd: &[f64; NQ],
+    u: &[f64; NU],
     p: &[f64; NP],
     e: &[f64; NE],
     s: &[f64; NS],
@@ -2067,17 +2059,6 @@ fn rhs_jac_0(
     w[459] = w[349] * w[404];
     w[440] = w[440] - w[459];
     w[460] = w[327] * w[440];
-}
-
-#[inline(never)]
-fn rhs_jac_1(
-    w: &mut [f64; 1274],
-    u: &[f64; NU],
-    p: &[f64; NP],
-    e: &[f64; NE],
-    g: &[f64; NG],
-    dr_dq: &mut [f64; 169],
-) {
     w[461] = w[343] * w[404];
     w[462] = w[349] * w[461];
     w[463] = w[414] * w[462];
@@ -4078,10 +4059,6 @@ fn rhs_jac_1(
     w[875] = w[199] * w[536];
     w[526] = w[526] + w[875];
     w[875] = w[323] * w[552];
-}
-
-#[inline(never)]
-fn rhs_jac_2(w: &mut [f64; 1274], g: &[f64; NG], dr_dq: &mut [f64; 169]) {
     w[526] = w[526] + w[875];
     w[875] = w[446] * w[577];
     w[526] = w[526] + w[875];
@@ -6082,10 +6059,6 @@ fn rhs_jac_2(w: &mut [f64; 1274], g: &[f64; NG], dr_dq: &mut [f64; 169]) {
     w[1024] = w[1024] + w[1079];
     w[1079] = w[670] * w[1034];
     w[1024] = w[1024] + w[1079];
-}
-
-#[inline(never)]
-fn rhs_jac_3(w: &mut [f64; 1274], p: &[f64; NP], g: &[f64; NG], dr_dq: &mut [f64; 169]) {
     w[1079] = w[50] * w[1031];
     w[816] = w[52] * w[1027];
     w[1079] = w[1079] + w[816];
@@ -8089,7 +8062,13 @@ fn rhs_jac_3(w: &mut [f64; 1274], p: &[f64; NP], g: &[f64; NG], dr_dq: &mut [f64
 }
 
 #[inline(never)]
-fn rhs_jac_4(w: &mut [f64; 1274], p: &[f64; NP], g: &[f64; NG], dr_dq: &mut [f64; 169]) {
+fn rhs_jac_1(
+    w: &mut [f64; 1274],
+    p: &[f64; NP],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+) {
     w[1099] = w[310] * w[1121];
     w[1107] = w[304] * w[1099];
     w[499] = w[499] + w[1107];
@@ -10090,10 +10069,6 @@ fn rhs_jac_4(w: &mut [f64; 1274], p: &[f64; NP], g: &[f64; NG], dr_dq: &mut [f64
     w[1245] = w[84] * w[701];
     w[1247] = g[113];
     w[1245] = w[1245] - w[1247];
-}
-
-#[inline(never)]
-fn rhs_jac_5(w: &mut [f64; 1274], g: &[f64; NG], dr_dq: &mut [f64; 169]) {
     w[1247] = w[84] * w[661];
     w[1245] = w[1245] + w[1247];
     w[1247] = w[700] * w[1245];
@@ -12094,10 +12069,6 @@ fn rhs_jac_5(w: &mut [f64; 1274], g: &[f64; NG], dr_dq: &mut [f64; 169]) {
     w[1081] = w[361] * w[1081];
     w[1051] = w[1051] - w[1081];
     w[1081] = w[771] * w[315];
-}
-
-#[inline(never)]
-fn rhs_jac_6(w: &mut [f64; 1274], p: &[f64; NP], g: &[f64; NG], dr_dq: &mut [f64; 169]) {
     w[1081] = w[1081] - w[368];
     w[368] = w[612] * w[1081];
     w[1022] = w[619] * w[368];
@@ -14098,10 +14069,6 @@ fn rhs_jac_6(w: &mut [f64; 1274], p: &[f64; NP], g: &[f64; NG], dr_dq: &mut [f64
     w[1252] = w[307] * w[260];
     w[1198] = w[1198] - w[1252];
     w[1198] = w[237] * w[1198];
-}
-
-#[inline(never)]
-fn rhs_jac_7(w: &mut [f64; 1274], g: &[f64; NG], dr_dq: &mut [f64; 169], dr_dqd: &mut [f64; 169]) {
     w[940] = w[940] + w[1198];
     w[1198] = w[956] * w[759];
     w[1252] = w[958] * w[245];
@@ -16105,7 +16072,14 @@ fn rhs_jac_7(w: &mut [f64; 1274], g: &[f64; NG], dr_dq: &mut [f64; 169], dr_dqd:
 }
 
 #[inline(never)]
-fn rhs_jac_8(w: &mut [f64; 1274], g: &[f64; NG], dr_dqd: &mut [f64; 169]) {
+fn rhs_jac_2(
+    w: &mut [f64; 1274],
+    g: &[f64; NG],
+    dr_dqd: &mut [f64; 169],
+    dr_dp: &mut [f64; 130],
+    dr_du: &mut [f64; 39],
+    dr_de: &mut [f64; 260],
+) {
     w[782] = w[815] * w[475];
     w[477] = w[477] - w[782];
     w[870] = w[870] + w[477];
@@ -18106,10 +18080,6 @@ fn rhs_jac_8(w: &mut [f64; 1274], g: &[f64; NG], dr_dqd: &mut [f64; 169]) {
     w[128] = w[989] * w[385];
     w[827] = w[827] - w[128];
     w[1159] = w[1159] + w[827];
-}
-
-#[inline(never)]
-fn rhs_jac_9(w: &mut [f64; 1274], g: &[f64; NG], dr_dqd: &mut [f64; 169]) {
     w[836] = w[770] * w[836];
     w[827] = w[991] * w[356];
     w[836] = w[836] - w[827];
@@ -20110,10 +20080,6 @@ fn rhs_jac_9(w: &mut [f64; 1274], g: &[f64; NG], dr_dqd: &mut [f64; 169]) {
     w[791] = w[235] * w[959];
     w[783] = w[783] + w[791];
     w[1039] = w[1039] - w[783];
-}
-
-#[inline(never)]
-fn rhs_jac_10(w: &mut [f64; 1274], dr_dqd: &mut [f64; 169]) {
     w[1015] = w[1015] + w[1039];
     w[1039] = w[317] * w[1071];
     w[783] = w[421] * w[409];
@@ -22114,16 +22080,6 @@ fn rhs_jac_10(w: &mut [f64; 1274], dr_dqd: &mut [f64; 169]) {
     w[580] = w[580] * w[730];
     w[573] = w[573] + w[580];
     w[174] = w[174] + w[573];
-}
-
-#[inline(never)]
-fn rhs_jac_11(
-    w: &mut [f64; 1274],
-    dr_dqd: &mut [f64; 169],
-    dr_dp: &mut [f64; 130],
-    dr_du: &mut [f64; 39],
-    dr_de: &mut [f64; 260],
-) {
     w[594] = w[594] * w[750];
     w[881] = w[881] * w[589];
     w[594] = w[594] - w[881];

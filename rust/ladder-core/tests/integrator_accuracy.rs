@@ -1,0 +1,325 @@
+//! Accuracy and order of the Rosenbrock integrator against analytic solutions.
+
+use ladder_core::integrator::{solve, Method, OdeSystem, Options, State};
+use nalgebra::{SMatrix, SVector};
+
+/// x' = A x + b(t) with constant A (analytic Jacobian), optional forcing.
+struct Linear<const N: usize> {
+    a: SMatrix<f64, N, N>,
+    forcing: fn(f64) -> (SVector<f64, N>, SVector<f64, N>),
+}
+
+impl<const N: usize> OdeSystem<N> for Linear<N> {
+    type Mode = ();
+    fn rhs(&self, t: f64, x: &SVector<f64, N>, _: ()) -> SVector<f64, N> {
+        self.a * x + (self.forcing)(t).0
+    }
+    fn jacobian(
+        &self,
+        t: f64,
+        _: &SVector<f64, N>,
+        _: (),
+    ) -> (SMatrix<f64, N, N>, SVector<f64, N>) {
+        (self.a, (self.forcing)(t).1)
+    }
+}
+
+fn no_forcing<const N: usize>(_: f64) -> (SVector<f64, N>, SVector<f64, N>) {
+    (SVector::zeros(), SVector::zeros())
+}
+
+/// Fixed step h: tolerances so loose that nothing is rejected, h_init = h_max = h.
+fn fixed<const N: usize>(method: Method, h: f64) -> Options<N> {
+    let mut o = Options::new(1e10, 1e10).with_method(method);
+    o.h_init = Some(h);
+    o.h_max = h;
+    o
+}
+
+#[test]
+fn stiff_linear_eigenvalues_1_and_1e5() {
+    // A = P diag(-1, -1e5) P^-1 with a non-orthogonal P: the modes are coupled in x.
+    let p = SMatrix::<f64, 2, 2>::new(1.0, 1.0, 0.0, 1.0);
+    let pinv = p.try_inverse().unwrap();
+    let a = p * SMatrix::<f64, 2, 2>::from_diagonal(&SVector::<f64, 2>::new(-1.0, -1e5)) * pinv;
+    let sys = Linear {
+        a,
+        forcing: no_forcing::<2>,
+    };
+    let x0 = SVector::<f64, 2>::new(1.0, 1.0);
+    let exact = |t: f64| {
+        p * SVector::<f64, 2>::new((-t).exp(), (-1e5 * t).exp()).component_mul(&(pinv * x0))
+    };
+    let t_out: Vec<f64> = (0..=100).map(|k| k as f64 * 0.1).collect();
+    for method in [Method::Rodas5P, Method::Rodas4] {
+        let opts = Options::new(1e-8, 1e-10).with_method(method);
+        let sol = solve(
+            &sys,
+            &opts,
+            State {
+                t: 0.0,
+                x: x0,
+                mode: (),
+            },
+            10.0,
+            &t_out,
+        )
+        .unwrap();
+        let mut worst: f64 = 0.0;
+        for (t, x) in sol.t.iter().zip(&sol.x) {
+            worst = worst.max((x - exact(*t)).abs().max());
+        }
+        println!("{method:?}: max err {worst:.2e}, {:?}", sol.stats);
+        assert!(worst < 1e-7, "{method:?} error {worst}");
+        // Stiffness must not limit the step: ~1e5 explicit steps would be needed.
+        assert!(
+            sol.stats.steps < 400,
+            "{method:?} took {} steps",
+            sol.stats.steps
+        );
+    }
+}
+
+#[test]
+fn prothero_robinson_nonautonomous_stiff() {
+    // y' = lambda (y - sin t) + cos t, y(0) = 0: y = sin t; exercises df/dt.
+    fn forcing(t: f64) -> (SVector<f64, 1>, SVector<f64, 1>) {
+        let l = -1e5;
+        (
+            SVector::<f64, 1>::new(-l * t.sin() + t.cos()),
+            SVector::<f64, 1>::new(-l * t.cos() - t.sin()),
+        )
+    }
+    let sys = Linear {
+        a: SMatrix::<f64, 1, 1>::new(-1e5),
+        forcing,
+    };
+    let t_out: Vec<f64> = (0..=200).map(|k| k as f64 * 0.05).collect();
+    let start = State {
+        t: 0.0,
+        x: SVector::zeros(),
+        mode: (),
+    };
+    let mut steps = Vec::new();
+    for method in [Method::Rodas5P, Method::Rodas4] {
+        let runs: &[(f64, bool)] = match method {
+            Method::Rodas5P => &[
+                (1e-6, false),
+                (1e-8, false),
+                (1e-10, false),
+                (1e-6, true),
+                (1e-8, true),
+            ],
+            Method::Rodas4 => &[(1e-6, false), (1e-8, false), (1e-10, false)],
+        };
+        for &(rtol, dc) in runs {
+            let mut opts = Options::new(rtol, 1e-2 * rtol).with_method(method);
+            opts.dense_error_control = dc;
+            let sol = solve(&sys, &opts, start, 10.0, &t_out).unwrap();
+            let dense = sol
+                .t
+                .iter()
+                .zip(&sol.x)
+                .map(|(t, x)| (x[0] - t.sin()).abs())
+                .fold(0.0, f64::max);
+            let end = (sol.last.x[0] - 10f64.sin()).abs();
+            println!(
+                "{method:?} rtol {rtol:.0e} dense control {dc}: error at step end {end:.2e}, max on dense output \
+                 {dense:.2e}, {} steps",
+                sol.stats.steps
+            );
+            // Step ends are accurate to the tolerance; the dense output is a 4th-order (Rodas5P)
+            // or 3rd-order (Rodas4) interpolant that the error estimate does not control, so
+            // it is looser where the stiff problem lets the steps grow large.
+            assert!(end < 10.0 * rtol, "{method:?}: end error {end}");
+            if method == Method::Rodas5P {
+                assert!(dense < 1e3 * rtol, "{method:?}: dense error {dense}");
+                steps.push(sol.stats.steps);
+            }
+        }
+    }
+    // The quasi-static regime (stiff components following a slow input) must not shrink the
+    // steps of the default method: far from the 1e5 * 10 explicit-stability limit.
+    assert!(steps[2] < 1000, "{steps:?}");
+}
+
+/// Nonlinear, non-autonomous, non-stiff test for the classical order:
+/// y1' = y2, y2' = (1 - y1^2) y2 - y1 + 0.5 cos(1.3 t) (forced Van der Pol, mu = 1).
+struct ForcedVdp;
+impl OdeSystem<2> for ForcedVdp {
+    type Mode = ();
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, _: ()) -> SVector<f64, 2> {
+        SVector::<f64, 2>::new(
+            x[1],
+            (1.0 - x[0] * x[0]) * x[1] - x[0] + 0.5 * (1.3 * t).cos(),
+        )
+    }
+    fn jacobian(
+        &self,
+        t: f64,
+        x: &SVector<f64, 2>,
+        _: (),
+    ) -> (SMatrix<f64, 2, 2>, SVector<f64, 2>) {
+        (
+            SMatrix::<f64, 2, 2>::new(0.0, 1.0, -2.0 * x[0] * x[1] - 1.0, 1.0 - x[0] * x[0]),
+            SVector::<f64, 2>::new(0.0, -0.65 * (1.3 * t).sin()),
+        )
+    }
+}
+
+#[test]
+fn classical_order_fixed_steps() {
+    let x0 = SVector::<f64, 2>::new(2.0, 0.0);
+    let t_end = 2.0;
+    let reference = solve(
+        &ForcedVdp,
+        &Options::new(1e-14, 1e-14),
+        State {
+            t: 0.0,
+            x: x0,
+            mode: (),
+        },
+        t_end,
+        &[t_end],
+    )
+    .unwrap()
+    .x[0];
+    for (method, order) in [(Method::Rodas5P, 5.0), (Method::Rodas4, 4.0)] {
+        let errs: Vec<f64> = [0.05, 0.025, 0.0125]
+            .iter()
+            .map(|&h| {
+                let s = solve(
+                    &ForcedVdp,
+                    &fixed(method, h),
+                    State {
+                        t: 0.0,
+                        x: x0,
+                        mode: (),
+                    },
+                    t_end,
+                    &[t_end],
+                )
+                .unwrap();
+                (s.x[0] - reference).norm()
+            })
+            .collect();
+        let p1 = (errs[0] / errs[1]).log2();
+        let p2 = (errs[1] / errs[2]).log2();
+        println!("{method:?}: errors {errs:?}, observed orders {p1:.2} {p2:.2}");
+        assert!(p2 > order - 0.4, "{method:?}: observed order {p2}");
+    }
+}
+
+/// x'' + 2 zeta w x' + w^2 x = 0 as a first-order system.
+fn oscillator(w: f64, zeta: f64) -> Linear<2> {
+    Linear {
+        a: SMatrix::<f64, 2, 2>::new(0.0, 1.0, -w * w, -2.0 * zeta * w),
+        forcing: no_forcing::<2>,
+    }
+}
+
+#[test]
+fn damped_oscillator_matches_analytic_solution() {
+    // 2 Hz, 5 % damping, 20 s: the chassis-mode regime of the impulse test.
+    let (w, zeta): (f64, f64) = (2.0 * std::f64::consts::PI * 2.0, 0.05);
+    let wd = w * (1.0 - zeta * zeta).sqrt();
+    let exact = |t: f64| {
+        let e = (-zeta * w * t).exp();
+        let c = zeta * w / wd;
+        let x = e * ((wd * t).cos() + c * (wd * t).sin());
+        let v = -e * (w * w / wd) * (wd * t).sin();
+        SVector::<f64, 2>::new(x, v)
+    };
+    let sys = oscillator(w, zeta);
+    let t_out: Vec<f64> = (0..=2000).map(|k| k as f64 * 0.01).collect();
+    let start = State {
+        t: 0.0,
+        x: SVector::<f64, 2>::new(1.0, 0.0),
+        mode: (),
+    };
+    let mut last = f64::INFINITY;
+    for rtol in [1e-5, 1e-7, 1e-9] {
+        let mut opts = Options::new(rtol, rtol);
+        opts.dense_error_control = true;
+        let sol = solve(&sys, &opts, start, 20.0, &t_out).unwrap();
+        let err = sol
+            .t
+            .iter()
+            .zip(&sol.x)
+            .map(|(t, x)| (x - exact(*t)).abs().max())
+            .fold(0.0, f64::max);
+        println!(
+            "rtol {rtol:.0e}: max error on 2001 dense outputs {err:.2e}, {} steps",
+            sol.stats.steps
+        );
+        assert!(err < 100.0 * rtol, "rtol {rtol}: {err}");
+        // Tolerance proportionality: 100x tighter tolerance, markedly smaller error.
+        assert!(err < 0.1 * last);
+        last = err;
+    }
+}
+
+#[test]
+fn energy_conserved_without_damping() {
+    // Undamped 5 Hz oscillator over 100 periods, and a two-mass chain with a stiff
+    // 1e8 N/m spring (92 Hz) under a soft one: no numerical dissipation at tight tolerance.
+    let w = 2.0 * std::f64::consts::PI * 5.0;
+    let sys = oscillator(w, 0.0);
+    let energy = |x: &SVector<f64, 2>| 0.5 * (x[1] * x[1] + w * w * x[0] * x[0]);
+    let start = State {
+        t: 0.0,
+        x: SVector::<f64, 2>::new(1e-3, 0.0),
+        mode: (),
+    };
+    let sol = solve(&sys, &Options::new(1e-8, 1e-12), start, 20.0, &[20.0]).unwrap();
+    let drift = (energy(&sol.x[0]) / energy(&start.x) - 1.0).abs();
+    println!(
+        "oscillator: relative energy drift {drift:.2e} over 100 periods, {} steps",
+        sol.stats.steps
+    );
+    assert!(drift < 1e-7, "{drift}");
+
+    let (m1, m2, k1, k2) = (300.0, 3000.0, 1e8, 3e6);
+    let a = SMatrix::<f64, 4, 4>::from_row_slice(&[
+        0.0,
+        0.0,
+        1.0,
+        0.0, //
+        0.0,
+        0.0,
+        0.0,
+        1.0, //
+        -k1 / m1,
+        k1 / m1,
+        0.0,
+        0.0, //
+        k1 / m2,
+        -(k1 + k2) / m2,
+        0.0,
+        0.0,
+    ]);
+    let chain = Linear {
+        a,
+        forcing: no_forcing::<4>,
+    };
+    let e2 = |x: &SVector<f64, 4>| {
+        0.5 * (m1 * x[2] * x[2] + m2 * x[3] * x[3] + k1 * (x[0] - x[1]).powi(2) + k2 * x[1] * x[1])
+    };
+    let start = State {
+        t: 0.0,
+        x: SVector::<f64, 4>::new(1e-5, 0.0, 0.0, 0.0),
+        mode: (),
+    };
+    let t_out: Vec<f64> = (1..=20).map(|k| k as f64 * 0.1).collect();
+    let sol = solve(&chain, &Options::new(1e-8, 1e-14), start, 2.0, &t_out).unwrap();
+    let worst = sol
+        .x
+        .iter()
+        .map(|x| (e2(x) / e2(&start.x) - 1.0).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "stiff chain: max relative energy drift {worst:.2e} over 2 s, {} steps",
+        sol.stats.steps
+    );
+    assert!(worst < 1e-6, "{worst}");
+}
