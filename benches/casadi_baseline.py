@@ -1,4 +1,4 @@
-"""CasADi baseline: the identification sweep by CVODES/IDAS as a CasADi user writes it (MX, if_else)."""
+"""CasADi baseline: the sweep by CVODES/IDAS as a CasADi user writes it (MX, if_else switch)."""
 
 from __future__ import annotations
 
@@ -14,9 +14,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import casadi as ca  # noqa: E402
-import numpy as np  # noqa: E402
-
 import common as cm  # noqa: E402
+import numpy as np  # noqa: E402
 
 
 def build_dae(vehicle: Any, sym_name: str = "MX") -> tuple[dict[str, Any], ca.Function]:
@@ -109,7 +108,8 @@ def summarize(vehicle: Any, run: dict[str, Any], spacing_deg: float) -> dict[str
     out = {k: v for k, v in run.items() if k not in ("t", "y")}
     out["full_sweep"] = run["t_end_s"] >= cm.T_END - 1e-9
     out["static_check"] = chk
-    out["y_at_5deg"] = {"t": t5.tolist(), "y": y[_rows_at(t, t5)].tolist()}
+    if out["full_sweep"]:
+        out["y_at_5deg"] = {"t": t5.tolist(), "y": y[_rows_at(t, t5)].tolist()}
     return out
 
 
@@ -118,10 +118,15 @@ def extrapolate(portion: dict[str, Any], sx_full: dict | None, sx_part: dict | N
     full sweep and of the same portion exists) scaled by the SX full / portion wall-time ratio,
     which carries the uneven difficulty along the sweep (lift-offs) over to the MX run."""
     if portion["full_sweep"]:
-        return {"estimate_s": portion["wall_s"], "method": "measured (full sweep)"}
+        return {
+            "estimate_s": portion["wall_s"],
+            "cpu_estimate_s": portion["cpu_s"],
+            "method": "measured (full sweep)",
+        }
     linear = portion["wall_s"] * cm.T_END / portion["t_end_s"]
     out: dict[str, Any] = {
         "estimate_s": linear,
+        "cpu_estimate_s": portion["cpu_s"] * cm.T_END / portion["t_end_s"],
         "method": f"linear extrapolation of {portion['t_end_s']:g} s simulated time to 360 s",
         "linear_s": linear,
     }
@@ -138,7 +143,7 @@ def extrapolate(portion: dict[str, Any], sx_full: dict | None, sx_part: dict | N
 def run_all(
     vehicle: Any,
     mx_portion: float = 30.0,
-    idas_portion: float = 10.0,
+    idas_portion: float = 30.0,
     sx_full: bool = True,
     spacing_deg: float = 15.0,
     log: Any = print,
@@ -186,7 +191,7 @@ def run_all(
             part = runs.get(f"cvodes_sx_{t_part:g}s")
             headline[key] = extrapolate(runs[key], sxf, part if part and "wall_s" in part else None)
     if sxf:
-        headline["cvodes_sx"] = {"estimate_s": sxf["wall_s"], "method": "measured (full sweep)"}
+        headline["cvodes_sx"] = extrapolate(sxf, None, None)
     return {"runs": runs, "estimates": headline}
 
 
@@ -224,8 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--idas-portion",
         type=float,
-        default=10.0,
-        help="simulated seconds of the IDAS MX run (0 = full sweep; default 10)",
+        default=30.0,
+        help="simulated seconds of the IDAS MX run (0 = full sweep; default 30)",
     )
     ap.add_argument(
         "--no-sx", action="store_true", help="skip the SX runs (full sweep, ~1 min) and the checks"
@@ -238,6 +243,8 @@ def main(argv: list[str] | None = None) -> int:
 
     info = cm.machine_info()
     print(cm.machine_line(info))
+    if cm.busy_warning(info):
+        print(cm.busy_warning(info))
     vehicle = sim.load_vehicle(cm.VEHICLE_PATH)
     res = run_all(vehicle, args.mx_portion, args.idas_portion, not args.no_sx)
     res["machine"] = info

@@ -1,4 +1,4 @@
-"""Shared set-up of the sweep benchmarks: vehicle, sweep definition, CasADi model, timing, results."""
+"""Shared set-up of the sweep benchmarks: vehicle, sweep, CasADi model, timing and results."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import json
 import math
 import os
 import platform
+import re
 import statistics
 import sys
 import time
@@ -156,7 +157,7 @@ def compare_to_static(vehicle: Any, t: np.ndarray, y: np.ndarray) -> dict[str, A
         "worst_pct": float(dev.max()),
         "worst_force": FORCE_NAMES[int(np.argmax(dev.max(axis=0)))],
         "worst_time_s": float(t[int(np.argmax(dev.max(axis=1)))]),
-        "force_range_N": {n: float(r) for n, r in zip(FORCE_NAMES, ref["force_range"])},
+        "force_range_N": dict(zip(FORCE_NAMES, map(float, ref["force_range"]), strict=True)),
     }
 
 
@@ -187,17 +188,29 @@ def median_time(
     `min_total` seconds have passed (at most max_repeats), after one untimed warm-up call."""
     fn()
     times: list[float] = []
+    cpus: list[float] = []
     start = time.perf_counter()
-    while len(times) < repeats or (time.perf_counter() - start < min_total and len(times) < max_repeats):
-        t0 = time.perf_counter()
+    while len(times) < repeats or (
+        time.perf_counter() - start < min_total and len(times) < max_repeats
+    ):
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
     return {
         "median_s": statistics.median(times),
+        "median_cpu_s": statistics.median(cpus),
         "min_s": min(times),
         "max_s": max(times),
         "repeats": len(times),
     }
+
+
+def nproc() -> int:
+    """Cores this process may run on (what `nproc` prints)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 def cpu_model() -> str:
@@ -214,7 +227,7 @@ def cpu_model() -> str:
 def machine_info() -> dict[str, Any]:
     """nproc, CPU model, load average and the versions that matter for the figures."""
     info: dict[str, Any] = {
-        "nproc": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "nproc": nproc(),
         "cpu": cpu_model(),
         "platform": platform.platform(),
         "python": platform.python_version(),
@@ -230,6 +243,17 @@ def machine_info() -> dict[str, Any]:
     return info
 
 
+def busy_warning(info: dict[str, Any]) -> str | None:
+    """A warning when other work loads the machine (wall times then come out inflated)."""
+    load = info.get("loadavg_1min")
+    if load is not None and load > 0.5 * info["nproc"]:
+        return (
+            f"WARNING: load average {load:.2f} on {info['nproc']} cores before the run: other "
+            "processes share the cores, wall times will be inflated (compare the cpu times)"
+        )
+    return None
+
+
 def machine_line(info: dict[str, Any]) -> str:
     """One line describing the machine."""
     return (
@@ -243,8 +267,17 @@ def save_result(name: str, data: dict[str, Any], path: Path | None = None) -> Pa
     """Write data as benches/results/<name>.json (or to path)."""
     out = path or RESULTS / f"{name}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+    text = json.dumps(data, indent=2, default=_json_default)
+    out.write_text(_INNER_LIST.sub(_collapse, text) + "\n")
     return out
+
+
+# an innermost JSON list of numbers (no nested brackets), spread over lines by indent=2
+_INNER_LIST = re.compile(r"\[\s*(-?[0-9][^\[\]{}\"]*?)\s*\]", re.S)
+
+
+def _collapse(m: re.Match[str]) -> str:
+    return "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]"
 
 
 def load_result(name: str) -> dict[str, Any] | None:

@@ -1,4 +1,4 @@
-"""scipy baseline: the identification sweep by solve_ivp Radau/BDF on CasADi SX functions of model.py."""
+"""scipy baseline: the sweep by solve_ivp Radau/BDF on CasADi SX functions built by model.py."""
 
 from __future__ import annotations
 
@@ -13,11 +13,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import casadi as ca  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.integrate import solve_ivp  # noqa: E402
-
 import casadi_baseline as cb  # noqa: E402
 import common as cm  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
 
 
 def build_functions(vehicle: Any) -> tuple[ca.Function, ca.Function, ca.Function]:
@@ -38,7 +37,7 @@ def run_method(
     x0: np.ndarray | None = None,
     fns: tuple[ca.Function, ca.Function, ca.Function] | None = None,
 ) -> dict[str, Any]:
-    """solve_ivp(method) over [0, t_end] with outputs every 0.1 s (t_eval); wall time of the call."""
+    """solve_ivp(method) over [0, t_end], outputs every 0.1 s (t_eval); wall time of the call."""
     x0 = cb.initial_state(vehicle) if x0 is None else x0
     t0 = time.perf_counter()
     f, jac, y_fn = fns or build_functions(vehicle)
@@ -81,8 +80,8 @@ def run_method(
 
 def run_all(
     vehicle: Any,
-    radau_portion: float = 10.0,
-    bdf_portion: float = 10.0,
+    radau_portion: float = 0.0,
+    bdf_portion: float = 30.0,
     spacing_deg: float = 5.0,
     log: Any = print,
 ) -> dict[str, Any]:
@@ -103,18 +102,13 @@ def run_all(
         s = cb.summarize(vehicle, r, spacing_deg)
         runs[method] = s
         log(
-            f"    wall {r['wall_s']:.2f} s (cpu {r['cpu_s']:.2f} s; {r['wall_per_sim_s']:.3f} s per "
-            f"simulated s), nfev {s['stats']['nfev']}, njev {s['stats']['njev']}, "
+            f"    wall {r['wall_s']:.2f} s (cpu {r['cpu_s']:.2f} s; "
+            f"{r['wall_per_sim_s']:.3f} s per simulated s), nfev {s['stats']['nfev']}, "
+            f"njev {s['stats']['njev']}, "
             f"nlu {s['stats']['nlu']}; worst force vs Rust static "
             f"{s['static_check']['worst_pct']:.3f} % of range"
         )
-        if s["full_sweep"]:
-            estimates[method] = {"estimate_s": r["wall_s"], "method": "measured (full sweep)"}
-        else:
-            estimates[method] = {
-                "estimate_s": r["wall_s"] * cm.T_END / t_end,
-                "method": f"linear extrapolation of {t_end:g} s simulated time to 360 s",
-            }
+        estimates[method] = cb.extrapolate(s, None, None)
     return {"runs": runs, "estimates": estimates}
 
 
@@ -138,14 +132,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--radau-portion",
         type=float,
-        default=10.0,
-        help="simulated seconds for Radau (0 = the full 360 s sweep; default 10)",
+        default=0.0,
+        help="simulated seconds for Radau (0 = the full 360 s sweep, ~40 s; the default)",
     )
     ap.add_argument(
         "--bdf-portion",
         type=float,
-        default=10.0,
-        help="simulated seconds for BDF (0 = the full 360 s sweep; default 10)",
+        default=30.0,
+        help="simulated seconds for BDF (0 = the full 360 s sweep, ~6 min; default 30)",
     )
     ap.add_argument("--json", type=Path, help="also write the results to this file")
     ap.add_argument("--no-save", action="store_true", help="do not update benches/results/")
@@ -155,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
 
     info = cm.machine_info()
     print(cm.machine_line(info))
+    if cm.busy_warning(info):
+        print(cm.busy_warning(info))
     vehicle = sim.load_vehicle(cm.VEHICLE_PATH)
     res = run_all(vehicle, args.radau_portion, args.bdf_portion)
     res["machine"] = info

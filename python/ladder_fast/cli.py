@@ -806,3 +806,6 @@ register(
         run=_run_simulate,
     )
 )
+
+# Subcommands that live in their own modules register themselves on import.
+from . import commands_identify  # noqa: E402, F401  (identify, sensitivity)

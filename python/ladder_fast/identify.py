@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import differential_evolution, least_squares, minimize
+from scipy.optimize import differential_evolution, minimize
+from scipy.stats import norm
 
 from . import sim
 from .preprocess import (
@@ -156,18 +156,19 @@ class Problem:
         self.normalise = normalise
         self.estimate_offsets = estimate_offsets
         self.sweeps: list[_Sweep] = []
+        self.notes: list[str] = []
         total = 0
         approximations = []
         for rec in recordings:
             if rec.vehicle != vehicle.name:
-                warnings.warn(
+                self.notes.append(
                     f"{rec.name}: recorded on vehicle {rec.vehicle!r}, identified with "
-                    f"{vehicle.name!r}",
-                    stacklevel=2,
+                    f"{vehicle.name!r}"
                 )
             sensors = rec.sensors.with_vehicle_noise(vehicle.sensors)
             sigma = noise_levels(sensors)
             approx = approximate_sweep(rec, order=order, grid_step_deg=grid_step_deg, noise=sigma)
+            self.notes += [f"{rec.name}: {note}" for note in approx.notes]
             approximations.append((rec, approx, sigma))
             total += int(approx.n_samples.sum())
         for rec, approx, sigma in approximations:
@@ -319,7 +320,9 @@ class IdentificationResult:
     """What `identify` found.
 
     p: all 10 parameters (identified and fixed) by name; ci95: {name: (low, high)} for the
-    identified ones, from the Fisher information of the samples at the optimum; fixed: names
+    identified ones, from the Fisher information of the samples at the optimum, simultaneous
+    (Bonferroni, z_interval) unless interval="marginal"; ci95_marginal: each on its own
+    (z = 1.96); fixed: names
     held fixed; mae: per channel, the paper's mean absolute error of the fit (N, rad); cost:
     the grid cost J (eqs. 29-30) at p; runs: one dict per stage {name, method, params
     ({name: value at its end}), evaluations (parameter sets simulated), wall_s, cost}.
@@ -331,6 +334,9 @@ class IdentificationResult:
 
     p: dict[str, float]
     ci95: dict[str, tuple[float, float]]
+    ci95_marginal: dict[str, tuple[float, float]]
+    interval: str
+    z_interval: float
     fixed: list[str]
     mae: dict[str, float]
     cost: float
@@ -359,6 +365,9 @@ class IdentificationResult:
             "method": self.method,
             "p": dict(self.p),
             "ci95": {k: [lo, hi] for k, (lo, hi) in self.ci95.items()},
+            "ci95_marginal": {k: [lo, hi] for k, (lo, hi) in self.ci95_marginal.items()},
+            "interval": self.interval,
+            "z_interval": self.z_interval,
             "fixed": list(self.fixed),
             "mae": dict(self.mae),
             "cost": self.cost,
@@ -475,7 +484,7 @@ def _run_de(
         recombination=0.7,
         init="latinhypercube",
         polish=False,
-        seed=seed,
+        rng=seed,
         callback=callback,
     )
     p = space.p_sets(res.x)[0]
@@ -556,86 +565,80 @@ def _refine(
     progress: ProgressCallback | None,
     run: bool = True,
 ) -> _Refined:
-    """Gauss-Newton (scipy least_squares, trust region) on the samples themselves with the
-    exact sensitivities: the maximum-likelihood estimate for the sensor noise model.
+    """Gauss-Newton (Levenberg-Marquardt damped, bounds by projection) on the samples
+    themselves with the exact sensitivities: the maximum-likelihood estimate for the sensor
+    noise model, and the Jacobian of the Fisher information at the optimum.
 
-    The grid cost compares against the periodic approximations, whose truncation error near the
-    lift-off kinks biases p by several standard deviations; this stage removes that bias, and
-    gives the Jacobian of the Fisher information at the optimum. With run=False only the
-    Jacobian at p0 is computed."""
+    Why: the grid cost compares with the periodic approximations, whose truncation error near
+    the lift-off kinks biases p by several standard deviations (and Run 2 keeps Run 1's kL,
+    found with the FEM kT, kB). It stops when every step is below 1 % of the parameter's
+    standard deviation, typically after 2-3 solves. With run=False only the Jacobian at p0."""
     started, evals0 = time.perf_counter(), problem.evaluations
     n_p = len(space.names)
     n_rec = len(problem.sweeps)
     with_off = problem.estimate_offsets
     sig_incl = np.array([s.sigma[problem._incl] for s in problem.sweeps])  # (n_rec, 8)
     off_jac = problem.offset_jacobian() if with_off else None
-    cache: dict = {}
 
     def unpack(z: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         p = space.p_sets(z[:n_p])[0]
         off = (z[n_p:].reshape(n_rec, 8) * sig_incl) if with_off else None
         return p, off
 
-    def evaluate(z: np.ndarray) -> np.ndarray:
-        key = z.tobytes()
-        if key not in cache:
-            p, off = unpack(z)
-            r, jac, ys = problem.sample_residuals(p, off, jacobian=True)
-            jac = jac[:, space.idx]
-            if with_off:
-                jac = np.hstack([jac, off_jac])
-            cache.clear()
-            cache[key] = (r, jac, ys)
-        return cache[key][0]
+    def evaluate(z: np.ndarray):
+        p, off = unpack(z)
+        r, jac, ys = problem.sample_residuals(p, off, jacobian=True)
+        jac = jac[:, space.idx]
+        if with_off:
+            jac = np.hstack([jac, off_jac])
+        return r, jac, ys
 
-    def jacobian(z: np.ndarray) -> np.ndarray:
-        evaluate(z)
-        return cache[z.tobytes()][1]
-
-    z0 = space.x_of(p0)
+    z = space.x_of(p0)
     lower, upper = space.lower.copy(), space.upper.copy()
     if with_off:
         o0 = np.zeros(8 * n_rec) if offsets0 is None else (offsets0 / sig_incl).ravel()
-        z0 = np.r_[z0, o0]
+        z = np.r_[z, o0]
         lower = np.r_[lower, np.full(8 * n_rec, -np.inf)]
         upper = np.r_[upper, np.full(8 * n_rec, np.inf)]
-    # keep strictly inside for the trust-region reflective method
-    span = upper - lower
-    eps = np.where(np.isfinite(span), 1e-9 * span, 0.0)
-    z0 = np.clip(z0, lower + eps, upper - eps)
-    if run:
-        iteration = [0]
-
-        def fun(z: np.ndarray) -> np.ndarray:
-            r = evaluate(z)
-            iteration[0] += 1
-            if progress is not None:
-                progress("refine", iteration[0], max_iterations, float(r @ r / len(r)))
-            return r
-
-        res = least_squares(
-            fun,
-            z0,
-            jac=jacobian,
-            bounds=(lower, upper),
-            method="trf",
-            x_scale=1.0,
-            ftol=1e-12,
-            xtol=1e-10,
-            gtol=1e-12,
-            max_nfev=max_iterations,
-        )
-        z = res.x
-    else:
-        z = z0
-    r = evaluate(z)
-    _, jac, ys = cache[z.tobytes()]
+    r, jac, ys = evaluate(z)
+    cost = float(r @ r)
+    iterations = 0
+    while run and iterations < max_iterations:
+        iterations += 1
+        if progress is not None:
+            progress("refine", iterations, max_iterations, cost / len(r))
+        fim = jac.T @ jac
+        grad = jac.T @ r
+        # active set: a parameter on a bound that the descent direction pushes outward stays
+        free = ~(((z <= lower) & (grad > 0)) | ((z >= upper) & (grad < 0)))
+        if not free.any():
+            break
+        f_free = fim[np.ix_(free, free)]
+        sd = np.sqrt(np.maximum(np.diag(np.linalg.pinv(f_free)), 1e-300))
+        lam = 0.0
+        accepted = False
+        while lam <= 1e4:
+            step = np.zeros_like(z)
+            damped = f_free + lam * np.diag(np.diag(f_free))
+            step[free] = -np.linalg.lstsq(damped, grad[free], rcond=None)[0]
+            z_new = np.clip(z + step, lower, upper)
+            if np.all(np.abs(z_new - z)[free] < 0.01 * sd):
+                break  # converged: the step is far inside the statistical uncertainty
+            r_new, jac_new, ys_new = evaluate(z_new)
+            cost_new = float(r_new @ r_new)
+            if cost_new <= cost:
+                z, r, jac, ys, cost = z_new, r_new, jac_new, ys_new, cost_new
+                accepted = True
+                break
+            lam = max(10.0 * lam, 1e-2)
+        if not accepted:
+            break
     p, off = unpack(z)
     record = None
     if run:
         record = _run_record(
             "refine",
-            "gauss-newton (least_squares trf, samples)",
+            "gauss-newton on the samples (exact sensitivities)",
             space,
             p,
             problem.evaluations - evals0,
@@ -643,6 +646,7 @@ def _refine(
             float(problem.grid_cost(p[None, :])[0]),
         )
         problem.evaluations -= 1  # the cost shown is bookkeeping, not part of the search
+        record["iterations"] = iterations
     return _Refined(p=p, offsets=off, jac=jac, residual=r, ys=ys, record=record)
 
 
@@ -675,12 +679,13 @@ def identify(
     normalise: str = "noise",
     popsize: int = 10,
     maxiter: int | None = None,
-    de_tol: float = 1e-3,
+    de_tol: float = 1e-2,
     nm_maxfev: int | None = None,
     nm_xatol: float = 1e-4,
     nm_fatol: float = 1e-6,
     on_bound: str = "error",
     fixed: Mapping[str, float] | None = None,
+    interval: str = "simultaneous",
 ) -> IdentificationResult:
     """Identify the stiffness p from quasi-static sweep recordings.
 
@@ -695,9 +700,14 @@ def identify(
     Uncertainty: the Fisher information F = J^T J of the samples at the optimum (J = d r/d ln p
     with r the residuals in noise units, from `sim.static_sensitivity`); cov(ln p) = F^-1 for
     the identified parameters (with the offsets, when estimated, as nuisance parameters);
-    ci95 = p exp(+-1.96 std). bounds: {name: [low, high]} (default 0.2x..5x nominal); an
-    optimum pinned at a bound raises IdentificationError (on_bound="warn": a warning in the
-    result instead). fixed: values for parameters held fixed (default: the vehicle file's).
+    ci95 = p exp(+-z std) with, by default (interval="simultaneous"), z = the Bonferroni
+    quantile 1 - 0.025/n for the n identified parameters (2.77 for 9): the intervals then hold
+    for all parameters at once with >= 95 %. Marginal intervals (z = 1.96, each parameter on
+    its own) are in `ci95_marginal`; with 9 parameters all nine cover the truth together only
+    about 0.95^9 = 63 % of the time (measured on synthetic sweeps: 10 of 16).
+    bounds: {name: [low, high]} (default 0.2x..5x nominal); an optimum pinned at a bound
+    raises IdentificationError (on_bound="warn": a warning in the result instead).
+    fixed: values for parameters held fixed (default: the vehicle file's).
     estimate_offsets: a constant offset per inclinometer channel and recording is estimated
     with p (off by default so that real sensor offsets stay visible to the diagnosis).
     seed: differential evolution's seed (reproducible). progress(run, iteration, total, cost)
@@ -709,6 +719,10 @@ def identify(
         recordings = [recordings]
     if method not in METHODS:
         raise IdentificationError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if interval not in ("simultaneous", "marginal"):
+        raise IdentificationError(
+            f"interval must be 'simultaneous' or 'marginal', got {interval!r}"
+        )
     if on_bound not in ("error", "warn"):
         raise IdentificationError(f"on_bound must be 'error' or 'warn', got {on_bound!r}")
     try:
@@ -730,7 +744,7 @@ def identify(
         if name not in PARAM_NAMES:
             raise IdentificationError(f"fixed: unknown parameter {name!r}")
         base[PARAM_NAMES.index(name)] = float(value)
-    notes: list[str] = []
+    notes: list[str] = list(problem.notes)
     runs: list[dict] = []
 
     if method == "two-run":
@@ -810,10 +824,16 @@ def identify(
     cov = cov_all[:n_p, :n_p]
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     p_dict = dict(zip(PARAM_NAMES, p_final.tolist(), strict=True))
-    ci95 = {
-        name: (p_dict[name] * math.exp(-_Z95 * std[j]), p_dict[name] * math.exp(_Z95 * std[j]))
-        for j, name in enumerate(identified)
-    }
+    z_joint = float(norm.ppf(1.0 - 0.025 / n_p))  # Bonferroni over the identified parameters
+
+    def intervals(z: float) -> dict[str, tuple[float, float]]:
+        return {
+            name: (p_dict[name] * math.exp(-z * std[j]), p_dict[name] * math.exp(z * std[j]))
+            for j, name in enumerate(identified)
+        }
+
+    ci95_marginal = intervals(_Z95)
+    ci95 = intervals(z_joint) if interval == "simultaneous" else ci95_marginal
     n_res = len(refined.residual)
     chi2 = float(refined.residual @ refined.residual / max(n_res - fim.shape[0], 1))
     if chi2 > 2.0:
@@ -830,6 +850,9 @@ def identify(
     return IdentificationResult(
         p=p_dict,
         ci95=ci95,
+        ci95_marginal=ci95_marginal,
+        interval=interval,
+        z_interval=z_joint if interval == "simultaneous" else _Z95,
         fixed=[n for n in PARAM_NAMES if n not in identified],
         mae=problem.mae(refined.ys, refined.offsets),
         cost=cost,

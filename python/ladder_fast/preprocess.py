@@ -36,7 +36,7 @@ DEFAULT_ORDER = 16
 #: The automatic order is never below this: fewer samples are "too few samples".
 MIN_ORDER = 4
 #: Default step of the theta grid on which the approximations are evaluated (deg).
-DEFAULT_GRID_STEP_DEG = 5.0
+DEFAULT_GRID_STEP_DEG = 10.0
 #: A direction of a sweep must sample theta with no gap larger than this (deg).
 MAX_GAP_DEG = 10.0
 #: A channel needs at least this many samples per Fourier coefficient in each direction.
@@ -93,29 +93,45 @@ def _fit_with_floor(
 ) -> _FloorFit:
     """Fit F = a c so that max(floor, F) matches y (the outrigger scales' plate-weight floor).
 
-    Samples on the floor carry no information about F except that F <= floor there, so they
-    take part only where F rises above the floor (then they pull F down); samples clearly above
-    the floor (y > floor + margin) always take part. This is Gauss-Newton on the piecewise
-    linear residual max(floor, F) - y, iterated until the set of active samples is stable: a
-    plain fit of all samples would pull F up to the plate weight and bias it near lift-off.
+    A sample clearly above the floor (y > floor + margin) says F = y; any other sample says
+    only that F <= y there (on the floor the series is free to go below the plate weight). So
+    the objective is sum_loaded (F - y)^2 + sum_rest max(F - y, 0)^2 (+ the faint penalty):
+    convex, minimised by semismooth Newton (least squares on the loaded samples and the rest
+    where F exceeds y, with a backtracking line search) in a few iterations. A plain fit of all
+    samples would pull F up to the plate weight and bias it near lift-off.
     """
     loaded = y > floor + margin
     if loaded.sum() < a.shape[1]:
         raise PreprocessError("too few loaded samples")
+
+    def objective(c: np.ndarray) -> float:
+        r = a @ c - y
+        r = np.where(loaded, r, np.maximum(r, 0.0))
+        return float(r @ r + penalty @ (c * c))
+
     c = _ridge_lstsq(a[loaded], y[loaded], penalty)
+    value = objective(c)
     active = loaded.copy()
-    best = (math.inf, c, active)
-    for iteration in range(1, 51):
-        f = a @ c
-        cost = float(np.sum((np.maximum(floor, f) - y) ** 2))
-        if cost < best[0]:
-            best = (cost, c, active)
-        new_active = loaded | (f > floor)
-        if np.array_equal(new_active, active) and iteration > 1:
-            break
+    full_step = False
+    iteration = 0
+    while iteration < 100:
+        iteration += 1
+        new_active = loaded | (a @ c > y)
+        if full_step and np.array_equal(new_active, active):
+            break  # c solves the least squares of its own active set: the minimum
         active = new_active
-        c = _ridge_lstsq(a[active], y[active], penalty)
-    cost, c, _ = best
+        target = _ridge_lstsq(a[active], y[active], penalty)
+        step, t = target - c, 1.0
+        while t > 1e-6:
+            trial = c + t * step
+            trial_value = objective(trial)
+            if trial_value <= value:
+                c, value = trial, trial_value
+                break
+            t *= 0.5
+        else:
+            break  # no descent left
+        full_step = t == 1.0
     return _FloorFit(c, (a @ c) <= floor, iteration)
 
 
@@ -204,6 +220,11 @@ def _offset_vector(offsets: Mapping[str, float] | np.ndarray | None) -> np.ndarr
     return arr.copy()
 
 
+def _where(rec: Recording) -> str:
+    """The recording's file for messages (its name when built in memory)."""
+    return str(rec.path) if rec.path is not None else f"recording {rec.name!r}"
+
+
 def sweep_directions(rec: Recording) -> np.ndarray:
     """(n,) turn direction of every row: +1 theta increasing, -1 decreasing.
 
@@ -215,7 +236,7 @@ def sweep_directions(rec: Recording) -> np.ndarray:
     moving = np.abs(step) > 1e-9
     if not moving.any():
         raise PreprocessError(
-            f"{rec.name}: not a sweep: the swing angle theta does not move "
+            f"{_where(rec)}: not a sweep: the swing angle theta does not move "
             f"(it stays at {math.degrees(theta[0]):.2f} deg)"
         )
     sign = np.where(moving, np.sign(step), 0.0)
@@ -231,7 +252,7 @@ def sweep_directions(rec: Recording) -> np.ndarray:
 def _check_sweep(rec: Recording) -> None:
     if rec.test != "sweep":
         raise PreprocessError(
-            f"{rec.name}: not a sweep recording (test = {rec.test!r}); the periodic "
+            f"{_where(rec)}: not a sweep recording (test = {rec.test!r}); the periodic "
             "approximation and the identification need a sweep of the swing angle theta "
             "(constant alpha, L, payload; theta through a full turn)"
         )
@@ -241,7 +262,7 @@ def _check_sweep(rec: Recording) -> None:
         if spread > tol:
             unit = {"alpha": "rad", "L": "m", "payload": "kg"}[key]
             raise PreprocessError(
-                f"{rec.name}: not a sweep: {key} varies by {spread:.4g} {unit} (at most {tol:g} "
+                f"{_where(rec)}: not a sweep: {key} varies by {spread:.4g} {unit} (at most {tol:g} "
                 f"{unit}; a sweep holds alpha, L and payload constant)"
             )
 
@@ -274,15 +295,15 @@ def approximate_sweep(
 
     order: the Fourier order N; default the largest up to DEFAULT_ORDER (16) that gives every
     channel MIN_SAMPLES_PER_COEFFICIENT samples per coefficient, at least MIN_ORDER (4).
-    grid_step_deg: step of the theta grid (default 5 deg).
+    grid_step_deg: step of the theta grid (default 10 deg).
     fo_min: the floor (N), scalar or per outrigger (4,); default the sidecar's plate weight.
     offsets: known constant offsets per channel ({channel: value} or (16,)) subtracted from
     the readings; default none. A constant inclinometer offset cannot be told from the
     series' own constant without a model: estimate it against a simulation with
     `estimate_offsets` (or `identify(..., estimate_offsets=True)`). It is off by default on
     purpose: absorbing offsets silently would hide a real sensor offset from the diagnosis.
-    noise: (16,) noise level per channel, used only for the floor margin (default: the
-    scale resolution).
+    noise: (16,) noise level per channel, used only for the floor margin: a reading counts as
+    loaded above FO_min + resolution + 3 noise (default noise: the sensors' scale_noise).
 
     Raises PreprocessError for a recording that is not a sweep, a direction that does not
     cover a full turn (largest gap in theta over `max_gap_deg`), or a channel with fewer than
@@ -300,8 +321,13 @@ def approximate_sweep(
         np.asarray(rec.sensors.plate_weight if fo_min is None else fo_min, dtype=np.float64),
         (_N_OUT,),
     ).copy()
-    margin = 3.0 * (noise[:_N_OUT] if noise is not None else np.full(_N_OUT, 0.0))
-    margin = np.maximum(margin, rec.sensors.scale_resolution)
+    # A reading above floor + margin is surely loaded: one rounding step (a plate can read one
+    # step up with noise) plus three noise levels.
+    sd = noise[:_N_OUT] if noise is not None else np.full(_N_OUT, rec.sensors.scale_noise or 0.0)
+    margin = rec.sensors.scale_resolution + 3.0 * np.maximum(
+        sd, 0.25 * rec.sensors.scale_resolution
+    )
+
     dirs: list[int] = []
     notes: list[str] = []
     for d in (1, -1):
@@ -320,7 +346,7 @@ def approximate_sweep(
         if math.degrees(gap) > max_gap_deg:
             covered = 360.0 - math.degrees(gap)
             raise PreprocessError(
-                f"{rec.name}: the sweep does not cover a full turn: theta {_DIRECTION_NAMES[d]} "
+                f"{_where(rec)}: the sweep does not cover a full turn: theta {_DIRECTION_NAMES[d]} "
                 f"covers only {covered:.1f} deg (largest gap {math.degrees(gap):.1f} deg, from "
                 f"{math.degrees(start):.1f} to {math.degrees(end):.1f} deg; at most "
                 f"{max_gap_deg:g} deg allowed); the periodic approximation needs theta through "
@@ -329,7 +355,7 @@ def approximate_sweep(
         dirs.append(d)
     if not dirs:
         raise PreprocessError(
-            f"{rec.name}: not a sweep: theta travels less than {MIN_TRAVEL_DEG} deg"
+            f"{_where(rec)}: not a sweep: theta travels less than {MIN_TRAVEL_DEG} deg"
         )
 
     counts = np.array(
@@ -359,7 +385,7 @@ def approximate_sweep(
             n = int(have.sum())
             if n < need:
                 raise PreprocessError(
-                    f"{rec.name}: too few samples in channel {channel}: {n} with theta "
+                    f"{_where(rec)}: too few samples in channel {channel}: {n} with theta "
                     f"{_DIRECTION_NAMES[d]}, the Fourier series of order {order} needs at least "
                     f"{need} ({MIN_SAMPLES_PER_COEFFICIENT} per coefficient; lower the order or "
                     "record a slower sweep)"
@@ -367,7 +393,7 @@ def approximate_sweep(
             gap, start, _ = _largest_gap(theta[have])
             if math.degrees(gap) > max_gap_deg:
                 raise PreprocessError(
-                    f"{rec.name}: channel {channel} has no samples over {math.degrees(gap):.1f} "
+                    f"{_where(rec)}: channel {channel} has no samples over {math.degrees(gap):.1f} "
                     f"deg of theta {_DIRECTION_NAMES[d]} (from {math.degrees(start):.1f} deg); "
                     "the periodic approximation needs samples all round"
                 )
@@ -380,7 +406,7 @@ def approximate_sweep(
                     fit = _fit_with_floor(a, b, floor[i], margin[i], penalty)
                 except PreprocessError:
                     raise PreprocessError(
-                        f"{rec.name}: too few samples in channel {channel} above the plate "
+                        f"{_where(rec)}: too few samples in channel {channel} above the plate "
                         f"weight ({floor[i]:g} N) with theta {_DIRECTION_NAMES[d]}: the outrigger "
                         "is unloaded almost all round"
                     ) from None

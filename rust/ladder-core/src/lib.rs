@@ -6,6 +6,7 @@ pub mod events;
 pub mod integrator;
 pub mod load;
 pub mod model;
+pub mod simulate;
 pub mod statics;
 pub mod vehicle;
 

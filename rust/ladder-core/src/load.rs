@@ -73,7 +73,8 @@ impl LadderLoad {
         let (st, ct) = pose.theta.sin_cos();
         let sa = pose.alpha.sin();
         let dm_dalpha = -GRAVITY
-            * (self.mass * (self.com_at_min + self.com_per_length * (pose.length - self.length_min))
+            * (self.mass
+                * (self.com_at_min + self.com_per_length * (pose.length - self.length_min))
                 + (self.cage_mass + pose.payload) * pose.length)
             * sa;
         let c = pose.alpha.cos();
@@ -107,7 +108,8 @@ impl PoseHistory {
             ));
         }
         for (i, w) in t.windows(2).enumerate() {
-            if !(w[1] > w[0]) {
+            // Written so that a NaN time also fails.
+            if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) {
                 return Err(format!(
                     "pose history time is not strictly increasing at row {} (t = {} after {})",
                     i + 1,
@@ -176,6 +178,21 @@ impl PoseHistory {
     }
 }
 
+impl LadderLoad {
+    /// The static load model of a vehicle's `[ladder]` section.
+    pub fn from_vehicle(v: &crate::vehicle::Vehicle) -> LadderLoad {
+        let l = &v.ladder;
+        LadderLoad {
+            mass: l.mass,
+            com_at_min: l.com_at_min,
+            com_per_length: l.com_per_length,
+            cage_mass: l.cage_mass,
+            pivot_offset: l.pivot_offset,
+            length_min: l.length_min,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -222,7 +239,10 @@ mod tests {
             let ub = l.load(&Pose::from_slice(&b));
             for r in 0..3 {
                 let fd = (ua[r] - ub[r]) / (2.0 * h);
-                assert!((fd - jac[k][r]).abs() <= 1e-6 * (1.0 + fd.abs()), "k {k} r {r}");
+                assert!(
+                    (fd - jac[k][r]).abs() <= 1e-6 * (1.0 + fd.abs()),
+                    "k {k} r {r}"
+                );
             }
         }
     }
@@ -242,20 +262,5 @@ mod tests {
         let (p, d) = h.pose_at(5.0);
         assert!((p.theta - 1.0).abs() < 1e-15 && d[0] == 0.0);
         assert!(PoseHistory::new(vec![0.0, 0.0], vec![p0, p1]).is_err());
-    }
-}
-
-impl LadderLoad {
-    /// The static load model of a vehicle's `[ladder]` section.
-    pub fn from_vehicle(v: &crate::vehicle::Vehicle) -> LadderLoad {
-        let l = &v.ladder;
-        LadderLoad {
-            mass: l.mass,
-            com_at_min: l.com_at_min,
-            com_per_length: l.com_per_length,
-            cage_mass: l.cage_mass,
-            pivot_offset: l.pivot_offset,
-            length_min: l.length_min,
-        }
     }
 }

@@ -19,13 +19,13 @@ pub const PARAM_NAMES: [&str; NP] = [
 ];
 /// Names of q in order.
 pub const Q_NAMES: [&str; NQ] = [
-    "dbeta_RR", "dbeta_RL", "dbeta_FR", "dbeta_FL", "phi1", "phi2", "phi3", "phi4", "psi1",
-    "psi2", "psi3", "psi4", "z1",
+    "dbeta_RR", "dbeta_RL", "dbeta_FR", "dbeta_FL", "phi1", "phi2", "phi3", "phi4", "psi1", "psi2",
+    "psi3", "psi4", "z1",
 ];
 /// Names of y in order.
 pub const Y_NAMES: [&str; NY] = [
-    "FO_RR", "FO_RL", "FO_FR", "FO_FL", "FW_RR", "FW_RL", "FW_FR", "FW_FL", "phi1", "phi2",
-    "phi3", "phi4", "psi1", "psi2", "psi3", "psi4",
+    "FO_RR", "FO_RL", "FO_FR", "FO_FL", "FW_RR", "FW_RL", "FW_FR", "FW_FL", "phi1", "phi2", "phi3",
+    "phi4", "psi1", "psi2", "psi3", "psi4",
 ];
 
 /// The nominal extension vector e: no ground offsets, factor 1 on kG, no cubic springs.
@@ -129,6 +129,89 @@ impl Model {
         j
     }
 
+    /// dr/dq, dr/dqd, dr/du only (the integrator's blocks; dp, de left zero).
+    pub fn rhs_state_jacobian(
+        &self,
+        q: &VecQ,
+        qd: &VecQ,
+        u: &[f64; 3],
+        s: &Contact,
+    ) -> RhsJacobian {
+        let mut j = RhsJacobian {
+            dq: MatQ::zeros(),
+            dqd: MatQ::zeros(),
+            dp: SMatrix::zeros(),
+            du: SMatrix::zeros(),
+            de: SMatrix::zeros(),
+        };
+        ladder_eom::rhs_jac_state(
+            q.as_slice(),
+            qd.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            j.dq.as_mut_slice(),
+            j.dqd.as_mut_slice(),
+            j.du.as_mut_slice(),
+        );
+        j
+    }
+
+    /// Static residual r(q, qd = 0, u): zero at an equilibrium.
+    pub fn static_residual(&self, q: &VecQ, u: &[f64; 3], s: &Contact) -> VecQ {
+        let mut r = VecQ::zeros();
+        ladder_eom::static_rhs(
+            q.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            r.as_mut_slice(),
+        );
+        r
+    }
+
+    /// Stiffness matrix d r(q, 0, u)/dq.
+    pub fn static_stiffness(&self, q: &VecQ, u: &[f64; 3], s: &Contact) -> MatQ {
+        let mut k = MatQ::zeros();
+        ladder_eom::static_jac(
+            q.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            k.as_mut_slice(),
+        );
+        k
+    }
+
+    /// d r(q, 0, u)/dp, du, de (static sensitivities); dq, dqd left zero.
+    pub fn static_parameter_jacobian(&self, q: &VecQ, u: &[f64; 3], s: &Contact) -> RhsJacobian {
+        let mut j = RhsJacobian {
+            dq: MatQ::zeros(),
+            dqd: MatQ::zeros(),
+            dp: SMatrix::zeros(),
+            du: SMatrix::zeros(),
+            de: SMatrix::zeros(),
+        };
+        ladder_eom::static_jac_params(
+            q.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            j.dp.as_mut_slice(),
+            j.du.as_mut_slice(),
+            j.de.as_mut_slice(),
+        );
+        j
+    }
+
     /// d(M(q) a)/dq for a fixed vector a.
     pub fn mass_times_jacobian(&self, q: &VecQ, a: &VecQ) -> MatQ {
         let mut out = MatQ::zeros();
@@ -143,7 +226,9 @@ impl Model {
         let m = self.mass_matrix(&q);
         let r = self.rhs(&q, &qd, u, s);
         let qdd = m.cholesky().map(|c| c.solve(&r)).unwrap_or_else(|| {
-            m.lu().solve(&r).unwrap_or_else(|| VecQ::from_element(f64::NAN))
+            m.lu()
+                .solve(&r)
+                .unwrap_or_else(|| VecQ::from_element(f64::NAN))
         });
         let mut xd = VecX::zeros();
         xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
@@ -165,12 +250,15 @@ impl Model {
         let solve = |b: &VecQ| -> VecQ {
             match &chol {
                 Some(c) => c.solve(b),
-                None => m.lu().solve(b).unwrap_or_else(|| VecQ::from_element(f64::NAN)),
+                None => m
+                    .lu()
+                    .solve(b)
+                    .unwrap_or_else(|| VecQ::from_element(f64::NAN)),
             }
         };
         let r = self.rhs(&q, &qd, u, s);
         let qdd = solve(&r);
-        let jr = self.rhs_jacobian(&q, &qd, u, s);
+        let jr = self.rhs_state_jacobian(&q, &qd, u, s);
         // d(M^-1 r)/dq = M^-1 (dr/dq - d(M a)/dq |_{a = qdd})
         let dma = self.mass_times_jacobian(&q, &qdd);
         let a_q = jr.dq - dma;
@@ -187,9 +275,15 @@ impl Model {
             }
             None => {
                 let lu = m.lu();
-                bq = lu.solve(&a_q).unwrap_or_else(|| MatQ::from_element(f64::NAN));
-                bqd = lu.solve(&jr.dqd).unwrap_or_else(|| MatQ::from_element(f64::NAN));
-                bu = lu.solve(&jr.du).unwrap_or_else(|| SMatrix::from_element(f64::NAN));
+                bq = lu
+                    .solve(&a_q)
+                    .unwrap_or_else(|| MatQ::from_element(f64::NAN));
+                bqd = lu
+                    .solve(&jr.dqd)
+                    .unwrap_or_else(|| MatQ::from_element(f64::NAN));
+                bu = lu
+                    .solve(&jr.du)
+                    .unwrap_or_else(|| SMatrix::from_element(f64::NAN));
             }
         }
         jac.fixed_view_mut::<NQ, NQ>(NQ, 0).copy_from(&bq);

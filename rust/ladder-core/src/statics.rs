@@ -45,10 +45,10 @@ impl std::fmt::Display for StaticFailure {
 
 /// Residual r(q, 0, u) and stiffness Jacobian dr/dq for fixed flags.
 fn residual_and_jacobian(model: &Model, q: &VecQ, u: &[f64; 3], s: &Contact) -> (VecQ, MatQ) {
-    let zero = VecQ::zeros();
-    let r = model.rhs(q, &zero, u, s);
-    let j = model.rhs_jacobian(q, &zero, u, s);
-    (r, j.dq)
+    (
+        model.static_residual(q, u, s),
+        model.static_stiffness(q, u, s),
+    )
 }
 
 /// Newton with fixed flags to convergence, then the flags the switch assigns to the result;
@@ -163,9 +163,9 @@ pub fn equilibrium_sensitivity(
     eq: &Equilibrium,
     u: &[f64; 3],
 ) -> Option<SMatrix<f64, 13, 10>> {
-    let zero = VecQ::zeros();
-    let j = model.rhs_jacobian(&eq.q, &zero, u, &eq.contact);
-    j.dq.lu().solve(&(-j.dp))
+    let k = model.static_stiffness(&eq.q, u, &eq.contact);
+    let j = model.static_parameter_jacobian(&eq.q, u, &eq.contact);
+    k.lu().solve(&(-j.dp))
 }
 
 /// Outputs and their total derivatives along a static path: dy/dp (16 x 10) and dy/de
@@ -182,8 +182,8 @@ pub fn output_sensitivity(
     u: &[f64; 3],
 ) -> Result<OutputSensitivity, StaticFailure> {
     let zero = VecQ::zeros();
-    let j = model.rhs_jacobian(&eq.q, &zero, u, &eq.contact);
-    let lu = j.dq.lu();
+    let j = model.static_parameter_jacobian(&eq.q, u, &eq.contact);
+    let lu = model.static_stiffness(&eq.q, u, &eq.contact).lu();
     let dq_dp = lu.solve(&(-j.dp)).ok_or_else(|| StaticFailure {
         msg: "singular stiffness matrix in the sensitivity".into(),
     })?;

@@ -62,7 +62,10 @@ fn static_equilibria_match_conformance() {
         };
         let u = ladder.load(&pose);
         let u_ref = vec_of(&case["u"]);
-        assert!(rel_err(&u, &u_ref) <= tol, "case {i}: load {u:?} vs {u_ref:?}");
+        assert!(
+            rel_err(&u, &u_ref) <= tol,
+            "case {i}: load {u:?} vs {u_ref:?}"
+        );
         let eq = equilibrium(&model, &u, &VecQ::zeros(), &StaticOptions::default())
             .unwrap_or_else(|e| panic!("case {i}: {e}"));
         let contact_ref: Vec<bool> = case["contact"]
@@ -84,5 +87,8 @@ fn static_equilibria_match_conformance() {
         assert!(eq_err_q <= tol, "case {i}: q rel err {eq_err_q:e}");
         assert!(eq_err_y <= tol, "case {i}: y rel err {eq_err_y:e}");
     }
-    assert!(unloaded >= 4, "the file has unloaded outriggers in three cases");
+    assert!(
+        unloaded >= 4,
+        "the file has unloaded outriggers in three cases"
+    );
 }

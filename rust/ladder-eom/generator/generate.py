@@ -67,6 +67,9 @@ def contract_functions() -> list[dict[str, Any]]:
     m = mdl.build(ca.SX, flags_symbolic=True)
     q, qd, u, p, e, s, g, a = (m[k] for k in ("q", "qd", "u", "p", "e", "s", "g", "a"))
     rhs, y = m["rhs"], m["y"]
+    # Static residual: tau at rest minus dV/dq. Built from its parts rather than by
+    # substituting qd = 0 into rhs, so that no velocity term is left for the compiler.
+    r_static = ca.substitute(m["tau"], qd, ca.DM.zeros(qd.shape)) - ca.gradient(m["V"], q)
     return [
         {
             "name": "mass_matrix",
@@ -91,6 +94,38 @@ def contract_functions() -> list[dict[str, Any]]:
                 ("dr_dp", ca.jacobian(rhs, p)),
                 ("dr_du", ca.jacobian(rhs, u)),
                 ("dr_de", ca.jacobian(rhs, e)),
+            ],
+        },
+        {
+            "name": "rhs_jac_state",
+            "doc": "Partial derivatives of rhs by q, qd and u only: what the integrator needs.",
+            "inputs": [("q", q), ("qd", qd), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],
+            "outputs": [
+                ("dr_dq", ca.jacobian(rhs, q)),
+                ("dr_dqd", ca.jacobian(rhs, qd)),
+                ("dr_du", ca.jacobian(rhs, u)),
+            ],
+        },
+        {
+            "name": "static_rhs",
+            "doc": "rhs at qd = 0 (static equilibrium: static_rhs = 0), velocity terms dropped.",
+            "inputs": [("q", q), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],
+            "outputs": [("r_out", r_static)],
+        },
+        {
+            "name": "static_jac",
+            "doc": "Stiffness matrix d static_rhs / dq (13 x 13), for the Newton solver.",
+            "inputs": [("q", q), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],
+            "outputs": [("dr_dq", ca.jacobian(r_static, q))],
+        },
+        {
+            "name": "static_jac_params",
+            "doc": "d static_rhs / dp, du and de: the implicit-function sensitivities.",
+            "inputs": [("q", q), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],
+            "outputs": [
+                ("dr_dp", ca.jacobian(r_static, p)),
+                ("dr_du", ca.jacobian(r_static, u)),
+                ("dr_de", ca.jacobian(r_static, e)),
             ],
         },
         {

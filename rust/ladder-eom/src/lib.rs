@@ -10,6 +10,7 @@ mod vehicle_data;
 pub use generated::layout::{NE, NG, NP, NQ, NS, NU, NX, NY};
 pub use generated::{
     contact, contact_jac, energy, mass_matrix, mass_times_jac, outputs, outputs_jac, rhs, rhs_jac,
+    rhs_jac_state, static_jac, static_jac_params, static_rhs,
 };
 pub use geometry::geometry_vector;
 pub use vehicle_data::{BodyData, OutriggerData, VehicleData, WheelData};

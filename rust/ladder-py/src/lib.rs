@@ -190,7 +190,12 @@ impl PyVehicle {
     fn damping<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = &self.inner.damping;
         let d = PyDict::new(py);
-        for (k, v) in [("dL", s.d_l), ("dG", s.d_g), ("dWR", s.d_wr), ("dWF", s.d_wf)] {
+        for (k, v) in [
+            ("dL", s.d_l),
+            ("dG", s.d_g),
+            ("dWR", s.d_wr),
+            ("dWF", s.d_wf),
+        ] {
             d.set_item(k, v)?;
         }
         Ok(d)
@@ -209,7 +214,10 @@ impl PyVehicle {
     }
 
     fn __repr__(&self) -> String {
-        format!("Vehicle({:?} from {:?})", self.inner.name, self.inner.source)
+        format!(
+            "Vehicle({:?} from {:?})",
+            self.inner.name, self.inner.source
+        )
     }
 }
 
@@ -304,8 +312,10 @@ fn static_path<'py>(
 ) -> PyResult<StaticArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
     let model = model_of(vehicle, p, e)?;
-    let path = without_gil(py, || core_static_path(&model, &loads, &StaticOptions::default()))
-        .map_err(|f| sim_err(f.msg))?;
+    let path = without_gil(py, || {
+        core_static_path(&model, &loads, &StaticOptions::default())
+    })
+    .map_err(|f| sim_err(f.msg))?;
     let n = path.len();
     let mut q = Array2::<f64>::zeros((n, NQ));
     let mut y = Array2::<f64>::zeros((n, NY));
@@ -487,7 +497,14 @@ fn evaluate_state<'py>(
     d.set_item("dy_dp", to2(NY, NP, &|r, c| dy_dp[(r, c)]).into_pyarray(py))?;
     d.set_item(
         "dxdot_dp",
-        to2(26, NP, &|r, c| if r < NQ { 0.0 } else { dqdd_dp[(r - NQ, c)] }).into_pyarray(py),
+        to2(26, NP, &|r, c| {
+            if r < NQ {
+                0.0
+            } else {
+                dqdd_dp[(r - NQ, c)]
+            }
+        })
+        .into_pyarray(py),
     )?;
     d.set_item("T", t)?;
     d.set_item("V", v)?;

@@ -14,6 +14,10 @@ mod outputs;
 mod outputs_jac;
 mod rhs;
 mod rhs_jac;
+mod rhs_jac_state;
+mod static_jac;
+mod static_jac_params;
+mod static_rhs;
 
 pub use contact::contact;
 pub use contact_jac::contact_jac;
@@ -24,6 +28,10 @@ pub use outputs::outputs;
 pub use outputs_jac::outputs_jac;
 pub use rhs::rhs;
 pub use rhs_jac::rhs_jac;
+pub use rhs_jac_state::rhs_jac_state;
+pub use static_jac::static_jac;
+pub use static_jac_params::static_jac_params;
+pub use static_rhs::static_rhs;
 
 /// An input slice as an array of the contract's size; panics (at the caller) if short.
 #[inline(always)]

@@ -1,0 +1,454 @@
+"""The `identify` and `sensitivity` subcommands of `ladder-fast` (INTERFACE.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .cli import (
+    Command,
+    Context,
+    InputError,
+    import_sim,
+    load_params_file,
+    load_recording_arg,
+    load_vehicle,
+    params_vector,
+    register,
+)
+from .recording import SENSOR_CHANNELS, Recording
+from .vehicles import find_vehicle
+
+__all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file", "plot_approximations"]
+
+
+def load_bounds_file(path: str) -> dict:
+    """--bounds B.json: {name: [low, high]} (N/m or N m/rad); errors name the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--bounds {p}: no such file" if not p.exists() else f"{p}: not a file")
+    try:
+        obj = json.loads(p.read_text(encoding="utf-8-sig"))
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(
+            f"{p}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
+        ) from None
+    if isinstance(obj, dict) and set(obj) == {"bounds"}:
+        obj = obj["bounds"]
+    if not isinstance(obj, dict) or not obj:
+        raise InputError(
+            f'{p}: expected a JSON object {{name: [low, high]}}, e.g. {{"kWF": [1e6, 2e7]}}'
+        )
+    return obj
+
+
+def _vehicle_for(ctx: Context, recs: list[Recording]):
+    args = ctx.args
+    first = recs[0]
+    if args.vehicle is None:
+        names = sorted({r.vehicle for r in recs})
+        if len(names) > 1:
+            raise InputError(
+                f"the recordings name different vehicles ({', '.join(names)}): give --vehicle"
+            )
+    vehicle_path = find_vehicle(
+        args.vehicle,
+        name=first.vehicle,
+        recording_path=first.path,
+        source=f"{first.sidecar_path} key 'vehicle'",
+    )
+    sim = import_sim()
+    return sim, load_vehicle(sim, vehicle_path), vehicle_path
+
+
+class _Bars:
+    """One tqdm bar per identification stage, switched when the stage changes."""
+
+    def __init__(self, ctx: Context, totals: dict[str, int | None]):
+        self.ctx = ctx
+        self.totals = totals
+        self.name: str | None = None
+        self.done = 0
+        self.bar = None
+
+    def __call__(self, run: str, iteration: int, total: int | None, cost: float) -> None:
+        if run != self.name:
+            self.close()
+            self.name = run
+            self.done = 0
+            self.bar = self.ctx.progress(
+                total=self.totals.get(run, total), desc=f"identify {run}", unit="it"
+            )
+            self.bar.__enter__()
+        self.bar.stage(f"cost {cost:.4g}")
+        self.bar.update(iteration - self.done)
+        self.done = iteration
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+
+
+def plot_approximations(outdir: str | Path, rec: Recording, approx, y_grid: np.ndarray) -> Path:
+    """One PNG of all 16 channels over the swing angle: the readings (dots), the periodic
+    approximations of each turn direction (lines; a gap between them is hysteresis) and the
+    identified model on the grid (black), in display units (kN, mrad)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    outdir = Path(outdir)
+    fig = Figure(figsize=(15, 11), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(4, 4, sharex=True).ravel()
+    theta_deg = np.degrees(np.mod(rec.theta, 2 * np.pi))
+    fine = np.radians(np.linspace(0.0, 360.0, 721))
+    grid_deg = np.r_[np.degrees(approx.theta), 360.0]  # closed: the grid is periodic
+    view = np.array(y_grid, dtype=np.float64)
+    view[:, :4] += rec.sensors.plate_weight
+    view = np.vstack([view, view[:1]])
+    for i, (ax, key) in enumerate(zip(axes, SENSOR_CHANNELS, strict=True)):
+        scale, unit = (1e-3, "kN") if key.startswith("F") else (1e3, "mrad")
+        have = ~np.isnan(rec.y[:, i])
+        ax.plot(theta_deg[have], rec.y[have, i] * scale, ".", ms=1.5, color="0.6", label="readings")
+        for d, colour in zip(approx.directions, ("C0", "C1"), strict=False):
+            label = "approximation, theta " + ("up" if d > 0 else "down")
+            ax.plot(
+                np.degrees(fine),
+                approx.evaluate(fine, d)[:, i] * scale,
+                color=colour,
+                lw=1.0,
+                label=label,
+            )
+        ax.plot(grid_deg, view[:, i] * scale, "k.-", lw=0.6, ms=3, label="model (identified)")
+        ax.set_title(key, fontsize="small")
+        ax.set_ylabel(unit, fontsize="small")
+        ax.grid(True, lw=0.3)
+    for ax in axes[-4:]:
+        ax.set_xlabel("theta (deg)")
+    axes[0].legend(fontsize="x-small", loc="best")
+    fig.suptitle(f"{rec.name}: periodic approximations (order {approx.order}) and the model")
+    path = outdir / f"{rec.name}_approximations.png"
+    fig.savefig(path, dpi=100)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# identify
+
+_IDENTIFY_DESCRIPTION = """\
+Identify the stiffness parameters p (kL kG kT1 kT2 kT3 kB1 kB2 kB3 kWR kWF) from quasi-static
+sweep recordings (theta through a full turn and back at constant alpha, L and payload).
+
+Each channel of each turn direction is approximated by a Fourier series in theta (the outrigger
+forces with the plate-weight floor FO = max(FO_min, series)); the cost compares the static
+model on a theta grid with these approximations, each channel in units of its sensor noise.
+  --method two-run (default, the paper's): Run 1, differential evolution on kL, kWR, kWF with
+    kT, kB at the vehicle file's FEM values and kG fixed (the whole population simulated in
+    one batched call per generation); Run 2, Nelder-Mead on kT1..3, kB1..3, kWR, kWF.
+  --method all-at-once: one differential evolution over every parameter but kG.
+Then (unless --no-refine) all identified parameters are refined together on the samples
+themselves (Gauss-Newton with the exact sensitivities): the approximations' truncation error
+near the lift-off kinks would otherwise bias p by several standard deviations.
+Uncertainty: Fisher information of the samples at the optimum with each channel's noise level;
+95 % intervals simultaneous over the identified parameters (Bonferroni), or --interval marginal.
+An optimum pinned at a bound is an error naming the parameter (widen --bounds).
+"""
+
+_IDENTIFY_EPILOG = """\
+examples:
+  ladder-fast identify alpha_sweep_clean --json p.json --plots figs
+  ladder-fast identify runs/sweep_a.csv.gz runs/sweep_b.csv.gz --method all-at-once --seed 1
+  ladder-fast identify sweep.json --bounds bounds.json        # {"kWF": [1e6, 2e7], ...}
+
+JSON keys: command, version, vehicle, wall_s, method, recordings, p (all 10), ci95 ({name: [low,
+high]} for the identified), ci95_marginal, fixed, mae (per channel, N or rad: mean absolute error
+of readings vs the simulation at the samples' poses), cost (the grid cost), runs (list of {name,
+method, params, evaluations, wall_s, cost}), std_rel, chi2_reduced, offsets, warnings, plots.
+Use the result as --params of the other commands (they read its "p").
+"""
+
+
+def _add_identify_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "recordings",
+        nargs="+",
+        metavar="RECORDING",
+        help="sweep recordings: NAME.csv, NAME.csv.gz or NAME.json, or bundled names",
+    )
+    p.add_argument(
+        "--method",
+        choices=("two-run", "all-at-once"),
+        default="two-run",
+        help="two-run (default, the paper's) or all-at-once (one global run, for comparison)",
+    )
+    p.add_argument(
+        "--bounds",
+        metavar="B.json",
+        help="search bounds {name: [low, high]} in N/m or N m/rad (default 0.2x..5x nominal), "
+        'e.g. {"kWF": [1e6, 2e7]}',
+    )
+    p.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="stop after the paper's runs (no final Gauss-Newton on the samples)",
+    )
+    p.add_argument(
+        "--estimate-offsets",
+        action="store_true",
+        help="estimate a constant offset per inclinometer channel with p (default off: a real "
+        "sensor offset should stay visible to 'diagnose')",
+    )
+    p.add_argument(
+        "--interval",
+        choices=("simultaneous", "marginal"),
+        default="simultaneous",
+        help="95 %% intervals for all identified parameters at once (default) or each alone",
+    )
+    p.add_argument(
+        "--order",
+        type=int,
+        metavar="N",
+        help="Fourier order of the approximations (default: up to 16, as the samples allow)",
+    )
+    p.add_argument(
+        "--grid-step",
+        type=float,
+        default=10.0,
+        metavar="DEG",
+        help="theta grid of the cost (deg, default 10)",
+    )
+    p.add_argument(
+        "--popsize", type=int, default=10, metavar="N", help="DE population per parameter (10)"
+    )
+    p.add_argument(
+        "--maxiter",
+        type=int,
+        metavar="N",
+        help="DE generations at most (default 60 two-run, 150 all-at-once)",
+    )
+
+
+def _positive_int(value: int | None, option: str) -> None:
+    if value is not None and value < 1:
+        raise InputError(f"{option} {value}: must be at least 1")
+
+
+def _run_identify(ctx: Context) -> dict:
+    from .identify import METHODS, identify
+    from .sensors import sensor_view
+
+    args = ctx.args
+    _positive_int(args.order, "--order")
+    _positive_int(args.popsize, "--popsize")
+    _positive_int(args.maxiter, "--maxiter")
+    if not (math.isfinite(args.grid_step) and 0 < args.grid_step <= 45):
+        raise InputError(f"--grid-step {args.grid_step}: must be within (0, 45] deg")
+    assert args.method in METHODS
+    recs = [load_recording_arg(r) for r in args.recordings]
+    bounds = load_bounds_file(args.bounds) if args.bounds else None
+    sim, vehicle, vehicle_path = _vehicle_for(ctx, recs)
+    if bounds is not None:
+        from .identify import parse_bounds
+
+        parse_bounds(vehicle, bounds, source=str(args.bounds))  # bad keys name the file
+    maxiter = args.maxiter or (60 if args.method == "two-run" else 150)
+    bars = _Bars(ctx, {"run1": maxiter, "all-at-once": maxiter, "run2": None, "refine": None})
+    try:
+        result = identify(
+            recs,
+            vehicle,
+            method=args.method,
+            bounds=bounds,
+            seed=args.seed if args.seed is not None else ctx.rng,
+            workers=ctx.workers,
+            progress=bars,
+            refine=not args.no_refine,
+            estimate_offsets=args.estimate_offsets,
+            order=args.order,
+            grid_step_deg=args.grid_step,
+            popsize=args.popsize,
+            maxiter=maxiter,
+            interval=args.interval,
+        )
+    finally:
+        bars.close()
+
+    plots: list[Path] = []
+    if args.plots:
+        from .plots import plot_channels
+
+        p_final = result.p_vector
+        for rec, sweep_y, approx in zip(recs, result.simulated, result.approximations, strict=True):
+            rows = np.flatnonzero(~np.isnan(rec.y).all(axis=1))
+            plots += plot_channels(
+                args.plots,
+                f"{rec.name}_identified",
+                np.degrees(rec.theta[rows]),
+                "swing angle theta (deg)",
+                sensor_view(sweep_y, rec.sensors),
+                rec.y[rows],
+                title=f"{rec.name}: measured vs simulated with the identified stiffness",
+            )
+            y_grid = sim.simulate_static(vehicle, approx.poses(), p_final).y
+            plots.append(plot_approximations(args.plots, rec, approx, y_grid))
+
+    names = ", ".join(f"{r.name} ({r.test}, {len(r)} rows)" for r in recs)
+    ctx.say(f"identify: {names} on vehicle {vehicle.name} ({vehicle_path}), method {args.method}")
+    ctx.say(result.table(vehicle.nominal_p))
+    ctx.say(f"intervals: 95 % {result.interval} (z = {result.z_interval:.3f})")
+    ctx.say("fit per channel (MAE of readings vs simulation at the samples' poses):")
+    for i in range(0, len(SENSOR_CHANNELS), 4):
+        parts = []
+        for key in SENSOR_CHANNELS[i : i + 4]:
+            v = result.mae[key]
+            parts.append(f"{key} {v:8.1f} N" if key.startswith("F") else f"{key} {v:.3e} rad")
+        ctx.say("  " + "   ".join(parts))
+    ctx.say(
+        f"cost {result.cost:.6g}, reduced chi^2 of the samples {result.chi2_reduced:.3f} "
+        f"({result.n_samples} readings)"
+    )
+    for run in result.runs:
+        ctx.say(
+            f"  {run['name']:<12} {run['method']:<48} {run['evaluations']:>6} evaluations "
+            f"{run['wall_s']:>7.2f} s  cost {run['cost']:.6g}"
+        )
+    if result.offsets:
+        for rec, off in zip(recs, result.offsets, strict=True):
+            ctx.say(f"offsets {rec.name}: " + ", ".join(f"{k} {v:+.2e}" for k, v in off.items()))
+    for note in result.warnings:
+        ctx.say(f"warning: {note}")
+    for path in plots:
+        ctx.say(f"plot: {path}")
+    out = result.to_json()
+    out.update(
+        {
+            "vehicle": vehicle.name,
+            "vehicle_file": str(vehicle_path),
+            "recordings": [r.name for r in recs],
+            "plots": [str(p) for p in plots],
+        }
+    )
+    return out
+
+
+IDENTIFY = register(
+    Command(
+        name="identify",
+        help="identify the stiffness from sweep recordings (two-run or all-at-once)",
+        description=_IDENTIFY_DESCRIPTION,
+        epilog=_IDENTIFY_EPILOG,
+        add_arguments=_add_identify_arguments,
+        run=_run_identify,
+    )
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# sensitivity
+
+_SENSITIVITY_DESCRIPTION = """\
+Scaled sensitivity analysis of the stiffness parameters along a recording's poses (paper sec.
+3.3): parameters scaled to 1 at their value, outputs by their largest magnitude along the
+recording, the Fisher information matrix of the 16 static outputs with the exact sensitivities,
+its eigenvalues (descending) and the parameter each eigenvector points to (its largest entry),
+and the local identifiability test (rank of the sensitivity matrix).
+Stiffness: the vehicle file's nominal values, or --params P.json (e.g. identify's JSON).
+"""
+
+_SENSITIVITY_EPILOG = """\
+examples:
+  ladder-fast sensitivity alpha_sweep_clean
+  ladder-fast sensitivity sweep.json --params p.json --plots figs --json sens.json
+
+JSON keys: command, version, vehicle, wall_s, eigenvalues (descending), eigen_parameter,
+eigen_weight, rank, identifiable, params, p, param_norm (own scaled sensitivity), param_std
+(scaled uncertainty with all others free), ranking (best to worst determined), condition,
+singular_values, eigenvectors (rows = params, columns = eigenvalues), y_max, n_poses, plots.
+"""
+
+
+def _add_sensitivity_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "recording",
+        metavar="RECORDING",
+        help="NAME.csv, NAME.csv.gz or NAME.json (any test kind; a sweep is the paper's), or "
+        "a bundled name",
+    )
+    p.add_argument("--params", metavar="P.json", help="stiffness (default: nominal)")
+    p.add_argument(
+        "--stride", type=int, default=1, metavar="N", help="use every N-th row (default 1)"
+    )
+    p.add_argument(
+        "--rank-rtol",
+        type=float,
+        metavar="X",
+        help="relative tolerance of the rank test (default: rows x machine epsilon)",
+    )
+
+
+def _run_sensitivity(ctx: Context) -> dict:
+    from .sensitivity import plot_eigenvalues, sensitivity_from_recording
+
+    args = ctx.args
+    _positive_int(args.stride, "--stride")
+    if args.rank_rtol is not None and not (0 < args.rank_rtol < 1):
+        raise InputError(f"--rank-rtol {args.rank_rtol}: must be within (0, 1)")
+    rec = load_recording_arg(args.recording)
+    overrides = load_params_file(args.params) if args.params else {}
+    with ctx.progress(total=2, desc=f"sensitivity {rec.name}", unit="step") as bar:
+        sim, vehicle, vehicle_path = _vehicle_for(ctx, [rec])
+        p = params_vector(vehicle, overrides)
+        bar.update()
+        result = sensitivity_from_recording(
+            rec, vehicle, p, stride=args.stride, rank_rtol=args.rank_rtol
+        )
+        bar.update()
+    plots = []
+    if args.plots:
+        plots.append(
+            plot_eigenvalues(
+                result,
+                Path(args.plots) / f"{rec.name}_sensitivity_eigenvalues.png",
+                title=f"{rec.name}: eigenvalues of the scaled Fisher information "
+                f"(rank {result.rank}/{len(result.params)})",
+            )
+        )
+    ctx.say(
+        f"sensitivity: {rec.name} ({rec.test}, {result.n_poses} poses) on vehicle {vehicle.name} "
+        f"({vehicle_path}), " + (f"params from {args.params}" if args.params else "nominal p")
+    )
+    ctx.say(result.table())
+    ranking = result.ranking()
+    ctx.say(f"best to worst determined: {', '.join(ranking)}")
+    for path in plots:
+        ctx.say(f"plot: {path}")
+    out = result.to_json()
+    out.update(
+        {
+            "vehicle": vehicle.name,
+            "vehicle_file": str(vehicle_path),
+            "recording": rec.name,
+            "params_file": args.params,
+            "plots": [str(p) for p in plots],
+        }
+    )
+    return out
+
+
+SENSITIVITY = register(
+    Command(
+        name="sensitivity",
+        help="scaled sensitivity analysis and identifiability of the stiffness",
+        description=_SENSITIVITY_DESCRIPTION,
+        epilog=_SENSITIVITY_EPILOG,
+        add_arguments=_add_sensitivity_arguments,
+        run=_run_sensitivity,
+    )
+)

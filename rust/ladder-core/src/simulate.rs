@@ -1,0 +1,285 @@
+//! Dynamic simulation of a load history: the chassis model as an ODE with contact events,
+//! integrated by the Rosenbrock integrator from the static equilibrium at the start.
+
+use crate::error::{LadderError, Result};
+use crate::events::Crossing;
+use crate::integrator::{solve, OdeSystem, Options, State};
+use crate::load::{LadderLoad, PoseHistory};
+use crate::model::{Contact, Model, VecQ, VecX, VecY};
+use crate::statics::{equilibrium, StaticOptions};
+use ladder_eom::NQ;
+use nalgebra::{SMatrix, SVector};
+
+/// Where the load u(t) on the swing bearing comes from.
+#[derive(Debug, Clone)]
+pub enum LoadSource {
+    /// The static load model (MODEL.md sec. 6) at the interpolated logged pose.
+    Poses {
+        history: PoseHistory,
+        ladder: LadderLoad,
+    },
+    /// A tabulated load u(t), linearly interpolated (e.g. computed by a ladder-mode model).
+    Table { t: Vec<f64>, u: Vec<[f64; 3]> },
+}
+
+impl LoadSource {
+    /// u(t) and du/dt.
+    pub fn load(&self, t: f64) -> ([f64; 3], [f64; 3]) {
+        match self {
+            LoadSource::Poses { history, ladder } => {
+                let (pose, dpose) = history.pose_at(t);
+                let u = ladder.load(&pose);
+                let jac = ladder.load_jacobian(&pose);
+                let mut du = [0.0; 3];
+                for (k, col) in jac.iter().enumerate() {
+                    for r in 0..3 {
+                        du[r] += col[r] * dpose[k];
+                    }
+                }
+                (u, du)
+            }
+            LoadSource::Table { t: ts, u } => {
+                let n = ts.len();
+                if n == 1 || t <= ts[0] {
+                    return (u[0], [0.0; 3]);
+                }
+                if t >= ts[n - 1] {
+                    return (u[n - 1], [0.0; 3]);
+                }
+                let i = ts.partition_point(|&ti| ti <= t) - 1;
+                let w = (t - ts[i]) / (ts[i + 1] - ts[i]);
+                let mut out = [0.0; 3];
+                let mut du = [0.0; 3];
+                for r in 0..3 {
+                    out[r] = u[i][r] + w * (u[i + 1][r] - u[i][r]);
+                    du[r] = (u[i + 1][r] - u[i][r]) / (ts[i + 1] - ts[i]);
+                }
+                (out, du)
+            }
+        }
+    }
+
+    /// Times where du/dt jumps noticeably (the integrator stops there instead of stepping
+    /// across a kink). Rows whose slope barely changes (logging round-off) are left out.
+    pub fn kinks(&self) -> Vec<f64> {
+        let (t, v): (Vec<f64>, Vec<Vec<f64>>) = match self {
+            LoadSource::Poses { history, .. } => {
+                let ts = history.breakpoints().to_vec();
+                let vs = ts
+                    .iter()
+                    .map(|&ti| {
+                        let (p, _) = history.pose_at(ti);
+                        vec![p.theta, p.alpha, p.length, p.payload]
+                    })
+                    .collect();
+                (ts, vs)
+            }
+            LoadSource::Table { t, u } => (t.clone(), u.iter().map(|x| x.to_vec()).collect()),
+        };
+        let n = t.len();
+        if n < 3 {
+            return Vec::new();
+        }
+        let dim = v[0].len();
+        let slope = |i: usize, k: usize| (v[i + 1][k] - v[i][k]) / (t[i + 1] - t[i]);
+        let mut scale = vec![0.0f64; dim];
+        for i in 0..n - 1 {
+            for (k, s) in scale.iter_mut().enumerate() {
+                *s = s.max(slope(i, k).abs());
+            }
+        }
+        (1..n - 1)
+            .filter(|&i| {
+                (0..dim).any(|k| {
+                    let d = (slope(i, k) - slope(i - 1, k)).abs();
+                    scale[k] > 0.0 && d > 0.05 * scale[k]
+                })
+            })
+            .map(|i| t[i])
+            .collect()
+    }
+}
+
+/// The chassis model with a load history, as the integrator sees it: x = [q, qd], mode = the
+/// outrigger contact flags, event functions = the plate gaps.
+pub struct ChassisOde<'a> {
+    pub model: &'a Model,
+    pub load: &'a LoadSource,
+}
+
+impl OdeSystem<26> for ChassisOde<'_> {
+    type Mode = Contact;
+
+    fn rhs(&self, t: f64, x: &VecX, mode: Contact) -> VecX {
+        let (u, _) = self.load.load(t);
+        self.model.xdot(x, &u, &mode)
+    }
+
+    fn jacobian(&self, t: f64, x: &VecX, mode: Contact) -> (SMatrix<f64, 26, 26>, VecX) {
+        let (_, j, ft) = self.rhs_and_jacobian(t, x, mode);
+        (j, ft)
+    }
+
+    fn rhs_and_jacobian(
+        &self,
+        t: f64,
+        x: &VecX,
+        mode: Contact,
+    ) -> (VecX, SMatrix<f64, 26, 26>, VecX) {
+        let (u, du) = self.load.load(t);
+        let (jac, ju, qdd) = self.model.xdot_jacobian(x, &u, &mode);
+        let mut f = VecX::zeros();
+        f.fixed_rows_mut::<NQ>(0).copy_from(&x.fixed_rows::<NQ>(NQ));
+        f.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
+        let ft = ju * SVector::<f64, 3>::from_column_slice(&du);
+        (f, jac, ft)
+    }
+
+    fn n_events(&self) -> usize {
+        4
+    }
+
+    fn events(&self, _t: f64, x: &VecX, _mode: Contact, out: &mut [f64]) {
+        let q: VecQ = x.fixed_rows::<NQ>(0).into();
+        let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
+        out.copy_from_slice(&self.model.gaps(&q, &qd).outrigger);
+    }
+
+    fn event_direction(&self, mode: Contact, index: usize) -> Crossing {
+        if mode[index] {
+            Crossing::Rising
+        } else {
+            Crossing::Falling
+        }
+    }
+
+    fn switch(&self, _t: f64, _x: &VecX, mode: Contact, index: usize, _c: Crossing) -> Contact {
+        let mut m = mode;
+        m[index] = !m[index];
+        m
+    }
+}
+
+/// Tolerances of a dynamic simulation.
+#[derive(Debug, Clone, Copy)]
+pub struct DynamicOptions {
+    pub rtol: f64,
+    /// Absolute tolerance of positions and angles (m, rad); velocities get 1000 times this.
+    pub atol: f64,
+    /// Largest step (s).
+    pub h_max: f64,
+    /// Error control of interpolated outputs too (more steps, accurate samples between them).
+    pub dense_error_control: bool,
+}
+
+impl Default for DynamicOptions {
+    fn default() -> Self {
+        DynamicOptions {
+            rtol: 1e-6,
+            atol: 1e-9,
+            h_max: 1.0,
+            dense_error_control: false,
+        }
+    }
+}
+
+/// An outrigger lift-off or touch-down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactEvent {
+    pub t: f64,
+    /// Outrigger index 0..4 (RR RL FR FL).
+    pub outrigger: usize,
+    /// true: lift-off (contact lost), false: touch-down.
+    pub liftoff: bool,
+}
+
+/// The trajectory at the requested output times.
+#[derive(Debug, Clone)]
+pub struct DynamicResult {
+    pub t: Vec<f64>,
+    pub x: Vec<VecX>,
+    pub y: Vec<VecY>,
+    pub contact: Vec<Contact>,
+    pub events: Vec<ContactEvent>,
+    pub steps: usize,
+    pub rejected: usize,
+}
+
+/// Integrate from the static equilibrium at rest for the load at `t_out[0]`'s start time
+/// `t0` to the last output time.
+pub fn simulate(
+    model: &Model,
+    load: &LoadSource,
+    t0: f64,
+    t_out: &[f64],
+    opts: &DynamicOptions,
+) -> Result<DynamicResult> {
+    if t_out.is_empty() {
+        return Err(LadderError::Input {
+            msg: "dynamic simulation needs at least one output time".into(),
+        });
+    }
+    if t_out[0] < t0 || t_out.windows(2).any(|w| w[1] < w[0]) {
+        return Err(LadderError::Input {
+            msg: format!("output times must be sorted and start at or after t0 = {t0} s"),
+        });
+    }
+    let (u0, _) = load.load(t0);
+    let eq = equilibrium(model, &u0, &VecQ::zeros(), &StaticOptions::default())
+        .map_err(|e| LadderError::Statics { msg: e.msg })?;
+    let mut x0 = VecX::zeros();
+    x0.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
+    let sys = ChassisOde { model, load };
+    let mut atol = VecX::repeat(opts.atol);
+    for k in NQ..26 {
+        atol[k] = opts.atol * 1e3;
+    }
+    let mut o = Options::<26>::new(opts.rtol, opts.atol).with_atol(atol);
+    o.h_max = opts.h_max;
+    o.dense_error_control = opts.dense_error_control;
+    let t_end = *t_out.last().unwrap();
+    o.tstops = load
+        .kinks()
+        .into_iter()
+        .filter(|&t| t > t0 && t < t_end)
+        .collect();
+    let sol = solve(
+        &sys,
+        &o,
+        State {
+            t: t0,
+            x: x0,
+            mode: eq.contact,
+        },
+        t_end,
+        t_out,
+    )?;
+    let y = sol
+        .x
+        .iter()
+        .zip(&sol.modes)
+        .map(|(x, s)| {
+            let q: VecQ = x.fixed_rows::<NQ>(0).into();
+            let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
+            model.outputs(&q, &qd, s)
+        })
+        .collect();
+    let events = sol
+        .events
+        .iter()
+        .map(|e| ContactEvent {
+            t: e.t,
+            outrigger: e.index,
+            liftoff: e.mode_before[e.index] && !e.mode_after[e.index],
+        })
+        .collect();
+    Ok(DynamicResult {
+        t: sol.t,
+        x: sol.x,
+        y,
+        contact: sol.modes,
+        events,
+        steps: sol.stats.steps,
+        rejected: sol.stats.rejected,
+    })
+}
