@@ -68,3 +68,21 @@ def static_path_sensitivity(
     npt.NDArray[np.float64],
     npt.NDArray[np.bool_],
 ]: ...
+def simulate_dynamic(
+    vehicle: Vehicle,
+    t: npt.NDArray[np.float64],
+    poses: npt.NDArray[np.float64],
+    t_out: npt.NDArray[np.float64],
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    h_max: float = 1.0,
+    load: npt.NDArray[np.float64] | None = None,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+    list[tuple[float, int, bool]],
+    dict[str, int],
+]: ...

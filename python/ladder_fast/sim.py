@@ -161,3 +161,60 @@ def static_sensitivity(vehicle: Vehicle, poses: np.ndarray, p=None, ext=None) ->
         vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext)
     )
     return StaticSensitivity(np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c))
+
+
+@dataclass
+class DynamicResult:
+    """A dynamic simulation at the output times: t (m,), x (m, 26), q (m, 13), y (m, 16),
+    contact (m, 4), events (list of {"t", "outrigger", "kind"}), stats (integrator counters)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    contact: np.ndarray
+    events: list[dict]
+    stats: dict
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.x[:, :13]
+
+
+def simulate_dynamic(
+    vehicle: Vehicle,
+    t: np.ndarray,
+    poses: np.ndarray,
+    t_out: np.ndarray | None = None,
+    p=None,
+    ext=None,
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    h_max: float = 1.0,
+    load: np.ndarray | None = None,
+) -> DynamicResult:
+    """Integrate the equations of motion along a logged pose history (t (n,), poses (n, >=4)),
+    starting from the static equilibrium at rest at t[0], with every outrigger lift-off and
+    touch-down located as an event. `load` (n, 3) replaces the static load model by a
+    tabulated u(t) (e.g. with the ladder mode). Outputs at t_out (default: t)."""
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64)[:, :4])
+    t_out = t.copy() if t_out is None else np.ascontiguousarray(t_out, dtype=np.float64)
+    if load is not None:
+        load = np.ascontiguousarray(load, dtype=np.float64)
+    x, y, c, events, stats = _core.simulate_dynamic(
+        vehicle.core,
+        t,
+        poses,
+        t_out,
+        _p_vector(vehicle, p),
+        _e_vector(ext),
+        rtol,
+        atol,
+        h_max,
+        load,
+    )
+    ev = [
+        {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
+        for te, m, lift in events
+    ]
+    return DynamicResult(t_out, np.asarray(x), np.asarray(y), np.asarray(c), ev, dict(stats))

@@ -212,25 +212,29 @@ fn liftoff_time_matches_bisection_to_1e6_s() {
         load: &load,
     });
     let ref_opts = Options::<26>::new(1e-11, 1e-14);
+    // One tight integration to the start of the bracket, then short ones inside it.
+    let t_a = first.t - 0.5;
+    let start = solve(
+        &held,
+        &ref_opts,
+        State {
+            t: 0.0,
+            x: x0,
+            mode: eq.contact,
+        },
+        t_a,
+        &[t_a],
+    )
+    .unwrap()
+    .last;
     let gap_at = |t: f64| {
-        let sol = solve(
-            &held,
-            &ref_opts,
-            State {
-                t: 0.0,
-                x: x0,
-                mode: eq.contact,
-            },
-            t,
-            &[t],
-        )
-        .unwrap();
+        let sol = solve(&held, &ref_opts, start, t, &[t]).unwrap();
         let x = sol.x[0];
         let q: VecQ = x.fixed_rows::<13>(0).into();
         let qd: VecQ = x.fixed_rows::<13>(13).into();
         model.gaps(&q, &qd).outrigger[m]
     };
-    let (mut lo, mut hi) = (first.t - 0.5, first.t + 0.5);
+    let (mut lo, mut hi) = (t_a + 1e-9, first.t + 0.5);
     assert!(gap_at(lo) < 0.0 && gap_at(hi) >= 0.0, "bracket");
     while hi - lo > 1e-8 {
         let mid = 0.5 * (lo + hi);

@@ -2,8 +2,9 @@
 //! convert outputs. No model logic lives here.
 
 use ladder_core::batch::{static_path_batch, with_workers};
-use ladder_core::load::{LadderLoad, Pose};
+use ladder_core::load::{LadderLoad, Pose, PoseHistory};
 use ladder_core::model::{Model, VecQ, VecX};
+use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
 use ladder_core::statics::{output_sensitivity, static_path as core_static_path, StaticOptions};
 use ladder_core::{LadderError, Vehicle};
 use ladder_eom::{NE, NP, NQ, NY};
@@ -459,6 +460,107 @@ fn static_path_sensitivity<'py>(
     ))
 }
 
+type DynamicArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<bool>>,
+    Vec<(f64, usize, bool)>,
+    Bound<'py, PyDict>,
+);
+
+/// Dynamic simulation of a logged pose history (times t (n,), poses (n, 4)) from the static
+/// equilibrium at t[0]: returns x (m, 26), y (m, 16), contact (m, 4) at t_out, the events
+/// (t, outrigger index, is_liftoff) and integrator statistics.
+#[pyfunction]
+#[pyo3(signature = (vehicle, t, poses, t_out, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, load=None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_dynamic<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    t: PyReadonlyArray1<'py, f64>,
+    poses: PyReadonlyArray2<'py, f64>,
+    t_out: PyReadonlyArray1<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    rtol: f64,
+    atol: f64,
+    h_max: f64,
+    load: Option<PyReadonlyArray2<'py, f64>>,
+) -> PyResult<DynamicArrays<'py>> {
+    let t = t.as_slice()?.to_vec();
+    let t_out = t_out.as_slice()?.to_vec();
+    let model = model_of(vehicle, p, e)?;
+    let source = match load {
+        // A tabulated load u(t) (n, 3) at the times t replaces the static load model.
+        Some(u) => {
+            let u = rows::<3>(&u, "load")?;
+            if u.len() != t.len() {
+                return Err(input_err(format!(
+                    "load has {} rows but t has {}",
+                    u.len(),
+                    t.len()
+                )));
+            }
+            LoadSource::Table { t: t.clone(), u }
+        }
+        None => {
+            let poses = rows::<4>(&poses, "poses")?;
+            let history = PoseHistory::new(
+                t.clone(),
+                poses.iter().map(|r| Pose::from_slice(r)).collect(),
+            )
+            .map_err(input_err)?;
+            LoadSource::Poses {
+                history,
+                ladder: LadderLoad::from_vehicle(&vehicle.inner),
+            }
+        }
+    };
+    if !(rtol > 0.0 && atol > 0.0 && h_max > 0.0) {
+        return Err(input_err(format!(
+            "rtol, atol and h_max must be > 0 (got {rtol}, {atol}, {h_max})"
+        )));
+    }
+    let opts = DynamicOptions {
+        rtol,
+        atol,
+        h_max,
+        dense_error_control: false,
+    };
+    let t0 = t[0];
+    let res = without_gil(py, || simulate(&model, &source, t0, &t_out, &opts)).map_err(to_py)?;
+    let m = res.t.len();
+    let mut x = Array2::<f64>::zeros((m, 26));
+    let mut y = Array2::<f64>::zeros((m, NY));
+    let mut c = Array2::<bool>::from_elem((m, 4), false);
+    for i in 0..m {
+        for k in 0..26 {
+            x[[i, k]] = res.x[i][k];
+        }
+        for k in 0..NY {
+            y[[i, k]] = res.y[i][k];
+        }
+        for k in 0..4 {
+            c[[i, k]] = res.contact[i][k];
+        }
+    }
+    let events = res
+        .events
+        .iter()
+        .map(|ev| (ev.t, ev.outrigger, ev.liftoff))
+        .collect();
+    let stats = PyDict::new(py);
+    stats.set_item("steps", res.steps)?;
+    stats.set_item("rejected", res.rejected)?;
+    Ok((
+        x.into_pyarray(py),
+        y.into_pyarray(py),
+        c.into_pyarray(py),
+        events,
+        stats,
+    ))
+}
+
 /// Everything the model gives at one state: M, xdot, y, dy/dp, dxdot/dp, T, V (conformance).
 #[pyfunction]
 #[pyo3(signature = (vehicle, x, u, contact, p=None, e=None))]
@@ -530,5 +632,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(static_path_batch_y, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_state, m)?)?;
     m.add_function(wrap_pyfunction!(static_path_sensitivity, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_dynamic, m)?)?;
     Ok(())
 }
