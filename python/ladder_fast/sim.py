@@ -105,7 +105,7 @@ def poses_from_recording(rec) -> np.ndarray:
 
 
 def pose_loads(vehicle: Vehicle, poses: np.ndarray) -> np.ndarray:
-    """Loads u = [Fz, Mx, My] (n, 3) of poses (n, >=4) by the static load model (MODEL.md sec. 6)."""
+    """Loads u = [Fz, Mx, My] (n, 3) of poses (n, >=4) by the load model of MODEL.md sec. 6."""
     poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64)[:, :4])
     return np.asarray(_core.pose_loads(vehicle.core, poses))
 
