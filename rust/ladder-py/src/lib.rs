@@ -63,7 +63,7 @@ fn make_errors(py: Python<'_>) -> PyResult<[Py<PyType>; 4]> {
     Ok([vehicle, input, sim, base])
 }
 
-fn raise(kind: usize, msg: String) -> PyErr {
+pub(crate) fn raise(kind: usize, msg: String) -> PyErr {
     Python::attach(|py| match ERRORS.get_or_try_init(py, || make_errors(py)) {
         Ok(errs) => PyErr::from_type(errs[kind].bind(py).clone(), msg),
         Err(e) => e,
@@ -71,7 +71,7 @@ fn raise(kind: usize, msg: String) -> PyErr {
 }
 
 /// The one conversion point from core errors into Python exceptions.
-fn to_py(e: LadderError) -> PyErr {
+pub(crate) fn to_py(e: LadderError) -> PyErr {
     let msg = e.to_string();
     match e {
         LadderError::Vehicle { .. } | LadderError::File { .. } => raise(VEHICLE, msg),
@@ -80,23 +80,23 @@ fn to_py(e: LadderError) -> PyErr {
     }
 }
 
-fn sim_err(msg: impl Into<String>) -> PyErr {
+pub(crate) fn sim_err(msg: impl Into<String>) -> PyErr {
     raise(SIMULATION, msg.into())
 }
 
-fn input_err(msg: impl Into<String>) -> PyErr {
+pub(crate) fn input_err(msg: impl Into<String>) -> PyErr {
     raise(INPUT, msg.into())
 }
 
 /// Release the GIL for core work: every solve goes through here.
-fn without_gil<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> T {
+pub(crate) fn without_gil<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> T {
     py.detach(f)
 }
 
 /// A vehicle file, parsed and validated by the core.
 #[pyclass(name = "Vehicle", module = "ladder_fast._core", frozen)]
-struct PyVehicle {
-    inner: Vehicle,
+pub(crate) struct PyVehicle {
+    pub(crate) inner: Vehicle,
 }
 
 #[pymethods]
@@ -222,7 +222,7 @@ impl PyVehicle {
     }
 }
 
-fn fixed<const N: usize>(a: &[f64], what: &str) -> PyResult<[f64; N]> {
+pub(crate) fn fixed<const N: usize>(a: &[f64], what: &str) -> PyResult<[f64; N]> {
     if a.len() != N {
         return Err(input_err(format!(
             "{what} must have {N} entries, got {}",
@@ -237,7 +237,7 @@ fn fixed<const N: usize>(a: &[f64], what: &str) -> PyResult<[f64; N]> {
     Ok(out)
 }
 
-fn rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<[f64; N]>> {
+pub(crate) fn rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<[f64; N]>> {
     let v = a.as_array();
     if v.ncols() != N {
         return Err(input_err(format!(
@@ -252,7 +252,7 @@ fn rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<[
         .collect()
 }
 
-fn model_of(
+pub(crate) fn model_of(
     vehicle: &PyVehicle,
     p: Option<PyReadonlyArray1<f64>>,
     e: Option<PyReadonlyArray1<f64>>,
@@ -612,6 +612,8 @@ fn evaluate_state<'py>(
     d.set_item("V", v)?;
     Ok(d)
 }
+
+// Binding modules of the other features register their functions here (one line each).
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
