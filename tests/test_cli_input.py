@@ -217,11 +217,12 @@ def test_help_explains_with_an_example(tmp_path):
     assert version.returncode == 0 and version.stdout.startswith("ladder-fast ")
 
 
-def test_internal_error_exits_1_with_one_line(tmp_path, fake_sim, capsys):
-    def broken(poses, p):
+def test_internal_error_exits_1_with_one_line(tmp_path, monkeypatch, capsys):
+    def broken(*args, **kwargs):
         raise RuntimeError("solver exploded")
 
-    fake_sim.outputs = broken
+    # A bug after the (real) simulation: the CSV writer fails.
+    monkeypatch.setattr(cli, "write_outputs_csv", broken)
     code = cli.main(["simulate", REC, "--out", str(tmp_path / "o.csv")])
     err = capsys.readouterr().err.strip()
     assert code == 1
@@ -250,7 +251,7 @@ def test_params_file_forms(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------
-# simulate end to end, on the stand-in simulator (tests/conftest.py)
+# simulate end to end, on the real core
 
 
 def _simulate(tmp_path: Path, *args: str) -> tuple[int, dict, str, str]:
@@ -260,7 +261,7 @@ def _simulate(tmp_path: Path, *args: str) -> tuple[int, dict, str, str]:
     return code, result, "", ""
 
 
-def test_simulate_static_recording(tmp_path, fake_sim, capsys):
+def test_simulate_static_recording(tmp_path, capsys):
     out_csv = tmp_path / "sim.csv"
     code, result, _, _ = _simulate(tmp_path, REC, "--out", str(out_csv))
     stdout = capsys.readouterr().out
@@ -272,31 +273,33 @@ def test_simulate_static_recording(tmp_path, fake_sim, capsys):
     assert result["wall_s"] >= 0
     assert set(result["rms_residual"]) == set(result["noise"]) == set(SENSOR_CHANNELS)
     assert result["noise"]["FO_RR"] == pytest.approx(34.669, abs=1e-3)
-    # The stand-in unloads outriggers as the ladder swings: events from the contact flags.
+    # The sweep unloads outriggers as the ladder swings: events from the contact flags.
     kinds = {(e["outrigger"], e["kind"]) for e in result["events"]}
     assert ("RR", "liftoff") in kinds and ("RR", "touchdown") in kinds
+    assert ("FL", "liftoff") in kinds and ("FR", "liftoff") in kinds
     for e in result["events"]:
         assert set(e) == {"t", "outrigger", "kind"}
     lines = out_csv.read_text().splitlines()
     assert lines[0] == ",".join(("t",) + SENSOR_CHANNELS)
     assert len(lines) == 1 + len(read_recording(bundled_recording(REC)))
     assert "rms residual" in stdout and "outputs:" in stdout
-    assert fake_sim.calls[0][0] == "static"
+    # Physics: the static replay with nominal stiffness is within a few noise levels.
+    for key in SENSOR_CHANNELS:
+        assert result["rms_residual"][key] < 40 * result["noise"][key], key
 
 
-def test_simulate_default_mode_is_dynamic_for_impulse(tmp_path, fake_sim, capsys):
+def test_simulate_default_mode_is_dynamic_for_impulse(tmp_path, capsys):
     code, result, _, _ = _simulate(tmp_path, "alpha_impulse_mode", "--out", str(tmp_path / "o.csv"))
     assert code == 0 and result["mode"] == "dynamic"
-    assert result["events"] == [
-        {"t": pytest.approx(10.0, abs=0.1), "outrigger": "FL", "kind": "liftoff"}
-    ]
+    for e in result["events"]:
+        assert set(e) == {"t", "outrigger", "kind"} and 0 <= e["t"] <= 20.0
     code, result, _, _ = _simulate(
         tmp_path, "alpha_impulse_mode", "--static", "--out", str(tmp_path / "o.csv")
     )
     assert result["mode"] == "static"
 
 
-def test_simulate_json_to_stdout_keeps_stdout_clean(tmp_path, fake_sim, capsys):
+def test_simulate_json_to_stdout_keeps_stdout_clean(tmp_path, capsys):
     code = cli.main(["simulate", REC, "--json", "-", "--out", str(tmp_path / "o.csv")])
     captured = capsys.readouterr()
     assert code == 0
@@ -305,7 +308,7 @@ def test_simulate_json_to_stdout_keeps_stdout_clean(tmp_path, fake_sim, capsys):
     assert "rms residual" in captured.err  # the human summary moved to stderr
 
 
-def test_simulate_params_and_plots(tmp_path, fake_sim, capsys):
+def test_simulate_params_and_plots(tmp_path, capsys):
     params = Inputs(tmp_path).params({"p": {"kT1": 6.4e7}})
     code, result, _, _ = _simulate(
         tmp_path, REC, "--params", params, "--plots", str(tmp_path / "figs"),
@@ -313,13 +316,12 @@ def test_simulate_params_and_plots(tmp_path, fake_sim, capsys):
     )  # fmt: skip
     assert code == 0
     assert result["params"]["kT1"] == 6.4e7 and result["params"]["kL"] == 2.0e7
-    assert fake_sim.calls[0][1]["p"][2] == 6.4e7
     assert len(result["plots"]) == 4
     for path in result["plots"]:
         assert Path(path).stat().st_size > 1000 and path.endswith(".png")
 
 
-def test_simulate_pose(tmp_path, fake_sim, capsys, monkeypatch):
+def test_simulate_pose(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, result, _, _ = _simulate(tmp_path, "--vehicle", "alpha", "--pose", "90,45,28,180")
     assert code == 0 and result["mode"] == "static" and result["rows"] == 1
@@ -332,11 +334,13 @@ def test_simulate_pose(tmp_path, fake_sim, capsys, monkeypatch):
     assert code == 0 and result["mode"] == "dynamic" and result["rows"] == 11
 
 
-def test_simulate_residual_is_at_the_noise_level(tmp_path, fake_sim, capsys):
-    """Synthesise a recording from the stand-in's own outputs: the residual is the sensor noise."""
+def test_simulate_residual_is_at_the_noise_level(tmp_path, capsys):
+    """Synthesise a recording from the simulator's own outputs: the residual is the sensor noise."""
+    from ladder_fast import sim
+
     rec = read_recording(bundled_recording(REC))
-    vehicle = fake_sim.load_vehicle(bundled_vehicle("alpha"))
-    y = fake_sim.outputs(rec.pose, vehicle.nominal_p)
+    vehicle = sim.load_vehicle(bundled_vehicle("alpha"))
+    y = sim.simulate_static(vehicle, rec.pose).y
     sensors = rec.sensors.with_vehicle_noise(vehicle.sensors)
     synth = synthesize_recording("synth", rec.t, rec.pose, y, sensors, scale_phase=0.2, rng=11)
     path, _ = write_recording(synth, tmp_path / "synth.csv.gz")
@@ -355,10 +359,6 @@ def test_simulate_residual_is_at_the_noise_level(tmp_path, fake_sim, capsys):
 
 @pytest.mark.parametrize("mode", ["--static", "--dynamic"])
 def test_replay_clean_sweep_with_true_stiffness_is_within_noise(tmp_path, shared_dir, keys, mode):
-    pytest.importorskip("ladder_fast._core")
-    sim = pytest.importorskip("ladder_fast.sim")
-    if mode == "--dynamic" and not hasattr(sim, "simulate_dynamic"):
-        pytest.skip("ladder_fast.sim.simulate_dynamic not there yet")
     truth = dict(zip(cli.PARAM_NAMES, keys["alpha_sweep_clean"]["p_true"], strict=True))
     params = Inputs(tmp_path).params({"p": truth})
     rec = shared_dir / "recordings" / "alpha_sweep_clean.json"

@@ -1,0 +1,265 @@
+//! The identification sweep (issue 2's benchmark) through the Rust API: timing printout and the
+//! event comparison between the default tolerances and a tight reference.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use ladder_core::load::{LadderLoad, Pose, PoseHistory};
+use ladder_core::model::Model;
+use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
+use ladder_core::Vehicle;
+
+fn vehicle() -> Vehicle {
+    let shared = match std::env::var_os("LADDER_SHARED") {
+        Some(d) => PathBuf::from(d),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
+    };
+    Vehicle::from_path(shared.join("vehicles/alpha.toml")).expect("alpha.toml")
+}
+
+/// theta 0 -> 360 -> 0 deg at 2 deg/s, alpha 55 deg, L 29 m, payload 180 kg, rows every 0.1 s.
+fn sweep() -> (Vec<f64>, LoadSource) {
+    let v = vehicle();
+    let n = 3600;
+    let mut t = Vec::with_capacity(n + 1);
+    let mut poses = Vec::with_capacity(n + 1);
+    for i in 0..=n {
+        let ti = i as f64 * 0.1;
+        let th = if ti <= 180.0 { 2.0 * ti } else { 2.0 * (360.0 - ti) };
+        t.push(ti);
+        poses.push(Pose {
+            theta: th.to_radians(),
+            alpha: 55f64.to_radians(),
+            length: 29.0,
+            payload: 180.0,
+        });
+    }
+    let history = PoseHistory::new(t.clone(), poses).unwrap();
+    let load = LoadSource::Poses {
+        history,
+        ladder: LadderLoad::from_vehicle(&v),
+    };
+    (t, load)
+}
+
+fn model() -> Model {
+    let v = vehicle();
+    Model::new(&v.vehicle_data(), v.nominal_p())
+}
+
+/// Timing printout (not an assertion): `cargo test --release -p ladder-core --test
+/// integrator_sweep -- --ignored --nocapture sweep_timing`. LADDER_SWEEP_TOL="rtol,atol;..."
+/// selects the tolerances.
+#[test]
+#[ignore]
+fn sweep_timing() {
+    let model = model();
+    let (t, load) = sweep();
+    let tols = std::env::var("LADDER_SWEEP_TOL").unwrap_or_else(|_| "1e-5,1e-8;1e-6,1e-9".into());
+    let reps: usize = std::env::var("LADDER_SWEEP_REPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(5);
+    for spec in tols.split(';') {
+        let (opts, label) = if spec == "default" {
+            (DynamicOptions::default(), "default".to_string())
+        } else {
+            let mut it = spec.split(',').map(|s| s.trim().parse::<f64>().unwrap());
+            let rtol = it.next().unwrap();
+            let atol = it.next().unwrap();
+            (
+                DynamicOptions {
+                    rtol,
+                    atol,
+                    ..DynamicOptions::default()
+                },
+                format!("rtol {rtol:.0e} atol {atol:.0e}"),
+            )
+        };
+        let mut times = Vec::new();
+        let mut res = None;
+        for _ in 0..reps {
+            let s = Instant::now();
+            let r = simulate(&model, &load, 0.0, &t, &opts).unwrap();
+            times.push(s.elapsed().as_secs_f64());
+            res = Some(r);
+        }
+        times.sort_by(f64::total_cmp);
+        let r = res.unwrap();
+        let med = times[times.len() / 2];
+        println!(
+            "{label}: {} steps, {} rejected, {} events, median {:.4} s (min {:.4}), {:.1} us/step",
+            r.steps,
+            r.rejected,
+            r.events.len(),
+            med,
+            times[0],
+            1e6 * med / r.steps as f64
+        );
+    }
+}
+
+mod probe {
+    use super::*;
+    use ladder_core::events::Crossing;
+    use ladder_core::integrator::{solve, OdeSystem, Options, State};
+    use ladder_core::model::{Contact, VecQ, VecX};
+    use ladder_core::simulate::ChassisOde;
+    use ladder_core::statics::{equilibrium, StaticOptions};
+    use nalgebra::SMatrix;
+    use std::cell::RefCell;
+
+    struct Rec<'a> {
+        inner: ChassisOde<'a>,
+        starts: RefCell<Vec<f64>>,
+    }
+    impl OdeSystem<26> for Rec<'_> {
+        type Mode = Contact;
+        fn rhs(&self, t: f64, x: &VecX, m: Contact) -> VecX {
+            self.inner.rhs(t, x, m)
+        }
+        fn jacobian(&self, t: f64, x: &VecX, m: Contact) -> (SMatrix<f64, 26, 26>, VecX) {
+            self.inner.jacobian(t, x, m)
+        }
+        fn rhs_and_jacobian(
+            &self,
+            t: f64,
+            x: &VecX,
+            m: Contact,
+        ) -> (VecX, SMatrix<f64, 26, 26>, VecX) {
+            self.starts.borrow_mut().push(t);
+            self.inner.rhs_and_jacobian(t, x, m)
+        }
+        fn n_events(&self) -> usize {
+            4
+        }
+        fn events(&self, t: f64, x: &VecX, m: Contact, out: &mut [f64]) {
+            self.inner.events(t, x, m, out)
+        }
+        fn event_direction(&self, m: Contact, i: usize) -> Crossing {
+            self.inner.event_direction(m, i)
+        }
+        fn switch(&self, t: f64, x: &VecX, m: Contact, i: usize, c: Crossing) -> Contact {
+            self.inner.switch(t, x, m, i, c)
+        }
+    }
+
+    #[test]
+    #[ignore]
+    fn sweep_step_sizes() {
+        let model = model();
+        let (t, load) = sweep();
+        let rtol: f64 = std::env::var("PR_RTOL").map(|s| s.parse().unwrap()).unwrap_or(1e-5);
+        let atol: f64 = std::env::var("PR_ATOL").map(|s| s.parse().unwrap()).unwrap_or(1e-8);
+        let u0 = load.load(0.0).0;
+        let eq = equilibrium(&model, &u0, &VecQ::zeros(), &StaticOptions::default()).unwrap();
+        let mut x0 = VecX::zeros();
+        x0.fixed_rows_mut::<13>(0).copy_from(&eq.q);
+        let sys = Rec {
+            inner: ChassisOde {
+                model: &model,
+                load: &load,
+            },
+            starts: RefCell::new(Vec::new()),
+        };
+        let mut a = VecX::repeat(atol);
+        for k in 13..26 {
+            a[k] = atol * 1e3;
+        }
+        let mut o = Options::<26>::new(rtol, atol).with_atol(a);
+        o.h_max = 1.0;
+        o.tstops = vec![180.0];
+        let sol = solve(&sys, &o, State { t: 0.0, x: x0, mode: eq.contact }, 360.0, &t).unwrap();
+        println!("{:?}", sol.stats);
+        for e in &sol.events {
+            println!("event t {:.6} idx {} {:?}", e.t, e.index, e.crossing);
+        }
+        let s = sys.starts.borrow();
+        let mut bins = vec![0usize; 37];
+        for w in s.windows(2) {
+            bins[(w[0] / 10.0) as usize] += 1;
+        }
+        for (i, b) in bins.iter().enumerate() {
+            println!("t {:3}-{:3}: {b} step starts", i * 10, i * 10 + 10);
+        }
+        if let Ok(p) = std::env::var("PR_DUMP") {
+            let txt: Vec<String> = s.iter().map(|v| format!("{v}")).collect();
+            std::fs::write(p, txt.join("\n")).unwrap();
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn micro_costs() {
+    use ladder_core::model::{MatX, VecQ, VecX};
+    use std::hint::black_box;
+    let model = model();
+    let (_, load) = sweep();
+    let u = load.load(30.0).0;
+    let eq = ladder_core::statics::equilibrium(
+        &model,
+        &u,
+        &VecQ::zeros(),
+        &ladder_core::statics::StaticOptions::default(),
+    )
+    .unwrap();
+    let q = eq.q;
+    let qd = VecQ::repeat(1e-4);
+    let mut x = VecX::zeros();
+    x.fixed_rows_mut::<13>(0).copy_from(&q);
+    x.fixed_rows_mut::<13>(13).copy_from(&qd);
+    let s = eq.contact;
+    let n = 20000;
+    let time = |name: &str, f: &mut dyn FnMut()| {
+        let t0 = Instant::now();
+        for _ in 0..n {
+            f();
+        }
+        println!("{name}: {:.3} us", 1e6 * t0.elapsed().as_secs_f64() / n as f64);
+    };
+    time("mass_matrix", &mut || {
+        black_box(model.mass_matrix(black_box(&q)));
+    });
+    time("rhs", &mut || {
+        black_box(model.rhs(black_box(&q), &qd, &u, &s));
+    });
+    let m = model.mass_matrix(&q);
+    time("cholesky13", &mut || {
+        black_box(black_box(m).cholesky());
+    });
+    let c = m.cholesky().unwrap();
+    time("chol solve13", &mut || {
+        black_box(c.solve(black_box(&qd)));
+    });
+    time("lu13", &mut || {
+        black_box(black_box(m).lu());
+    });
+    time("xdot", &mut || {
+        black_box(model.xdot(black_box(&x), &u, &s));
+    });
+    time("rhs_jac_state", &mut || {
+        black_box(model.rhs_state_jacobian(black_box(&q), &qd, &u, &s));
+    });
+    time("mass_times_jac", &mut || {
+        black_box(model.mass_times_jacobian(black_box(&q), &qd));
+    });
+    time("xdot_jacobian", &mut || {
+        black_box(model.xdot_jacobian(black_box(&x), &u, &s));
+    });
+    let (j, _, _) = model.xdot_jacobian(&x, &u, &s);
+    let w: MatX = MatX::identity() * 1e3 - j;
+    time("lu26", &mut || {
+        black_box(black_box(w).lu());
+    });
+    let lu = w.lu();
+    time("lu26 solve", &mut || {
+        black_box(lu.solve(black_box(&x)));
+    });
+    time("gaps", &mut || {
+        black_box(model.gaps(black_box(&q), &qd));
+    });
+    time("load", &mut || {
+        black_box(load.load(black_box(30.0)));
+    });
+}
