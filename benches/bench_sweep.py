@@ -65,7 +65,7 @@ def rust_dynamic(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]
     for key in ("steps", "n_steps", "nsteps", "rejected", "n_rejected", "stats"):
         v = _field(res, key)
         if v is not None:
-            out[key] = v if isinstance(v, int | float | str) else str(v)
+            out[key] = v if isinstance(v, int | float | str | dict) else str(v)
     if ev is not None:
         try:
             out["n_events"] = int(len(ev))
@@ -276,9 +276,13 @@ def build_table(res: dict[str, Any]) -> dict[str, Any]:
 def _how_rust(dyn: dict[str, Any]) -> str:
     if not dyn.get("available"):
         return "waiting for ladder_fast.sim.simulate_dynamic"
-    return f"median of {dyn['repeats']}" + (
-        f", {dyn['n_events']} events" if "n_events" in dyn else ""
-    )
+    how = f"median of {dyn['repeats']}"
+    if "n_events" in dyn:
+        how += f", {dyn['n_events']} events"
+    stats = dyn.get("stats")
+    if isinstance(stats, dict) and "steps" in stats:
+        how += f", {stats['steps']} steps ({stats.get('rejected', '?')} rejected)"
+    return how
 
 
 def print_table(res: dict[str, Any]) -> None:
@@ -388,7 +392,11 @@ def main(argv: list[str] | None = None) -> int:
         default=20.0,
         help="simulated seconds of scipy BDF, extrapolated (0 = full sweep; default 20)",
     )
-    ap.add_argument("--no-save", action="store_true", help="do not update benches/results/*.json")
+    ap.add_argument(
+        "--no-save",
+        action="store_true",
+        help="do not update benches/results/*.json (a --quick run never does)",
+    )
     args = ap.parse_args(argv)
 
     import ladder_fast.sim as sim
@@ -416,8 +424,12 @@ def main(argv: list[str] | None = None) -> int:
     res["machine"]["loadavg_1min_end"] = os.getloadavg()[0]
     print_table(res)
     print(f"\n(total {res['total_wall_s']:.0f} s)")
-    if not args.no_save:
-        print(f"saved {cm.save_result('bench_sweep' + ('_quick' if args.quick else ''), res)}")
+    # the baselines' sampled outputs live in their own files; keep this record small
+    for base in res["baselines"].values():
+        for run in (base or {}).get("runs", {}).values():
+            run.pop("y_at_5deg", None)
+    if not args.no_save and not args.quick:
+        print(f"saved {cm.save_result('bench_sweep', res)}")
     if args.json:
         cm.save_result("bench_sweep", res, args.json)
         print(f"wrote {args.json}")

@@ -2,6 +2,7 @@
 //!
 //! A batch never fails as a whole for one bad sample: each sample carries its own status.
 
+use crate::joints::JointEffects;
 use crate::model::Model;
 use crate::statics::{static_path, Equilibrium, StaticFailure, StaticOptions};
 use ladder_eom::{NE, NP};
@@ -27,6 +28,19 @@ pub fn static_path_batch(
     e_sets: Option<&[[f64; NE]]>,
     opts: &StaticOptions,
 ) -> Vec<Result<Vec<Equilibrium>, StaticFailure>> {
+    static_path_batch_joints(base, loads, p_sets, e_sets, None, opts)
+}
+
+/// As `static_path_batch`, with one set of joint effects (friction, play) per stiffness set
+/// (None: the joints of `base` for every set).
+pub fn static_path_batch_joints(
+    base: &Model,
+    loads: &[[f64; 3]],
+    p_sets: &[[f64; NP]],
+    e_sets: Option<&[[f64; NE]]>,
+    j_sets: Option<&[JointEffects]>,
+    opts: &StaticOptions,
+) -> Vec<Result<Vec<Equilibrium>, StaticFailure>> {
     p_sets
         .par_iter()
         .enumerate()
@@ -35,6 +49,9 @@ pub fn static_path_batch(
             model.p = *p;
             if let Some(e) = e_sets {
                 model.e = e[i];
+            }
+            if let Some(j) = j_sets {
+                model.joints = j[i];
             }
             static_path(&model, loads, opts)
         })

@@ -1,6 +1,7 @@
 //! The chassis model: generated equations (ladder-eom) bound to one vehicle, stiffness set and
 //! model extensions, in nalgebra types.
 
+use crate::joints::JointEffects;
 use ladder_eom::{NE, NG, NP, NQ, NU, NY};
 use nalgebra::{SMatrix, SVector};
 
@@ -56,12 +57,14 @@ pub struct Gaps {
     pub wheel_rate: [f64; 4],
 }
 
-/// One vehicle with one stiffness set p and one set of model extensions e.
+/// One vehicle with one stiffness set p, one set of model extensions e and the joint friction
+/// and play of the outriggers (static paths only, see `crate::joints`; default none).
 #[derive(Debug, Clone)]
 pub struct Model {
     g: [f64; NG],
     pub p: [f64; NP],
     pub e: [f64; NE],
+    pub joints: JointEffects,
 }
 
 impl Model {
@@ -70,7 +73,13 @@ impl Model {
             g: ladder_eom::geometry_vector(vehicle),
             p,
             e: nominal_extensions(),
+            joints: JointEffects::none(),
         }
+    }
+
+    pub fn with_joints(mut self, joints: JointEffects) -> Model {
+        self.joints = joints;
+        self
     }
 
     pub fn with_extensions(mut self, e: [f64; NE]) -> Model {

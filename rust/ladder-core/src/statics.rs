@@ -12,6 +12,9 @@ pub struct Equilibrium {
     pub y: VecY,
     /// Newton iterations used.
     pub iterations: usize,
+    /// Slip z of the joint friction elements after this equilibrium (rad; history for the next
+    /// load of a path, see `joints`). Equal to dbeta where a joint has no friction.
+    pub slip: [f64; 4],
 }
 
 /// Settings of the equilibrium solver.
@@ -43,12 +46,23 @@ impl std::fmt::Display for StaticFailure {
     }
 }
 
-/// Residual r(q, 0, u) and stiffness Jacobian dr/dq for fixed flags.
-fn residual_and_jacobian(model: &Model, q: &VecQ, u: &[f64; 3], s: &Contact) -> (VecQ, MatQ) {
-    (
-        model.static_residual(q, u, s),
-        model.static_stiffness(q, u, s),
-    )
+/// Residual r(q, 0, u) and stiffness Jacobian dr/dq for fixed flags, with the joint torques of
+/// `model.joints` for the slip `z` of the previous equilibrium (skipped without joint effects).
+fn residual_and_jacobian(
+    model: &Model,
+    q: &VecQ,
+    u: &[f64; 3],
+    s: &Contact,
+    z: &[f64; 4],
+) -> (VecQ, MatQ) {
+    let mut r = model.static_residual(q, u, s);
+    let mut k = model.static_stiffness(q, u, s);
+    if !model.joints.is_none() {
+        model
+            .joints
+            .add_to_residual(model.p[0], q, z, &mut r, Some(&mut k));
+    }
+    (r, k)
 }
 
 /// Newton with fixed flags to convergence, then the flags the switch assigns to the result;
@@ -62,6 +76,21 @@ pub fn equilibrium_from(
     s0: &Contact,
     opts: &StaticOptions,
 ) -> Result<Equilibrium, StaticFailure> {
+    equilibrium_with_slip(model, u, q0, s0, &[0.0; 4], opts)
+}
+
+/// As `equilibrium_from`, with the joint friction elements at slip `z_prev` (the history; zero =
+/// joints unstressed at q = 0). The Newton iteration is semi-smooth in the joint laws and cuts a
+/// step at the first kink of a joint law it crosses (`JointEffects::kink_step`).
+pub fn equilibrium_with_slip(
+    model: &Model,
+    u: &[f64; 3],
+    q0: &VecQ,
+    s0: &Contact,
+    z_prev: &[f64; 4],
+    opts: &StaticOptions,
+) -> Result<Equilibrium, StaticFailure> {
+    let joints = !model.joints.is_none();
     let mut q = *q0;
     let mut s = *s0;
     let mut seen: Vec<Contact> = Vec::new();
@@ -71,7 +100,7 @@ pub fn equilibrium_from(
         let mut converged = false;
         while iterations < opts.max_iterations {
             iterations += 1;
-            let (r, k) = residual_and_jacobian(model, &q, u, &s);
+            let (r, k) = residual_and_jacobian(model, &q, u, &s, z_prev);
             if !r.iter().all(|x| x.is_finite()) {
                 return Err(StaticFailure {
                     msg: format!("static residual is not finite (load u = {u:?})"),
@@ -83,6 +112,15 @@ pub fn equilibrium_from(
                      carry load u = {u:?}"
                 ),
             })?;
+            let lam = if joints {
+                model.joints.kink_step(&q, &dq, z_prev)
+            } else {
+                1.0
+            };
+            if lam < 1.0 {
+                q += dq * lam;
+                continue;
+            }
             q += dq;
             if dq.amax() <= opts.step_tol * (1.0 + 1e3 * q.amax()) {
                 converged = true;
@@ -101,6 +139,7 @@ pub fn equilibrium_from(
                 contact: s,
                 y,
                 iterations,
+                slip: model.joints.update_slip(&q, z_prev),
             });
         }
         seen.push(s);
@@ -137,27 +176,35 @@ pub fn equilibrium(
     equilibrium_from(model, u, q0, &[true; 4], opts)
 }
 
-/// Equilibria along a path of loads, each warm-started from the previous one.
+/// Equilibria along a path of loads, each warm-started from the previous one; the slip of the
+/// joint friction elements is carried from one load to the next (starting at zero).
 pub fn static_path(
     model: &Model,
     loads: &[[f64; 3]],
     opts: &StaticOptions,
 ) -> Result<Vec<Equilibrium>, StaticFailure> {
+    model
+        .joints
+        .validate()
+        .map_err(|e| StaticFailure { msg: e.to_string() })?;
     let mut out = Vec::with_capacity(loads.len());
     let mut q = VecQ::zeros();
     let mut s = [true; 4];
+    let mut z = [0.0; 4];
     for (i, u) in loads.iter().enumerate() {
-        let eq = equilibrium_from(model, u, &q, &s, opts).map_err(|e| StaticFailure {
+        let eq = equilibrium_with_slip(model, u, &q, &s, &z, opts).map_err(|e| StaticFailure {
             msg: format!("load {i} of the path: {}", e.msg),
         })?;
         q = eq.q;
         s = eq.contact;
+        z = eq.slip;
         out.push(eq);
     }
     Ok(out)
 }
 
 /// dq/dp and dy/dp of an equilibrium by the implicit-function theorem: K dq/dp = -dr/dp.
+/// Nominal joints only (joint friction and play: `joints::path_sensitivity`).
 pub fn equilibrium_sensitivity(
     model: &Model,
     eq: &Equilibrium,
@@ -181,6 +228,13 @@ pub fn output_sensitivity(
     eq: &Equilibrium,
     u: &[f64; 3],
 ) -> Result<OutputSensitivity, StaticFailure> {
+    if !model.joints.is_none() {
+        return Err(StaticFailure {
+            msg: "output_sensitivity holds no slip history: with joint friction or play use \
+                  joints::path_sensitivity"
+                .into(),
+        });
+    }
     let zero = VecQ::zeros();
     let j = model.static_parameter_jacobian(&eq.q, u, &eq.contact);
     let lu = model.static_stiffness(&eq.q, u, &eq.contact).lu();

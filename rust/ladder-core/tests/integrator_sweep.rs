@@ -25,7 +25,11 @@ fn sweep() -> (Vec<f64>, LoadSource) {
     let mut poses = Vec::with_capacity(n + 1);
     for i in 0..=n {
         let ti = i as f64 * 0.1;
-        let th = if ti <= 180.0 { 2.0 * ti } else { 2.0 * (360.0 - ti) };
+        let th = if ti <= 180.0 {
+            2.0 * ti
+        } else {
+            2.0 * (360.0 - ti)
+        };
         t.push(ti);
         poses.push(Pose {
             theta: th.to_radians(),
@@ -149,8 +153,12 @@ mod probe {
     fn sweep_step_sizes() {
         let model = model();
         let (t, load) = sweep();
-        let rtol: f64 = std::env::var("PR_RTOL").map(|s| s.parse().unwrap()).unwrap_or(1e-5);
-        let atol: f64 = std::env::var("PR_ATOL").map(|s| s.parse().unwrap()).unwrap_or(1e-8);
+        let rtol: f64 = std::env::var("PR_RTOL")
+            .map(|s| s.parse().unwrap())
+            .unwrap_or(1e-5);
+        let atol: f64 = std::env::var("PR_ATOL")
+            .map(|s| s.parse().unwrap())
+            .unwrap_or(1e-8);
         let u0 = load.load(0.0).0;
         let eq = equilibrium(&model, &u0, &VecQ::zeros(), &StaticOptions::default()).unwrap();
         let mut x0 = VecX::zeros();
@@ -169,7 +177,21 @@ mod probe {
         let mut o = Options::<26>::new(rtol, atol).with_atol(a);
         o.h_max = 1.0;
         o.tstops = vec![180.0];
-        let sol = solve(&sys, &o, State { t: 0.0, x: x0, mode: eq.contact }, 360.0, &t).unwrap();
+        if std::env::var("PR_RODAS4").is_ok() {
+            o.method = ladder_core::integrator::Method::Rodas4;
+        }
+        let sol = solve(
+            &sys,
+            &o,
+            State {
+                t: 0.0,
+                x: x0,
+                mode: eq.contact,
+            },
+            360.0,
+            &t,
+        )
+        .unwrap();
         println!("{:?}", sol.stats);
         for e in &sol.events {
             println!("event t {:.6} idx {} {:?}", e.t, e.index, e.crossing);
@@ -216,7 +238,10 @@ fn micro_costs() {
         for _ in 0..n {
             f();
         }
-        println!("{name}: {:.3} us", 1e6 * t0.elapsed().as_secs_f64() / n as f64);
+        println!(
+            "{name}: {:.3} us",
+            1e6 * t0.elapsed().as_secs_f64() / n as f64
+        );
     };
     time("mass_matrix", &mut || {
         black_box(model.mass_matrix(black_box(&q)));
@@ -262,4 +287,135 @@ fn micro_costs() {
     time("load", &mut || {
         black_box(load.load(black_box(30.0)));
     });
+}
+
+/// Writes / compares against a reference run: LADDER_REF=<file>, LADDER_REF_WRITE=1 to write.
+#[test]
+#[ignore]
+fn sweep_accuracy() {
+    let model = model();
+    let (t, load) = sweep();
+    let path = std::env::var("LADDER_REF").unwrap_or_else(|_| "/work/scratch-h6/ref.txt".into());
+    if std::env::var("LADDER_REF_WRITE").is_ok() {
+        let opts = DynamicOptions {
+            rtol: 1e-9,
+            atol: 1e-12,
+            ..DynamicOptions::default()
+        };
+        let s = Instant::now();
+        let r = simulate(&model, &load, 0.0, &t, &opts).unwrap();
+        println!(
+            "reference: {} steps, {:.2} s",
+            r.steps,
+            s.elapsed().as_secs_f64()
+        );
+        let mut txt = String::new();
+        txt.push_str(&format!("{}\n", r.events.len()));
+        for e in &r.events {
+            txt.push_str(&format!(
+                "{:.17e} {} {}\n",
+                e.t, e.outrigger, e.liftoff as u8
+            ));
+        }
+        for y in &r.y {
+            let row: Vec<String> = y.iter().map(|v| format!("{v:.17e}")).collect();
+            txt.push_str(&row.join(" "));
+            txt.push('\n');
+        }
+        std::fs::write(&path, txt).unwrap();
+        return;
+    }
+    let txt = std::fs::read_to_string(&path).unwrap();
+    let mut lines = txt.lines();
+    let ne: usize = lines.next().unwrap().parse().unwrap();
+    let mut ev = Vec::new();
+    for _ in 0..ne {
+        let v: Vec<f64> = lines
+            .next()
+            .unwrap()
+            .split(' ')
+            .map(|s| s.parse().unwrap())
+            .collect();
+        ev.push(v);
+    }
+    let yref: Vec<Vec<f64>> = lines
+        .map(|l| l.split(' ').map(|s| s.parse().unwrap()).collect())
+        .collect();
+    let tols = std::env::var("LADDER_SWEEP_TOL").unwrap_or_else(|_| "1e-5,1e-8;1e-6,1e-9".into());
+    for spec in tols.split(';') {
+        let opts = if spec == "default" {
+            DynamicOptions::default()
+        } else {
+            let mut it = spec.split(',').map(|s| s.trim().parse::<f64>().unwrap());
+            DynamicOptions {
+                rtol: it.next().unwrap(),
+                atol: it.next().unwrap(),
+                ..DynamicOptions::default()
+            }
+        };
+        let r = simulate(&model, &load, 0.0, &t, &opts).unwrap();
+        let mut worst_f: f64 = 0.0;
+        let mut worst_a: f64 = 0.0;
+        let mut chan = Vec::new();
+        for ch in 0..16 {
+            let e =
+                r.y.iter()
+                    .zip(&yref)
+                    .map(|(a, b)| (a[ch] - b[ch]).abs())
+                    .fold(0.0, f64::max);
+            chan.push(e);
+            if ch < 8 {
+                worst_f = worst_f.max(e);
+            } else {
+                worst_a = worst_a.max(e);
+            }
+        }
+        let same = r.events.len() == ne
+            && r.events
+                .iter()
+                .zip(&ev)
+                .all(|(a, b)| a.outrigger == b[1] as usize && a.liftoff == (b[2] != 0.0));
+        let dt = r
+            .events
+            .iter()
+            .zip(&ev)
+            .map(|(a, b)| (a.t - b[0]).abs())
+            .fold(0.0, f64::max);
+        println!(
+            "{spec}: {} steps, events {} (ref {ne}) same sequence {same}, max |dt| {dt:.2e} s, max force err {worst_f:.3} N, max angle err {worst_a:.2e} rad",
+            r.steps,
+            r.events.len()
+        );
+        let s: Vec<String> = chan.iter().map(|e| format!("{e:.2e}")).collect();
+        println!("   per channel: {}", s.join(" "));
+        if std::env::var("LADDER_PRINT_EVENTS").is_ok() {
+            for e in &r.events {
+                println!("   event {:.6} {} {}", e.t, e.outrigger, e.liftoff);
+            }
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn chatter_shape() {
+    use ladder_core::model::VecQ;
+    let model = model();
+    let (_, load) = sweep();
+    let opts = DynamicOptions {
+        rtol: 1e-9,
+        atol: 1e-12,
+        ..DynamicOptions::default()
+    };
+    let t_out: Vec<f64> = (0..=200).map(|k| 17.760 + k as f64 * 0.0001).collect();
+    let r = simulate(&model, &load, 0.0, &t_out, &opts).unwrap();
+    for (i, x) in r.x.iter().enumerate().step_by(4) {
+        let q: VecQ = x.fixed_rows::<13>(0).into();
+        let qd: VecQ = x.fixed_rows::<13>(13).into();
+        let g = model.gaps(&q, &qd);
+        println!(
+            "t {:.4} gap0 {:.3e} rate0 {:.3e} FO0 {:.2} contact {:?}",
+            r.t[i], g.outrigger[0], g.outrigger_rate[0], r.y[i][0], r.contact[i]
+        );
+    }
 }

@@ -237,7 +237,10 @@ pub(crate) fn fixed<const N: usize>(a: &[f64], what: &str) -> PyResult<[f64; N]>
     Ok(out)
 }
 
-pub(crate) fn rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<[f64; N]>> {
+pub(crate) fn rows<const N: usize>(
+    a: &PyReadonlyArray2<f64>,
+    what: &str,
+) -> PyResult<Vec<[f64; N]>> {
     let v = a.as_array();
     if v.ncols() != N {
         return Err(input_err(format!(
@@ -614,6 +617,7 @@ fn evaluate_state<'py>(
 }
 
 // Binding modules of the other features register their functions here (one line each).
+mod dynamics;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -635,5 +639,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate_state, m)?)?;
     m.add_function(wrap_pyfunction!(static_path_sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_dynamic, m)?)?;
+    dynamics::register(m)?;
     Ok(())
 }

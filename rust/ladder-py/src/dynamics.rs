@@ -1,0 +1,326 @@
+//! Bindings of the dynamic-excitation features: ladder mode (history, one- and two-way simulation), tabulated-load simulation with stop times, linearisation for the modal analysis.
+
+use crate::{fixed, input_err, model_of, rows, to_py, without_gil, PyVehicle};
+use ladder_core::integrator::Stats;
+use ladder_core::ladder_mode::{
+    elevation_acceleration, ladder_history as core_history, mode_frequency_hz,
+    simulate_ladder as core_simulate_ladder, simulate_load_table as core_table, tabulated_load,
+    Coupling, ElevationCommand, LadderMode, NX_LADDER,
+};
+use ladder_core::modal::linearise as core_linearise;
+use ladder_core::simulate::{ContactEvent, DynamicOptions, LoadSource};
+use ladder_eom::{NQ, NY};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+fn options(rtol: f64, atol: f64, h_max: f64) -> PyResult<DynamicOptions> {
+    if !(rtol > 0.0 && atol > 0.0 && h_max > 0.0) {
+        return Err(input_err(format!(
+            "rtol, atol and h_max must be > 0 (got {rtol}, {atol}, {h_max})"
+        )));
+    }
+    Ok(DynamicOptions {
+        rtol,
+        atol,
+        h_max,
+        dense_error_control: false,
+    })
+}
+
+fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("steps", s.steps)?;
+    d.set_item("rejected", s.rejected)?;
+    d.set_item("rhs_evals", s.rhs_evals)?;
+    d.set_item("jac_evals", s.jac_evals)?;
+    d.set_item("lu_decomps", s.lu_decomps)?;
+    d.set_item("events", s.events)?;
+    Ok(d)
+}
+
+fn events_list(events: &[ContactEvent]) -> Vec<(f64, usize, bool)> {
+    events
+        .iter()
+        .map(|e| (e.t, e.outrigger, e.liftoff))
+        .collect()
+}
+
+fn ladder_of(vehicle: &PyVehicle, theta: f64, length: f64, payload: f64) -> PyResult<LadderMode> {
+    LadderMode::from_vehicle(&vehicle.inner, theta, length, payload).map_err(to_py)
+}
+
+fn command_of(
+    t_cmd: PyReadonlyArray1<'_, f64>,
+    rate: PyReadonlyArray1<'_, f64>,
+) -> PyResult<ElevationCommand> {
+    ElevationCommand::new(t_cmd.as_slice()?.to_vec(), rate.as_slice()?.to_vec()).map_err(to_py)
+}
+
+fn matrix<'py>(py: Python<'py>, m: &ladder_core::model::MatQ) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((NQ, NQ), |(r, c)| m[(r, c)]).into_pyarray(py)
+}
+
+/// First vertical bending frequency (Hz) of the vehicle's ladder set at length L (m).
+#[pyfunction]
+fn ladder_mode_frequency(vehicle: &PyVehicle, length: f64) -> PyResult<f64> {
+    if !(length > 0.0 && length.is_finite()) {
+        return Err(input_err(format!(
+            "ladder length L = {length} m must be > 0"
+        )));
+    }
+    Ok(mode_frequency_hz(&vehicle.inner.ladder, length))
+}
+
+/// The ladder's coupling row J(alpha) over the 13 coordinates q: the tip's displacement
+/// perpendicular to the ladder per unit of each coordinate (only z1, phi1, psi1 are non-zero).
+#[pyfunction]
+fn ladder_coupling_row<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    theta: f64,
+    length: f64,
+    payload: f64,
+    alpha: f64,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let m = ladder_of(vehicle, theta, length, payload)?;
+    Ok(m.coupling_vector(alpha)
+        .as_slice()
+        .to_vec()
+        .into_pyarray(py))
+}
+
+/// Exact drive-and-mode history at the times t (sorted, >= t0; t0 defaults to t[0]) for the
+/// elevation command (t_cmd, rate_cmd: each rate held from its time to the next), starting at
+/// rest at alpha0. Returns a dict of arrays: alpha, alphadot, alphaddot, eta, etadot, a_perp,
+/// strain (um/m), u (n, 3) (static load at alpha plus the mode's increments when with_mode).
+#[pyfunction]
+#[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t, with_mode=true, t0=None))]
+#[allow(clippy::too_many_arguments)]
+fn ladder_history<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    theta: f64,
+    length: f64,
+    payload: f64,
+    t_cmd: PyReadonlyArray1<'py, f64>,
+    rate_cmd: PyReadonlyArray1<'py, f64>,
+    alpha0: f64,
+    t: PyReadonlyArray1<'py, f64>,
+    with_mode: bool,
+    t0: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mode = ladder_of(vehicle, theta, length, payload)?;
+    let cmd = command_of(t_cmd, rate_cmd)?;
+    let t = t.as_slice()?.to_vec();
+    if t.is_empty() {
+        return Err(input_err("ladder_history needs at least one time"));
+    }
+    let t0 = t0.unwrap_or(t[0]);
+    let states =
+        without_gil(py, || core_history(&mode, &cmd, alpha0, t0, &t, with_mode)).map_err(to_py)?;
+    let u = tabulated_load(&mode, &states, with_mode);
+    let n = t.len();
+    let col = |k: usize| Array1::from_iter(states.iter().map(|z| z[k]));
+    let alphaddot = Array1::from_iter(
+        states
+            .iter()
+            .zip(&t)
+            .map(|(z, &ti)| elevation_acceleration(&mode, z[1], cmd.rate_at(ti))),
+    );
+    let a_perp = Array1::from_iter(
+        states
+            .iter()
+            .map(|z| mode.perpendicular_acceleration(z[2], z[3])),
+    );
+    let strain = Array1::from_iter(states.iter().map(|z| mode.strain(z[2])));
+    let mut ua = Array2::<f64>::zeros((n, 3));
+    for (i, ui) in u.iter().enumerate() {
+        for k in 0..3 {
+            ua[[i, k]] = ui[k];
+        }
+    }
+    let d = PyDict::new(py);
+    d.set_item("alpha", col(0).into_pyarray(py))?;
+    d.set_item("alphadot", col(1).into_pyarray(py))?;
+    d.set_item("alphaddot", alphaddot.into_pyarray(py))?;
+    d.set_item("eta", col(2).into_pyarray(py))?;
+    d.set_item("etadot", col(3).into_pyarray(py))?;
+    d.set_item("a_perp", a_perp.into_pyarray(py))?;
+    d.set_item("strain", strain.into_pyarray(py))?;
+    d.set_item("u", ua.into_pyarray(py))?;
+    d.set_item("freq_hz", mode.frequency_hz())?;
+    d.set_item("changes", cmd.changes())?;
+    Ok(d)
+}
+
+type TableArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<bool>>,
+    Vec<(f64, usize, bool)>,
+    Bound<'py, PyDict>,
+);
+
+/// The chassis driven by a tabulated load (t (n,), load (n, 3), linear between rows) from the
+/// static equilibrium at rest for load[0]; the integrator stops exactly at every time of
+/// `tstops` (kinks of du/dt, e.g. elevation command changes). Returns x (m, 26), y (m, 16),
+/// contact (m, 4) at t_out, events (t, outrigger, is_liftoff) and integrator statistics.
+#[pyfunction]
+#[pyo3(signature = (vehicle, t, load, t_out, tstops=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_load_table<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    t: PyReadonlyArray1<'py, f64>,
+    load: PyReadonlyArray2<'py, f64>,
+    t_out: PyReadonlyArray1<'py, f64>,
+    tstops: Option<PyReadonlyArray1<'py, f64>>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    rtol: f64,
+    atol: f64,
+    h_max: f64,
+) -> PyResult<TableArrays<'py>> {
+    let t = t.as_slice()?.to_vec();
+    let u = rows::<3>(&load, "load")?;
+    if u.len() != t.len() || t.is_empty() {
+        return Err(input_err(format!(
+            "load has {} rows but t has {} (need the same number, at least one)",
+            u.len(),
+            t.len()
+        )));
+    }
+    if let Some(i) = t.windows(2).position(|w| !(w[1] > w[0])) {
+        return Err(input_err(format!(
+            "t must be strictly increasing (row {} t = {} after {})",
+            i + 1,
+            t[i + 1],
+            t[i]
+        )));
+    }
+    let t_out = t_out.as_slice()?.to_vec();
+    let stops = match tstops {
+        Some(s) => s.as_slice()?.to_vec(),
+        None => Vec::new(),
+    };
+    let model = model_of(vehicle, p, e)?;
+    let opts = options(rtol, atol, h_max)?;
+    let t0 = t[0];
+    let source = LoadSource::Table { t, u };
+    let (res, stats) = without_gil(py, || {
+        core_table(&model, &source, t0, &t_out, &stops, &opts)
+    })
+    .map_err(to_py)?;
+    let m = res.t.len();
+    let x = Array2::from_shape_fn((m, 26), |(i, k)| res.x[i][k]);
+    let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);
+    let c = Array2::from_shape_fn((m, 4), |(i, k)| res.contact[i][k]);
+    Ok((
+        x.into_pyarray(py),
+        y.into_pyarray(py),
+        c.into_pyarray(py),
+        events_list(&res.events),
+        stats_dict(py, &stats)?,
+    ))
+}
+
+type LadderArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<bool>>,
+    Bound<'py, PyArray2<f64>>,
+    Vec<(f64, usize, bool)>,
+    Bound<'py, PyDict>,
+);
+
+/// The chassis with the elevation drive and the ladder mode as extra states (30: q, qd, alpha,
+/// alphadot, eta, etadot), from the static equilibrium at rest at (t0, alpha0); coupling
+/// "none" (static load at the driven alpha), "one-way" or "two-way". Returns x (m, 30),
+/// y (m, 16), contact (m, 4), u (m, 3) at t_out, events and integrator statistics.
+#[pyfunction]
+#[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t_out, coupling="one-way", t0=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_ladder<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    theta: f64,
+    length: f64,
+    payload: f64,
+    t_cmd: PyReadonlyArray1<'py, f64>,
+    rate_cmd: PyReadonlyArray1<'py, f64>,
+    alpha0: f64,
+    t_out: PyReadonlyArray1<'py, f64>,
+    coupling: &str,
+    t0: Option<f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    rtol: f64,
+    atol: f64,
+    h_max: f64,
+) -> PyResult<LadderArrays<'py>> {
+    let mode = ladder_of(vehicle, theta, length, payload)?;
+    let cmd = command_of(t_cmd, rate_cmd)?;
+    let coupling = Coupling::parse(coupling).map_err(to_py)?;
+    let t_out = t_out.as_slice()?.to_vec();
+    if t_out.is_empty() {
+        return Err(input_err("simulate_ladder needs at least one output time"));
+    }
+    let t0 = t0.unwrap_or(t_out[0]);
+    let model = model_of(vehicle, p, e)?;
+    let opts = options(rtol, atol, h_max)?;
+    let res = without_gil(py, || {
+        core_simulate_ladder(&model, &mode, &cmd, alpha0, t0, &t_out, coupling, &opts)
+    })
+    .map_err(to_py)?;
+    let m = res.t.len();
+    let x = Array2::from_shape_fn((m, NX_LADDER), |(i, k)| res.x[i][k]);
+    let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);
+    let c = Array2::from_shape_fn((m, 4), |(i, k)| res.contact[i][k]);
+    let u = Array2::from_shape_fn((m, 3), |(i, k)| res.u[i][k]);
+    Ok((
+        x.into_pyarray(py),
+        y.into_pyarray(py),
+        c.into_pyarray(py),
+        u.into_pyarray(py),
+        events_list(&res.events),
+        stats_dict(py, &res.stats)?,
+    ))
+}
+
+/// The chassis linearised at the static equilibrium of the load u = [Fz, Mx, My]: dict with
+/// q (13), contact (4 bools), y (16), M, K = -dr/dq, D = -dr/dqd (13 x 13 each).
+#[pyfunction]
+#[pyo3(signature = (vehicle, u, p=None, e=None))]
+fn linearise<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    u: PyReadonlyArray1<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let u = fixed::<3>(u.as_slice()?, "u")?;
+    let model = model_of(vehicle, p, e)?;
+    let lin = without_gil(py, || core_linearise(&model, &u)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("q", lin.q.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("contact", lin.contact.to_vec())?;
+    d.set_item("y", lin.y.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("M", matrix(py, &lin.mass))?;
+    d.set_item("K", matrix(py, &lin.stiffness))?;
+    d.set_item("D", matrix(py, &lin.damping))?;
+    Ok(d)
+}
+
+/// Adds this module's functions to `ladder_fast._core`.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("NX_LADDER", NX_LADDER)?;
+    m.add_function(wrap_pyfunction!(ladder_mode_frequency, m)?)?;
+    m.add_function(wrap_pyfunction!(ladder_coupling_row, m)?)?;
+    m.add_function(wrap_pyfunction!(ladder_history, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_load_table, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_ladder, m)?)?;
+    m.add_function(wrap_pyfunction!(linearise, m)?)?;
+    Ok(())
+}
