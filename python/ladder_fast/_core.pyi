@@ -8,6 +8,8 @@ PARAM_NAMES: list[str]
 Q_NAMES: list[str]
 Y_NAMES: list[str]
 NE: int
+NJ: int
+JOINT_PARAM_NAMES: list[str]
 
 class LadderError(Exception): ...
 class VehicleError(LadderError, ValueError): ...
@@ -41,13 +43,28 @@ def static_path(
     loads: npt.NDArray[np.float64],
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
+def static_path_joints(
+    vehicle: Vehicle,
+    loads: npt.NDArray[np.float64],
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+]: ...
 def static_path_batch_y(
     vehicle: Vehicle,
     loads: npt.NDArray[np.float64],
     p_sets: npt.NDArray[np.float64],
     e_sets: npt.NDArray[np.float64] | None = None,
     workers: int | None = None,
+    j_sets: npt.NDArray[np.float64] | None = None,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_], list[str]]: ...
 def evaluate_state(
     vehicle: Vehicle,
@@ -62,7 +79,21 @@ def static_path_sensitivity(
     loads: npt.NDArray[np.float64],
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+]: ...
+def static_path_joint_sensitivity(
+    vehicle: Vehicle,
+    loads: npt.NDArray[np.float64],
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
+) -> tuple[
+    npt.NDArray[np.float64],
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],
@@ -79,6 +110,132 @@ def simulate_dynamic(
     atol: float = 1e-9,
     h_max: float = 1.0,
     load: npt.NDArray[np.float64] | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+    list[tuple[float, int, bool]],
+    dict[str, int],
+]: ...
+
+# Lift-off (rust/ladder-py/src/liftoff.rs)
+LIFTOFF_STATUS: list[str]
+
+def critical_load(
+    vehicle: Vehicle,
+    theta: float,
+    alpha: float,
+    payload: float,
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    length_range: tuple[float, float] | None = None,
+) -> dict[str, object]: ...
+def critical_load_batch(
+    vehicle: Vehicle,
+    poses: npt.NDArray[np.float64],
+    p_sets: npt.NDArray[np.float64] | None = None,
+    e_sets: npt.NDArray[np.float64] | None = None,
+    length_range: tuple[float, float] | None = None,
+    workers: int | None = None,
+) -> tuple[
+    npt.NDArray[np.int8],
+    npt.NDArray[np.int8],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    list[tuple[int, str]],
+]: ...
+def liftoff_bisection(
+    vehicle: Vehicle,
+    theta: float,
+    alpha: float,
+    payload: float,
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    length_range: tuple[float, float] | None = None,
+    n_grid: int = 200,
+    tol: float = 1e-11,
+) -> tuple[float, int] | None: ...
+
+# Dynamic excitation: ladder mode, tabulated loads, linearisation (ladder-py/src/dynamics.rs)
+NX_LADDER: int
+
+def ladder_mode_frequency(vehicle: Vehicle, length: float) -> float: ...
+def ladder_coupling_row(
+    vehicle: Vehicle, theta: float, length: float, payload: float, alpha: float
+) -> npt.NDArray[np.float64]: ...
+def ladder_history(
+    vehicle: Vehicle,
+    theta: float,
+    length: float,
+    payload: float,
+    t_cmd: npt.NDArray[np.float64],
+    rate_cmd: npt.NDArray[np.float64],
+    alpha0: float,
+    t: npt.NDArray[np.float64],
+    with_mode: bool = True,
+    t0: float | None = None,
+    freq_hz: float | None = None,
+) -> dict[str, object]: ...
+def simulate_load_table(
+    vehicle: Vehicle,
+    t: npt.NDArray[np.float64],
+    load: npt.NDArray[np.float64],
+    t_out: npt.NDArray[np.float64],
+    tstops: npt.NDArray[np.float64] | None = None,
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    h_max: float = 1.0,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+    list[tuple[float, int, bool]],
+    dict[str, int],
+]: ...
+def simulate_ladder(
+    vehicle: Vehicle,
+    theta: float,
+    length: float,
+    payload: float,
+    t_cmd: npt.NDArray[np.float64],
+    rate_cmd: npt.NDArray[np.float64],
+    alpha0: float,
+    t_out: npt.NDArray[np.float64],
+    coupling: str = "one-way",
+    t0: float | None = None,
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    h_max: float = 1.0,
+    freq_hz: float | None = None,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.float64],
+    list[tuple[float, int, bool]],
+    dict[str, int],
+]: ...
+def linearise(
+    vehicle: Vehicle,
+    u: npt.NDArray[np.float64],
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+) -> dict[str, object]: ...
+def simulate_free(
+    vehicle: Vehicle,
+    x0: npt.NDArray[np.float64],
+    u: npt.NDArray[np.float64],
+    t_out: npt.NDArray[np.float64],
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    h_max: float = 1.0,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],

@@ -50,6 +50,12 @@ class Extensions:
     ground_outrigger/ground_wheel: ground height (m) under each plate / tyre, which shifts the
     compression (setup offset, ground step, slope); kG_factor: ground stiffness factor under
     each plate; joint_k3 (N m/rad^3) and tyre_k3 (N/m^3): cubic stiffening.
+
+    Joint effects of the outriggers RR RL FR FL (static paths only; the core's joint array
+    `joint_vector()`): friction_torque (N m, Coulomb friction of each joint, an elastoplastic
+    element with stick stiffness stick_stiffness (N m/rad) in parallel with kL, whose slip is
+    carried along a static path, so the two turn directions of a sweep differ) and play (rad:
+    the joint spring acts only beyond |dbeta| > play).
     """
 
     ground_outrigger: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -57,6 +63,9 @@ class Extensions:
     kG_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
     joint_k3: np.ndarray = field(default_factory=lambda: np.zeros(4))
     tyre_k3: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    friction_torque: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    stick_stiffness: float = 2e8
+    play: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
     def vector(self) -> np.ndarray:
         e = np.concatenate(
@@ -71,6 +80,25 @@ class Extensions:
         if e.shape != (_core.NE,):
             raise ValueError(f"extensions must give 4 values per field, got {e.shape[0]} in all")
         return e
+
+    def joint_vector(self) -> np.ndarray:
+        """(9,) joint array of the core: friction_torque x4, stick_stiffness, play x4."""
+        j = np.concatenate(
+            [
+                np.asarray(self.friction_torque, dtype=np.float64).reshape(-1),
+                [float(self.stick_stiffness)],
+                np.asarray(self.play, dtype=np.float64).reshape(-1),
+            ]
+        )
+        if j.shape != (_core.NJ,):
+            raise ValueError("friction_torque and play must give 4 values each")
+        return j
+
+    def has_joint_effects(self) -> bool:
+        """Any joint friction or play set (the statics then carry the slip history)."""
+        return bool(np.any(np.asarray(self.friction_torque) != 0.0)) or bool(
+            np.any(np.asarray(self.play) != 0.0)
+        )
 
 
 def _p_vector(vehicle: Vehicle, p) -> np.ndarray:
@@ -97,6 +125,13 @@ def _e_vector(ext) -> np.ndarray | None:
     return np.ascontiguousarray(ext, dtype=np.float64)
 
 
+def _j_vector(ext) -> np.ndarray | None:
+    """Joint array (9,) of an Extensions with joint effects, else None."""
+    if isinstance(ext, Extensions) and ext.has_joint_effects():
+        return ext.joint_vector()
+    return None
+
+
 def poses_from_recording(rec) -> np.ndarray:
     """(n, 5) pose history of a recording: theta, alpha, L, payload, alpha_rate_cmd."""
     return np.column_stack([rec.theta, rec.alpha, rec.L, rec.payload, rec.alpha_rate_cmd]).astype(
@@ -112,18 +147,26 @@ def pose_loads(vehicle: Vehicle, poses: np.ndarray) -> np.ndarray:
 
 @dataclass
 class StaticResult:
-    """Static equilibria along a path: q (n, 13), y (n, 16), contact (n, 4) bool."""
+    """Static equilibria along a path: q (n, 13), y (n, 16), contact (n, 4) bool; slip (n, 4)
+    (rad) of the joint friction elements after each pose and friction_torque (n, 4) (N m, the
+    torque T each friction element carries, |T| <= Tf, acting as -T on dbeta; 0 without)."""
 
     q: np.ndarray
     y: np.ndarray
     contact: np.ndarray
+    slip: np.ndarray | None = None
+    friction_torque: np.ndarray | None = None
 
 
 def simulate_static(vehicle: Vehicle, poses: np.ndarray, p=None, ext=None) -> StaticResult:
-    """Static equilibrium at every pose (n, >=4), warm-started along the path."""
+    """Static equilibrium at every pose (n, >=4), warm-started along the path; joint friction
+    (Extensions.friction_torque) carries its slip from one pose to the next (path order
+    matters: poses are a history, starting with unstressed joints)."""
     loads = pose_loads(vehicle, poses)
-    q, y, c = _core.static_path(vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext))
-    return StaticResult(np.asarray(q), np.asarray(y), np.asarray(c))
+    q, y, c, z, t = _core.static_path_joints(
+        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), _j_vector(ext)
+    )
+    return StaticResult(np.asarray(q), np.asarray(y), np.asarray(c), np.asarray(z), np.asarray(t))
 
 
 def static_outputs_batch(
@@ -132,35 +175,58 @@ def static_outputs_batch(
     p_sets: np.ndarray,
     e_sets: np.ndarray | None = None,
     workers: int | None = None,
+    j_sets: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Outputs y (k, n, 16) of the static path for k stiffness sets, in parallel on `workers`
-    cores (default all). Returns y (NaN where a set failed), ok (k,), messages (k,)."""
+    cores (default all). e_sets (k, 20): extensions per set; j_sets (k, 9): joint friction and
+    play per set (rows of Extensions.joint_vector()). Returns y (NaN where a set failed), ok
+    (k,), messages (k,)."""
     loads = pose_loads(vehicle, poses)
     p_sets = np.ascontiguousarray(p_sets, dtype=np.float64)
     if e_sets is not None:
         e_sets = np.ascontiguousarray(e_sets, dtype=np.float64)
-    y, ok, msgs = _core.static_path_batch_y(vehicle.core, loads, p_sets, e_sets, workers)
+    if j_sets is not None:
+        j_sets = np.ascontiguousarray(j_sets, dtype=np.float64)
+    y, ok, msgs = _core.static_path_batch_y(
+        vehicle.core, loads, p_sets, e_sets, workers, j_sets=j_sets
+    )
     return np.asarray(y), np.asarray(ok), list(msgs)
 
 
 @dataclass
 class StaticSensitivity:
     """Static path with total output derivatives: y (n, 16), dy_dp (n, 16, 10),
-    dy_de (n, 16, 20) (e in the order of Extensions.vector), contact (n, 4)."""
+    dy_de (n, 16, 20) (e in the order of Extensions.vector), contact (n, 4); dy_dj
+    (n, 16, 9) w.r.t. the joint array (Extensions.joint_vector order) when requested or when
+    ext has joint effects, else None."""
 
     y: np.ndarray
     dy_dp: np.ndarray
     dy_de: np.ndarray
     contact: np.ndarray
+    dy_dj: np.ndarray | None = None
 
 
-def static_sensitivity(vehicle: Vehicle, poses: np.ndarray, p=None, ext=None) -> StaticSensitivity:
-    """Static path and dy/dp, dy/de by the implicit-function theorem (flags held)."""
+def static_sensitivity(
+    vehicle: Vehicle, poses: np.ndarray, p=None, ext=None, joint_derivatives: bool = False
+) -> StaticSensitivity:
+    """Static path and dy/dp, dy/de by the implicit-function theorem (flags held). With joint
+    effects in ext, or joint_derivatives=True, also dy/dj, differentiated through the slip
+    history of the friction (analytic; at zero friction or play the one-sided derivative, so a
+    refit can start from zero)."""
     loads = pose_loads(vehicle, poses)
-    y, dp, de, c = _core.static_path_sensitivity(
-        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext)
+    j = _j_vector(ext)
+    if j is None and not joint_derivatives:
+        y, dp, de, c = _core.static_path_sensitivity(
+            vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext)
+        )
+        return StaticSensitivity(np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c))
+    y, dp, de, dj, c = _core.static_path_joint_sensitivity(
+        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), j
     )
-    return StaticSensitivity(np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c))
+    return StaticSensitivity(
+        np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c), np.asarray(dj)
+    )
 
 
 @dataclass
@@ -195,7 +261,8 @@ def simulate_dynamic(
     """Integrate the equations of motion along a logged pose history (t (n,), poses (n, >=4)),
     starting from the static equilibrium at rest at t[0], with every outrigger lift-off and
     touch-down located as an event. `load` (n, 3) replaces the static load model by a
-    tabulated u(t) (e.g. with the ladder mode). Outputs at t_out (default: t)."""
+    tabulated u(t) (e.g. with the ladder mode). Outputs at t_out (default: t). Joint friction
+    and play are static-only: an ext with them raises InputError."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64)[:, :4])
     t_out = t.copy() if t_out is None else np.ascontiguousarray(t_out, dtype=np.float64)
@@ -212,6 +279,7 @@ def simulate_dynamic(
         atol,
         h_max,
         load,
+        joints=_j_vector(ext),
     )
     ev = [
         {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}

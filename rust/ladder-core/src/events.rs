@@ -12,7 +12,7 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::{Const, DimMin, SVector};
+use nalgebra::SVector;
 
 use crate::error::{LadderError, Result};
 use crate::integrator::{OdeSystem, Options, StepOut, StepStart, Stepper};
@@ -212,7 +212,6 @@ impl EventTracker {
     ) -> Result<Option<Located<N>>>
     where
         S: OdeSystem<N> + ?Sized,
-        Const<N>: DimMin<Const<N>, Output = Const<N>>,
     {
         let n = self.n;
         if n == 0 {
@@ -434,7 +433,6 @@ impl EventTracker {
     ) -> Result<(usize, usize)>
     where
         S: OdeSystem<N> + ?Sized,
-        Const<N>: DimMin<Const<N>, Output = Const<N>>,
     {
         let bracket = |pts: &Vec<RealPoint<N>>| {
             let ib = pts
@@ -539,7 +537,6 @@ fn real_point<S, const N: usize>(
 ) -> Result<RealPoint<N>>
 where
     S: OdeSystem<N> + ?Sized,
-    Const<N>: DimMin<Const<N>, Output = Const<N>>,
 {
     let step = stepper.attempt(st, tau);
     stepper.stats.event_steps += 1;

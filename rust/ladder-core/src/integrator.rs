@@ -8,7 +8,7 @@
 //! the ones of OrdinaryDiffEq.jl (`rosenbrock_tableaus.jl`, Rodas5P of Steinebach, BIT 63:27,
 //! 2023, and Hairer's Rodas4). Event location lives in [`crate::events`].
 
-use nalgebra::{Const, DimMin, SMatrix, SVector};
+use nalgebra::{SMatrix, SVector};
 
 use crate::error::{LadderError, Result};
 use crate::events::{Crossing, Event, EventTracker};
@@ -48,6 +48,12 @@ pub trait OdeSystem<const N: usize> {
         (f, j, ft)
     }
 
+    /// Structure of `df/dx` the integrator may exploit in its linear algebra. The default
+    /// [`Structure::Dense`] makes no assumption.
+    fn structure(&self) -> Structure {
+        Structure::Dense
+    }
+
     /// Number of switching functions (0: no events).
     fn n_events(&self) -> usize {
         0
@@ -80,6 +86,20 @@ pub trait OdeSystem<const N: usize> {
     ) -> Self::Mode {
         mode
     }
+}
+
+/// Structure of the Jacobian that the linear algebra of a step may exploit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Structure {
+    /// No assumption: one LU of the `N x N` matrix `I/(h gamma) - J` per step attempt.
+    #[default]
+    Dense,
+    /// A second-order system `x = [q, v]` (`N` even, `n = N/2`) with `q' = v`: the top block
+    /// row of `df/dx` is exactly `[0, I]`, only the bottom blocks `A = da/dq`, `B = da/dv` of
+    /// the Jacobian returned by [`OdeSystem::jacobian`] are read. `I/(h gamma) - J` is then
+    /// solved through its Schur complement: one LU of the `n x n` matrix
+    /// `I - h gamma B - (h gamma)^2 A` per step attempt (instead of `N x N`).
+    SecondOrder,
 }
 
 /// The Rosenbrock scheme.
@@ -645,20 +665,121 @@ pub(crate) struct Stepper<'a, S: ?Sized, const N: usize> {
     pub sys: &'a S,
     pub opts: &'a Options<N>,
     tab: &'static Tableau,
+    structure: Structure,
+    work: Box<Work<N>>,
     pub stats: Stats,
+}
+
+/// Workspace of the linear algebra of one step attempt (boxed once per integration: no
+/// allocation and no large copies in the step loop).
+struct Work<const N: usize> {
+    w: linalg::Columns<N>,
+    lu: linalg::Lu<N>,
+    /// `h gamma` of the factored matrix.
+    g: f64,
+}
+
+/// Overwrites `r` with the solution `K` of `(I/(h gamma) - J) K = r`, `work` holding the
+/// factors for this `h` and `structure`.
+#[inline]
+fn solve_stage<const N: usize>(
+    structure: Structure,
+    work: &Work<N>,
+    jac: &SMatrix<f64, N, N>,
+    r: &mut SVector<f64, N>,
+) {
+    let mut t = [0.0; N];
+    match structure {
+        Structure::Dense => {
+            t.copy_from_slice(r.as_slice());
+            work.lu.solve_in_place(&mut t);
+            r.as_mut_slice().copy_from_slice(&t);
+        }
+        Structure::SecondOrder => {
+            // [[I/g, -I], [-A, I/g - B]] [v1; v2] = [r1; r2]:
+            // (I - g B - g^2 A) v1 = g r1 + g^2 (r2 - B r1), v2 = v1 / g - r1.
+            let n = N / 2;
+            let g = work.g;
+            let js = jac.as_slice();
+            let rs = r.as_mut_slice();
+            // rows n.. of tt = r - J[:, n..] r1 = r2 - B r1 (whole columns; rows ..n unused).
+            let mut tt = [0.0; N];
+            tt.copy_from_slice(rs);
+            for j in 0..n {
+                let r1j = rs[j];
+                let col = &js[(n + j) * N..(n + j + 1) * N];
+                for (ti, b) in tt.iter_mut().zip(col) {
+                    *ti -= b * r1j;
+                }
+            }
+            for i in 0..n {
+                t[i] = g * (rs[i] + g * tt[n + i]);
+            }
+            work.lu.solve_in_place(&mut t);
+            let inv = 1.0 / g;
+            for i in 0..n {
+                rs[n + i] = t[i] * inv - rs[i];
+                rs[i] = t[i];
+            }
+        }
+    }
 }
 
 impl<'a, S, const N: usize> Stepper<'a, S, N>
 where
     S: OdeSystem<N> + ?Sized,
-    Const<N>: DimMin<Const<N>, Output = Const<N>>,
 {
     pub fn new(sys: &'a S, opts: &'a Options<N>) -> Self {
+        let structure = match sys.structure() {
+            Structure::SecondOrder if N.is_multiple_of(2) && N > 0 => Structure::SecondOrder,
+            _ => Structure::Dense,
+        };
         Stepper {
             sys,
             opts,
             tab: opts.method.tableau(),
+            structure,
+            work: Box::new(Work {
+                w: [[0.0; N]; N],
+                lu: linalg::Lu::default(),
+                g: 0.0,
+            }),
             stats: Stats::default(),
+        }
+    }
+
+    /// Factors `I/(h gamma) - J` for a step of size `h` from `st` into the workspace;
+    /// `false` if singular.
+    fn factor(&mut self, st: &StepStart<N, S::Mode>, h: f64) -> bool {
+        let g = h * self.tab.gamma;
+        let work = &mut *self.work;
+        work.g = g;
+        let js = st.jac.as_slice();
+        match self.structure {
+            Structure::Dense => {
+                let diag = 1.0 / g;
+                for (j, col) in work.w.iter_mut().enumerate() {
+                    for (c, v) in col.iter_mut().zip(&js[j * N..(j + 1) * N]) {
+                        *c = -v;
+                    }
+                    col[j] += diag;
+                }
+                work.lu.factor(&mut work.w, N)
+            }
+            Structure::SecondOrder => {
+                let n = N / 2;
+                let g2 = g * g;
+                for (j, col) in work.w.iter_mut().enumerate().take(n) {
+                    let a = &js[j * N + n..j * N + N];
+                    let b = &js[(n + j) * N + n..(n + j) * N + N];
+                    for ((c, a), b) in col.iter_mut().zip(a).zip(b) {
+                        *c = -g * b - g2 * a;
+                    }
+                    col[n..].fill(0.0);
+                    col[j] += 1.0;
+                }
+                work.lu.factor(&mut work.w, n)
+            }
         }
     }
 
@@ -683,19 +804,16 @@ where
     pub fn attempt(&mut self, st: &StepStart<N, S::Mode>, h: f64) -> StepOut<N> {
         let tab = self.tab;
         let s = tab.stages;
-        let mut w = -st.jac;
-        let diag = 1.0 / (h * tab.gamma);
-        for i in 0..N {
-            w[(i, i)] += diag;
-        }
-        let lu = w.lu();
-        self.stats.lu_decomps += 1;
         let failed = |h| StepOut {
             h,
             x1: st.x,
             err: f64::INFINITY,
             dense: [SVector::zeros(); 3],
         };
+        self.stats.lu_decomps += 1;
+        if !self.factor(st, h) {
+            return failed(h);
+        }
         let mut k = [SVector::<f64, N>::zeros(); MAXS];
         let mut u = st.x;
         for i in 0..s {
@@ -721,16 +839,25 @@ where
             for (j, kj) in k.iter().enumerate().take(i) {
                 rhs.axpy(tab.cm[i][j] / h, kj, 1.0);
             }
-            match lu.solve(&rhs) {
-                Some(ki) => k[i] = ki,
-                None => return failed(h),
-            }
+            solve_stage(self.structure, &self.work, &st.jac, &mut rhs);
+            k[i] = rhs;
         }
         let x1 = u + k[s - 1];
         if !x1.iter().all(|v| v.is_finite()) {
             return failed(h);
         }
         let mut err = rms_weighted(&k[s - 1], &st.x, &x1, self.opts);
+        if std::env::var("LADDER_DEBUG2").is_ok() && err <= 1.0 {
+            let mut best = (0, 0.0);
+            for i in 0..N {
+                let sc = self.opts.atol[i] + self.opts.rtol[i] * st.x[i].abs().max(x1[i].abs());
+                let r = (k[s - 1][i] / sc).abs();
+                if r > best.1 {
+                    best = (i, r);
+                }
+            }
+            eprintln!("ERRCOMP {} h {:.3e} t {:.2}", best.0, h, st.t);
+        }
         let mut dense = [SVector::<f64, N>::zeros(); 3];
         for (dj, hj) in dense.iter_mut().zip(tab.h.iter()) {
             for (ki, &hji) in k.iter().zip(hj.iter()).take(s) {
@@ -803,7 +930,6 @@ pub fn solve<S, const N: usize>(
 ) -> Result<Solution<N, S::Mode>>
 where
     S: OdeSystem<N> + ?Sized,
-    Const<N>: DimMin<Const<N>, Output = Const<N>>,
 {
     let mut xs = Vec::with_capacity(t_out.len());
     let mut modes = Vec::with_capacity(t_out.len());
@@ -834,7 +960,6 @@ pub fn integrate<S, F, const N: usize>(
 where
     S: OdeSystem<N> + ?Sized,
     F: FnMut(f64, &SVector<f64, N>, S::Mode),
-    Const<N>: DimMin<Const<N>, Output = Const<N>>,
 {
     opts.check()?;
     let t0 = start.t;
@@ -949,6 +1074,8 @@ where
         };
         let (out, landing) = out;
         stepper.stats.steps += 1;
+        #[allow(unused_assignments)]
+        let mut landed_on_stop = false;
 
         // Events inside (t, t + h]: located on the real solution, the step cut short there.
         let located = tracker.check_step(&mut stepper, &st, &out)?;
@@ -964,6 +1091,7 @@ where
                 let h_new = h * fac;
                 t = t1;
                 x = out.x1;
+                landed_on_stop = landing;
                 if landing && t < t_end {
                     err_prev = 1.0;
                 } else {
@@ -1005,13 +1133,43 @@ where
                 let cap = h_last
                     .min(opts.h_max)
                     .min((t_end - t).max(f64::MIN_POSITIVE));
-                h = stepper.initial_step(&st_new, cap).max(h_floor);
+                let variant: u32 = std::env::var("LADDER_RESTART")
+                    .ok()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(0);
+                let rho = spectral_radius(&st_new.jac);
+                let c: f64 = std::env::var("LADDER_RESTART_C")
+                    .ok()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(1.0);
+                h = match variant {
+                    0 => stepper.initial_step(&st_new, cap),
+                    1 => out
+                        .h
+                        .min(c / rho)
+                        .min(opts.h_max)
+                        .min((t_end - t).max(f64::MIN_POSITIVE)),
+                    _ => stepper.initial_step(&st_new, cap).min(c / rho),
+                }
+                .max(h_floor);
+                if std::env::var("LADDER_DEBUG").is_ok() {
+                    eprintln!(
+                        "restart t {t:.6} rho {rho:.1} h_last {h_last:.3e} out.h {:.3e} h0 {h:.3e}",
+                        out.h
+                    );
+                }
                 st = st_new;
                 continue;
             }
         }
         if t < t_end {
             st = stepper.start(t, x, mode);
+            if landed_on_stop && std::env::var("LADDER_TSTOP_CAP").is_ok() {
+                let rho = spectral_radius(&st.jac);
+                if rho > 0.0 {
+                    h = h.min(1.0 / rho);
+                }
+            }
         }
     }
     // Outputs at exactly t_end that rounding left over.
@@ -1024,6 +1182,28 @@ where
         stats: stepper.stats,
         last: State { t, x, mode },
     })
+}
+
+/// Estimate of the spectral radius of `j` (the fastest time scale `1/rho` of the linearised
+/// system): power iteration on `j^2`, whose dominant eigenvalue is real for the complex pair of
+/// an oscillation.
+fn spectral_radius<const N: usize>(j: &SMatrix<f64, N, N>) -> f64 {
+    let mut v = SVector::<f64, N>::from_fn(|i, _| 1.0 + 0.1 * ((i * 7919) % 13) as f64);
+    let mut rho2 = 0.0;
+    for _ in 0..10 {
+        let n0 = v.norm();
+        if !(n0 > 0.0 && n0.is_finite()) {
+            return 0.0;
+        }
+        v /= n0;
+        v = j * (j * v);
+        rho2 = v.norm();
+    }
+    if rho2.is_finite() {
+        rho2.sqrt()
+    } else {
+        0.0
+    }
 }
 
 /// Hands the outputs in `(st.t, t1]` to the callback, from the dense output of `out`.
@@ -1047,5 +1227,334 @@ fn emit<F, M: Copy, const N: usize>(
         };
         on_output(to, &x, mode);
         *i_out += 1;
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Small dense linear algebra on fixed-size storage, no allocation. Every kernel runs its inner
+// loops over whole zero-padded columns of the compile-time length `N`: straight vector code
+// without remainder loops or bounds checks. nalgebra's generic LU / Cholesky cost several times
+// more for these sizes (13, 26).
+
+pub mod linalg {
+    //! Dense kernels of the stepper and of [`crate::model::Model::xdot`]: LU with partial
+    //! pivoting of the leading `n x n` block of an `N x N` matrix, Cholesky of an `N x N` one.
+
+    use nalgebra::SMatrix;
+
+    /// Square `N x N` matrix as columns (`w[j][i]` = entry (i, j)): the working layout of the
+    /// factorisations.
+    pub type Columns<const N: usize> = [[f64; N]; N];
+
+    /// LU factors (partial pivoting) of the leading `n x n` block of an `N x N` matrix.
+    ///
+    /// Layout for whole-column kernels: the columns of `L` and `U` carry finite "garbage" in
+    /// the rows a triangular solve never reads back (rows `<= k` of `L`'s column `k`, rows
+    /// `>= k` of `U`'s column `k`): full-length updates of already solved entries are harmless
+    /// because solved entries are kept in a second array. This avoids masked (scalar) stores
+    /// that the next vector load would have to wait for.
+    #[derive(Clone)]
+    pub struct Lu<const N: usize> {
+        /// Column `k`: `L(i, k)` for `k < i < n`, zero for `i >= n`.
+        l: Columns<N>,
+        /// Column `k`: `U(i, k)` for `i < k`.
+        u: Columns<N>,
+        /// 1 / U(k, k).
+        dinv: [f64; N],
+        piv: [usize; N],
+        n: usize,
+    }
+
+    impl<const N: usize> Default for Lu<N> {
+        fn default() -> Self {
+            Lu {
+                l: [[0.0; N]; N],
+                u: [[0.0; N]; N],
+                dinv: [0.0; N],
+                piv: [0; N],
+                n: 0,
+            }
+        }
+    }
+
+    impl<const N: usize> Lu<N> {
+        /// Factors the leading `n x n` block of `a` (column-major; entries outside the block
+        /// must be zero); `None` if it is singular or not finite.
+        pub fn new(a: &SMatrix<f64, N, N>, n: usize) -> Option<Self> {
+            let mut w = [[0.0; N]; N];
+            for (j, col) in w.iter_mut().enumerate().take(n) {
+                col.copy_from_slice(&a.as_slice()[j * N..(j + 1) * N]);
+            }
+            let mut lu = Lu::default();
+            lu.factor(&mut w, n).then_some(lu)
+        }
+
+        /// Factors the leading `n x n` block of the columns `w` (overwritten; rows `>= n` of
+        /// the first `n` columns must be zero) into `self`; `false` if singular or not finite.
+        #[allow(clippy::needless_range_loop)]
+        pub fn factor(&mut self, w: &mut Columns<N>, n: usize) -> bool {
+            debug_assert!(n <= N);
+            self.n = n;
+            for k in 0..n {
+                let mut p = k;
+                let mut best = w[k][k].abs();
+                for i in k + 1..n {
+                    let v = w[k][i].abs();
+                    if v > best {
+                        best = v;
+                        p = i;
+                    }
+                }
+                if !(best > 0.0 && best.is_finite()) {
+                    return false;
+                }
+                self.piv[k] = p;
+                if p != k {
+                    for col in self.l.iter_mut().take(k) {
+                        col.swap(k, p);
+                    }
+                    for col in w.iter_mut().take(n).skip(k) {
+                        col.swap(k, p);
+                    }
+                }
+                let d = 1.0 / w[k][k];
+                self.dinv[k] = d;
+                let (done, rest) = w.split_at_mut(k + 1);
+                let wk = &done[k];
+                let lk = &mut self.l[k];
+                for i in 0..N {
+                    lk[i] = wk[i] * d;
+                }
+                for (off, wj) in rest.iter_mut().take(n - k - 1).enumerate() {
+                    // Row k of column j is final: U(k, j). Rows <= k of the working column
+                    // are not read again, so the update may run over the whole column.
+                    let akj = wj[k];
+                    self.u[k + 1 + off][k] = akj;
+                    if akj != 0.0 {
+                        for i in 0..N {
+                            wj[i] -= lk[i] * akj;
+                        }
+                    }
+                }
+            }
+            true
+        }
+
+        /// Solves in place for the first `n` entries of `b` (the others are left unchanged).
+        #[inline]
+        pub fn solve_in_place(&self, b: &mut [f64; N]) {
+            let n = self.n;
+            for k in 0..n {
+                b.swap(k, self.piv[k]);
+            }
+            // Solved entries go to a second array: writing a scalar into the vector that
+            // the next whole-column update reads back would stall store-to-load forwarding.
+            let mut y = *b;
+            for k in 0..n {
+                let yk = b[k];
+                y[k] = yk;
+                let lk = &self.l[k];
+                for i in 0..N {
+                    b[i] -= lk[i] * yk;
+                }
+            }
+            for k in (0..n).rev() {
+                let xk = y[k] * self.dinv[k];
+                b[k] = xk;
+                let uk = &self.u[k];
+                for i in 0..N {
+                    y[i] -= uk[i] * xk;
+                }
+            }
+        }
+    }
+
+    /// Cholesky factor `L` (lower, `a = L L^T`) of a symmetric positive definite `N x N`
+    /// matrix (only its lower triangle is read).
+    #[derive(Clone)]
+    pub struct Cholesky<const N: usize> {
+        /// Column `k`: `L(i, k)` for `i > k` (rows `<= k`: finite garbage, see [`Lu`]).
+        l: [[f64; N]; N],
+        /// Column `k`: `L(k, i)` for `i < k`, zero elsewhere (columns of the strict upper
+        /// part of L^T).
+        lt: [[f64; N]; N],
+        /// 1 / L(k, k).
+        dinv: [f64; N],
+    }
+
+    impl<const N: usize> Cholesky<N> {
+        /// `None` if `a` is not (numerically) positive definite.
+        pub fn new(a: &SMatrix<f64, N, N>) -> Option<Self> {
+            let mut w = [[0.0; N]; N];
+            for (j, col) in w.iter_mut().enumerate() {
+                col.copy_from_slice(&a.as_slice()[j * N..(j + 1) * N]);
+            }
+            let mut c = Cholesky {
+                l: [[0.0; N]; N],
+                lt: [[0.0; N]; N],
+                dinv: [0.0; N],
+            };
+            for k in 0..N {
+                let d = w[k][k];
+                if !(d > 0.0 && d.is_finite()) {
+                    return None;
+                }
+                let inv = 1.0 / d.sqrt();
+                c.dinv[k] = inv;
+                let (done, rest) = w.split_at_mut(k + 1);
+                let wk = &done[k];
+                let lk = &mut c.l[k];
+                // Whole column (rows < k are finite garbage, see `Lu`).
+                for i in 0..N {
+                    lk[i] = wk[i] * inv;
+                }
+                let lk = &c.l[k];
+                // Trailing update of the lower triangle (whole columns: the upper part of the
+                // working copy is never read again).
+                for (off, wj) in rest.iter_mut().enumerate() {
+                    let ljk = lk[k + 1 + off];
+                    for i in 0..N {
+                        wj[i] -= lk[i] * ljk;
+                    }
+                }
+            }
+            for k in 0..N {
+                for i in 0..k {
+                    c.lt[k][i] = c.l[i][k];
+                }
+            }
+            Some(c)
+        }
+
+        /// Solves `a x = b` in place.
+        #[inline]
+        pub fn solve_in_place(&self, b: &mut [f64; N]) {
+            // Solved entries go to a second array (see `Lu::solve_in_place`).
+            let mut y = [0.0; N];
+            for k in 0..N {
+                let yk = b[k] * self.dinv[k];
+                y[k] = yk;
+                let lk = &self.l[k];
+                for i in 0..N {
+                    b[i] -= lk[i] * yk;
+                }
+            }
+            for k in (0..N).rev() {
+                let xk = y[k] * self.dinv[k];
+                b[k] = xk;
+                let lk = &self.lt[k];
+                for i in 0..N {
+                    y[i] -= lk[i] * xk;
+                }
+            }
+        }
+
+        /// Solves `a X = B` in place for an `N x M` right-hand side: row operations on all `M`
+        /// columns at once (a transposed copy), `N (N - 1)` axpys of length `M` instead of `M`
+        /// separate solves.
+        pub fn solve_matrix<const M: usize>(&self, b: &mut SMatrix<f64, N, M>) {
+            let mut rows = [[0.0; M]; N];
+            for (c, col) in b.as_slice().chunks_exact(N).enumerate() {
+                for (r, &v) in col.iter().enumerate() {
+                    rows[r][c] = v;
+                }
+            }
+            for k in 0..N {
+                let d = self.dinv[k];
+                let (head, tail) = rows.split_at_mut(k + 1);
+                let yk = &mut head[k];
+                for v in yk.iter_mut() {
+                    *v *= d;
+                }
+                let lk = &self.l[k];
+                for (off, ri) in tail.iter_mut().enumerate() {
+                    let lik = lk[k + 1 + off];
+                    if lik != 0.0 {
+                        for (x, y) in ri.iter_mut().zip(yk.iter()) {
+                            *x -= lik * y;
+                        }
+                    }
+                }
+            }
+            for k in (0..N).rev() {
+                let d = self.dinv[k];
+                let (head, tail) = rows.split_at_mut(k);
+                let xk = &mut tail[0];
+                for v in xk.iter_mut() {
+                    *v *= d;
+                }
+                let lk = &self.lt[k];
+                for (i, ri) in head.iter_mut().enumerate() {
+                    let lki = lk[i];
+                    if lki != 0.0 {
+                        for (x, y) in ri.iter_mut().zip(xk.iter()) {
+                            *x -= lki * y;
+                        }
+                    }
+                }
+            }
+            for (c, col) in b.as_mut_slice().chunks_exact_mut(N).enumerate() {
+                for (r, v) in col.iter_mut().enumerate() {
+                    *v = rows[r][c];
+                }
+            }
+        }
+
+        /// Solves `a X = B` in place for every column of `b` (column-major, `N` rows).
+        pub fn solve_columns(&self, b: &mut [f64]) {
+            for c in b.chunks_exact_mut(N) {
+                let mut v = [0.0; N];
+                v.copy_from_slice(c);
+                self.solve_in_place(&mut v);
+                c.copy_from_slice(&v);
+            }
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        fn spd() -> SMatrix<f64, 5, 5> {
+            let b = SMatrix::<f64, 5, 5>::from_fn(|i, j| ((i * 7 + j * 3) % 5) as f64 - 1.5);
+            b * b.transpose() + SMatrix::identity() * 0.5
+        }
+
+        #[test]
+        fn lu_and_cholesky_solve() {
+            let a = spd();
+            let b = [1.0, -2.0, 0.5, 3.0, -1.0];
+            let x_ref = a.lu().solve(&nalgebra::SVector::from(b)).unwrap();
+            let mut x = b;
+            Lu::new(&a, 5).unwrap().solve_in_place(&mut x);
+            let mut y = b;
+            Cholesky::new(&a).unwrap().solve_in_place(&mut y);
+            for i in 0..5 {
+                assert!((x[i] - x_ref[i]).abs() < 1e-12 * x_ref.amax());
+                assert!((y[i] - x_ref[i]).abs() < 1e-12 * x_ref.amax());
+            }
+            // Leading 3 x 3 block of a 5 x 5 storage, with pivoting (zero diagonal).
+            let mut m = SMatrix::<f64, 5, 5>::zeros();
+            let blk = [[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [3.0, 0.0, 4.0]];
+            for i in 0..3 {
+                for j in 0..3 {
+                    m[(i, j)] = blk[i][j];
+                }
+            }
+            let lu = Lu::new(&m, 3).unwrap();
+            let mut v = [1.0, 2.0, 3.0, 7.0, 8.0];
+            lu.solve_in_place(&mut v);
+            for (i, row) in blk.iter().enumerate() {
+                let r: f64 = (0..3).map(|j| row[j] * v[j]).sum();
+                assert!((r - [1.0, 2.0, 3.0][i]).abs() < 1e-12);
+            }
+            assert_eq!(&v[3..], &[7.0, 8.0]);
+            assert!(Lu::new(&SMatrix::<f64, 5, 5>::zeros(), 3).is_none());
+            let rhs = SMatrix::<f64, 5, 3>::from_fn(|i, j| (i as f64) - 2.0 * (j as f64) + 0.3);
+            let mut xm = rhs;
+            Cholesky::new(&a).unwrap().solve_matrix(&mut xm);
+            assert!((a * xm - rhs).amax() < 1e-12 * rhs.amax() * a.amax());
+            assert!(Cholesky::new(&-a).is_none());
+        }
     }
 }

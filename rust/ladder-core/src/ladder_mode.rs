@@ -1,4 +1,4 @@
-//! The ladder set's first bending mode driven by the elevation drive (MODEL.md sec. 7): exact piecewise solution, dynamic load, and the chassis + ladder-mode ODE (one- and two-way coupling).
+//! The ladder set's first bending mode driven by the elevation drive (MODEL.md sec. 7), coupled to the chassis.
 //!
 //! Ladder states z = [alpha, alphadot, eta, etadot]: elevation (rad), its rate, the tip deflection
 //! of the first vertical bending mode (m, perpendicular to the ladder, positive up) and its rate.
@@ -25,6 +25,13 @@
 //! states only. The pivot height above B1's origin is not in the vehicle file and is taken as 0,
 //! as the lever arms of sec. 7 do. The ladder's own rigid-body inertia is not part of the chassis
 //! model (MODEL.md): only its weight and the modal increments enter.
+//!
+//! The vehicle file's mode frequency is the one observed on the truck (the one-way model
+//! oscillates at exactly omega). With the chassis' compliance in series the two-way coupled
+//! ladder mode is lower (at the impulse test's pose 0.70 instead of 0.786 Hz), so a two-way run
+//! should use the fixed-base frequency whose coupled mode is the observed one:
+//! `LadderMode::with_frequency` (the Python layer calibrates it on the linearised system,
+//! `ladder_fast.modes.fixed_base_frequency`).
 //!
 //! The command is piecewise constant, so the integration runs segment by segment (each segment
 //! autonomous, no discontinuity inside a step); the exact solution uses the matrix exponential of
@@ -139,14 +146,16 @@ impl LadderMode {
             return bad(format!("payload {payload} kg must be >= 0"));
         }
         let f = mode_frequency_hz(l, length);
-        if !(f > 0.0 && f.is_finite()) || !(l.elevation_time_constant > 0.0) {
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        if !positive(f) || !positive(l.elevation_time_constant) {
             return bad(format!(
                 "{}: ladder mode frequency ({f} Hz) and ladder.elevation_time_constant ({} s) \
                  must be > 0",
                 vehicle.source, l.elevation_time_constant
             ));
         }
-        if !(l.mode_damping_ratio >= 0.0) || !(l.mode_mass >= 0.0) {
+        let non_negative = |v: f64| v >= 0.0 && v.is_finite();
+        if !non_negative(l.mode_damping_ratio) || !non_negative(l.mode_mass) {
             return bad(format!(
                 "{}: ladder.mode_damping_ratio and ladder.mode_mass must be >= 0",
                 vehicle.source
@@ -163,6 +172,18 @@ impl LadderMode {
             time_constant: l.elevation_time_constant,
             strain_per_deflection: vehicle.sensors.strain_per_deflection,
         })
+    }
+
+    /// The same ladder with another mode frequency (Hz), e.g. a fixed-base frequency for the
+    /// two-way coupling (see the module docs).
+    pub fn with_frequency(mut self, freq_hz: f64) -> Result<LadderMode> {
+        if !(freq_hz > 0.0 && freq_hz.is_finite()) {
+            return Err(LadderError::Input {
+                msg: format!("ladder mode frequency {freq_hz} Hz must be > 0"),
+            });
+        }
+        self.omega = 2.0 * std::f64::consts::PI * freq_hz;
+        Ok(self)
     }
 
     /// Mode frequency (Hz).
@@ -612,6 +633,7 @@ fn add_stats(a: &mut Stats, b: &Stats) {
 /// Integrate the chassis with the elevation drive and the ladder mode from the static
 /// equilibrium at rest for the load at t0 (alpha = alpha0, eta = 0), segment by segment of
 /// constant command, to the last output time.
+#[allow(clippy::too_many_arguments)]
 pub fn simulate_ladder(
     model: &Model,
     ladder: &LadderMode,

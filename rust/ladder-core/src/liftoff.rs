@@ -1,4 +1,4 @@
-//! Critical ladder length and moment of outrigger lift-off, from the contact event of the static path.
+//! Critical ladder length and moment of outrigger lift-off from the contact event of the static path.
 //!
 //! For a pose (swing angle theta, elevation alpha, cage payload) the ladder length L is the path
 //! parameter: the load u(L) of MODEL.md sec. 6 grows with L. The static equilibrium is continued in
@@ -14,11 +14,19 @@
 //! in the unknowns (q, L), with the Jacobian [[K, dr/du du/dL], [d gap_m/dq, 0]] (K = static
 //! stiffness). The critical moment is Mabs at the critical length (eqs. 23-24). Nothing is sampled:
 //! the continuation only brackets the event, so the result does not depend on its step sizes.
+//!
+//! Cost: the chassis deforms by milliradians, so K hardly changes along the path. Continuation
+//! steps and the augmented Newton reuse one factorisation of K (chord Newton), refreshed only
+//! when an iteration contracts slowly; the converged point solves the full equations either
+//! way. A typical search is one LU, about a dozen residual evaluations and two continuation
+//! steps (the first aims just beyond the tangent's prediction of the event). The model's joint
+//! friction and play (`Model::joints`, history-dependent) are not supported: a `Failed` status.
 
 use crate::load::{LadderLoad, Pose};
 use crate::model::{Contact, Model, VecQ};
 use crate::statics::{equilibrium_from, StaticOptions};
-use ladder_eom::{NE, NP};
+use ladder_eom::{NE, NP, NQ};
+use nalgebra::{SMatrix, Vector3};
 use rayon::prelude::*;
 
 /// The part of a pose that stays fixed while the ladder extends.
@@ -138,8 +146,8 @@ impl Default for LiftoffOptions {
     fn default() -> Self {
         LiftoffOptions {
             statics: StaticOptions::default(),
-            max_step_fraction: 0.25,
-            overshoot: 1.2,
+            max_step_fraction: 0.5,
+            overshoot: 1.1,
             length_tol: 1e-13,
             max_newton_iterations: 30,
             max_steps: 200,
@@ -147,11 +155,16 @@ impl Default for LiftoffOptions {
     }
 }
 
-/// Tangent of the static path in L and the gap slopes: K dq/dL = -(dr/du) (du/dL).
-struct Tangent {
-    dq_dl: VecQ,
-    gap: [f64; 4],
-    gap_slope: [f64; 4],
+type Lu = nalgebra::LU<f64, nalgebra::Const<NQ>, nalgebra::Const<NQ>>;
+
+/// The path's linearisation at one point of the all-contact branch: LU of the stiffness K,
+/// w = K^-1 (dr/du du/dL) (so dq/dL = -w) and the gap Jacobian C. Kept and reused (chord
+/// Newton) while the iterations contract fast: the chassis deforms by milliradians, so K
+/// hardly changes along the path and one factorisation usually serves the whole search.
+struct Linearisation {
+    lu: Lu,
+    w: VecQ,
+    c: SMatrix<f64, 4, NQ>,
 }
 
 fn load_and_rate(ladder: &LadderLoad, pose: &LiftoffPose, length: f64) -> ([f64; 3], [f64; 3]) {
@@ -159,102 +172,137 @@ fn load_and_rate(ladder: &LadderLoad, pose: &LiftoffPose, length: f64) -> ([f64;
     (ladder.load(&p), ladder.load_jacobian(&p)[2])
 }
 
-/// dr/du du/dL at (q, s): the load direction of the path in the residual.
-fn load_direction(model: &Model, q: &VecQ, u: &[f64; 3], du_dl: &[f64; 3], s: &Contact) -> VecQ {
-    let j = model.static_parameter_jacobian(q, u, s);
-    j.du * nalgebra::Vector3::new(du_dl[0], du_dl[1], du_dl[2])
-}
-
-fn tangent(
-    model: &Model,
-    q: &VecQ,
-    u: &[f64; 3],
-    du_dl: &[f64; 3],
-    s: &Contact,
-) -> Option<Tangent> {
-    let b = load_direction(model, q, u, du_dl, s);
-    let dq_dl = model.static_stiffness(q, u, s).lu().solve(&(-b))?;
-    let gap = model.gaps(q, &VecQ::zeros()).outrigger;
-    let jo = model.outrigger_gap_jacobian(q);
-    let mut gap_slope = [0.0; 4];
-    for (m, slope) in gap_slope.iter_mut().enumerate() {
-        *slope = jo.row(m).dot(&dq_dl.transpose());
-    }
-    Some(Tangent {
-        dq_dl,
-        gap,
-        gap_slope,
-    })
-}
-
-/// Where the tangent predicts each loaded outrigger to unload: (length, outrigger).
-fn predicted_event(t: &Tangent, s: &Contact, length: f64) -> Option<(f64, usize)> {
-    let mut best: Option<(f64, usize)> = None;
-    for m in 0..4 {
-        if s[m] && t.gap_slope[m] > 0.0 {
-            let at = length + (-t.gap[m]).max(0.0) / t.gap_slope[m];
-            if best.is_none_or(|(b, _)| at < b) {
-                best = Some((at, m));
-            }
+impl Linearisation {
+    fn at(
+        model: &Model,
+        ladder: &LadderLoad,
+        pose: &LiftoffPose,
+        q: &VecQ,
+        length: f64,
+        s: &Contact,
+    ) -> Option<Linearisation> {
+        let (u, du_dl) = load_and_rate(ladder, pose, length);
+        let lu = model.static_stiffness(q, &u, s).lu();
+        let j = model.static_parameter_jacobian(q, &u, s);
+        let b = j.du * Vector3::new(du_dl[0], du_dl[1], du_dl[2]);
+        let w = lu.solve(&b)?;
+        if !w.iter().all(|x| x.is_finite()) {
+            return None;
         }
+        Some(Linearisation {
+            lu,
+            w,
+            c: model.outrigger_gap_jacobian(q),
+        })
     }
-    best
+
+    /// Predicted gap slopes d gap_m / dL = -C w.
+    fn gap_slopes(&self) -> [f64; 4] {
+        let d = -(self.c * self.w);
+        [d[0], d[1], d[2], d[3]]
+    }
 }
 
-/// Result of the augmented Newton: (q, L, iterations).
-type Located = (VecQ, f64, usize);
+/// A step counts as contracting when it is at most this fraction of the previous one; slower
+/// convergence refreshes the linearisation (then it is Newton's method proper).
+const CONTRACTION: f64 = 0.2;
 
-/// Newton on [r(q, u(L)) = 0, gap_m(q) = 0] in (q, L), flags `s` held (outrigger m in contact:
-/// at gap_m = 0 its force is zero and both branches agree). Block elimination with one LU of K:
-/// dL = (gap - c K^-1 r) / (c K^-1 b), dq = -K^-1 (r + b dL).
+fn q_converged(dq: &VecQ, q: &VecQ, opts: &StaticOptions) -> bool {
+    dq.amax() <= opts.step_tol * (1.0 + 1e3 * q.amax())
+}
+
+/// Equilibrium on the branch `s` at length `l` from `q0` (chord Newton on the stored
+/// linearisation, refreshed when the contraction is slow). Returns (q, iterations).
+#[allow(clippy::too_many_arguments)]
+fn branch_equilibrium(
+    model: &Model,
+    ladder: &LadderLoad,
+    pose: &LiftoffPose,
+    lin: &mut Linearisation,
+    s: &Contact,
+    q0: VecQ,
+    l: f64,
+    opts: &StaticOptions,
+) -> Option<(VecQ, usize)> {
+    let (u, _) = load_and_rate(ladder, pose, l);
+    let mut q = q0;
+    let mut prev = f64::INFINITY;
+    for it in 1..=opts.max_iterations {
+        let r = model.static_residual(&q, &u, s);
+        let dq = -lin.lu.solve(&r)?;
+        q += dq;
+        if !q.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        if q_converged(&dq, &q, opts) {
+            return Some((q, it));
+        }
+        let n = dq.amax();
+        if n > CONTRACTION * prev {
+            *lin = Linearisation::at(model, ladder, pose, &q, l, s)?;
+        }
+        prev = n;
+    }
+    None
+}
+
+/// Newton on [r(q, u(L)) = 0, gap_m(q) = 0] in (q, L) on the branch `s` (outrigger m in
+/// contact: at gap_m = 0 its force is zero and both branches agree). Block elimination with
+/// the LU of K: dL = (gap_m - c K^-1 r) / (c w), dq = -K^-1 r - w dL, c = d gap_m / dq. The
+/// linearisation is reused while the iterations contract and refreshed otherwise; the
+/// converged point solves the equations exactly either way. Returns (q, L, iterations).
 #[allow(clippy::too_many_arguments)]
 fn locate_event(
     model: &Model,
     ladder: &LadderLoad,
     pose: &LiftoffPose,
+    lin: &mut Linearisation,
     m: usize,
     s: &Contact,
     q0: VecQ,
     l0: f64,
     opts: &LiftoffOptions,
-) -> Option<Located> {
+) -> Option<(VecQ, f64, usize)> {
     let (mut q, mut l) = (q0, l0);
+    let mut prev = f64::INFINITY;
     for it in 1..=opts.max_newton_iterations {
-        let (u, du_dl) = load_and_rate(ladder, pose, l);
+        let (u, _) = load_and_rate(ladder, pose, l);
         let r = model.static_residual(&q, &u, s);
-        let lu = model.static_stiffness(&q, &u, s).lu();
-        let b = load_direction(model, &q, &u, &du_dl, s);
-        let a = lu.solve(&r)?;
-        let w = lu.solve(&b)?;
         let gap = model.gaps(&q, &VecQ::zeros()).outrigger[m];
-        let c = model.outrigger_gap_jacobian(&q).row(m).transpose();
-        let cw = c.dot(&w);
+        let a = lin.lu.solve(&r)?;
+        let c = lin.c.row(m).transpose();
+        let cw = c.dot(&lin.w);
         if cw == 0.0 || !cw.is_finite() {
             return None;
         }
         let dl = (gap - c.dot(&a)) / cw;
-        let dq = -(a + w * dl);
+        let dq = -(a + lin.w * dl);
         q += dq;
         l += dl;
         if !l.is_finite() || !q.iter().all(|x| x.is_finite()) {
             return None;
         }
-        let q_tol = opts.statics.step_tol * (1.0 + 1e3 * q.amax());
-        if dl.abs() <= opts.length_tol * (1.0 + l.abs()) && dq.amax() <= q_tol.max(1e-15) {
+        if dl.abs() <= opts.length_tol * (1.0 + l.abs()) && q_converged(&dq, &q, &opts.statics) {
             return Some((q, l, it));
         }
+        let n = dq.amax().max(dl.abs() * 1e-3);
+        if n > CONTRACTION * prev {
+            *lin = Linearisation::at(model, ladder, pose, &q, l, s)?;
+        }
+        prev = n;
     }
     None
 }
 
-/// Is (q, s) a consistent equilibrium branch with outrigger m exactly at its event?
-fn consistent_at_event(model: &Model, q: &VecQ, s: &Contact, m: usize) -> bool {
-    let gaps = model.gaps(q, &VecQ::zeros()).outrigger;
-    (0..4).all(|k| k == m || (s[k] == (gaps[k] < 0.0)))
-}
-
 /// The critical load of one pose: continue the static path in L over `range` = [L_start, L_end]
 /// (m) and locate the first lift-off exactly. Never panics; failures are a status.
+///
+/// At the start the full active-set solver finds the equilibrium and its flags; an outrigger
+/// unloaded there is reported as such. Otherwise all four carry load and the path continues on
+/// that branch: each step aims a little beyond the tangent's prediction of the first gap
+/// reaching zero (at most `max_step_fraction` of the range), solves the equilibrium there, and
+/// a gap that has become >= 0 is a flag that flips: the event lies in the step and Newton on
+/// the augmented system locates it (for every outrigger that flipped; the earliest wins).
 pub fn critical_load(
     model: &Model,
     ladder: &LadderLoad,
@@ -275,81 +323,131 @@ pub fn critical_load(
     {
         return Liftoff::failed(format!("pose is not finite: {pose:?}"), 0);
     }
-    let moment = |l: f64| ladder.moment_abs(&pose.at(l));
-    let (u0, _) = load_and_rate(ladder, pose, l_lo);
-    let start = match equilibrium_from(model, &u0, &VecQ::zeros(), &[true; 4], &opts.statics) {
-        Ok(eq) => eq,
-        Err(f) => return Liftoff::failed(format!("at L = {l_lo} m: {}", f.msg), 0),
-    };
-    if let Some(m) = start.contact.iter().position(|c| !c) {
-        return Liftoff {
-            status: LiftoffStatus::UnloadedAtStart,
-            outrigger: Some(m),
-            length: l_lo,
-            moment: moment(l_lo),
-            q: start.q,
-            steps: 0,
-            newton_iterations: 0,
-            failure: None,
-        };
+    if !model.joints.is_none() {
+        // Joint friction makes the static path depend on its history; the event search here
+        // assumes the smooth elastic model.
+        return Liftoff::failed(
+            "the lift-off search does not support joint friction or play (model.joints)".into(),
+            0,
+        );
     }
+    let moment = |l: f64| ladder.moment_abs(&pose.at(l));
+    // Start: chord Newton from the reference on the all-contact branch (K at q = 0 serves the
+    // whole search); only if a gap comes out >= 0 the active-set solver settles the flags.
+    let s = [true; 4];
+    let q_ref = VecQ::zeros();
+    let Some(mut lin) = Linearisation::at(model, ladder, pose, &q_ref, l_lo, &s) else {
+        return Liftoff::failed(
+            format!("singular stiffness matrix at L = {l_lo} m and q = 0"),
+            0,
+        );
+    };
+    let on_branch = branch_equilibrium(
+        model,
+        ladder,
+        pose,
+        &mut lin,
+        &s,
+        q_ref,
+        l_lo,
+        &opts.statics,
+    )
+    .map(|(q, _)| (model.gaps(&q, &VecQ::zeros()).outrigger, q))
+    .filter(|(g, _)| g.iter().all(|x| *x < 0.0));
+    let (mut gap, start_q) = match on_branch {
+        Some(found) => found,
+        None => {
+            let (u0, _) = load_and_rate(ladder, pose, l_lo);
+            let start = match equilibrium_from(model, &u0, &q_ref, &s, &opts.statics) {
+                Ok(eq) => eq,
+                Err(f) => return Liftoff::failed(format!("at L = {l_lo} m: {}", f.msg), 0),
+            };
+            match start.contact.iter().position(|c| !c) {
+                Some(m) => {
+                    return Liftoff {
+                        status: LiftoffStatus::UnloadedAtStart,
+                        outrigger: Some(m),
+                        length: l_lo,
+                        moment: moment(l_lo),
+                        q: start.q,
+                        steps: 0,
+                        newton_iterations: 0,
+                        failure: None,
+                    }
+                }
+                None => (model.gaps(&start.q, &VecQ::zeros()).outrigger, start.q),
+            }
+        }
+    };
     let span = l_hi - l_lo;
     let h_max = opts.max_step_fraction * span;
     let h_min = 1e-9 * span;
-    let (mut l, mut q, mut s) = (l_lo, start.q, start.contact);
+    let (mut l, mut q) = (l_lo, start_q);
     let mut steps = 0;
     let mut newton = 0;
     while steps < opts.max_steps {
-        let (u, du_dl) = load_and_rate(ladder, pose, l);
-        let Some(t) = tangent(model, &q, &u, &du_dl, &s) else {
-            return Liftoff::failed(format!("singular stiffness matrix at L = {l} m"), steps);
-        };
-        let predicted = predicted_event(&t, &s, l);
-        let mut h = match predicted {
-            Some((at, _)) => (opts.overshoot * (at - l)).clamp(h_min, h_max),
-            None => h_max,
-        };
+        // Tangent prediction of the first gap to reach zero.
+        let slopes = lin.gap_slopes();
+        let mut predicted = f64::INFINITY;
+        for m in 0..4 {
+            if slopes[m] > 0.0 {
+                predicted = predicted.min(l + (-gap[m]).max(0.0) / slopes[m]);
+            }
+        }
+        let mut h = (opts.overshoot * (predicted - l)).clamp(h_min, h_max);
         h = h.min(l_hi - l);
-        // Take the step; halve it when the solve fails or the event cannot be told apart.
         let mut tries = 0;
         loop {
             steps += 1;
             tries += 1;
             let l_next = l + h;
-            let (u_next, _) = load_and_rate(ladder, pose, l_next);
-            let guess = q + t.dq_dl * h;
-            let eq = match equilibrium_from(model, &u_next, &guess, &s, &opts.statics) {
-                Ok(eq) => eq,
-                Err(f) => {
-                    if tries < 40 && h > h_min {
-                        h *= 0.5;
-                        continue;
-                    }
-                    return Liftoff::failed(format!("at L = {l_next} m: {}", f.msg), steps);
-                }
-            };
-            let mut best: Option<(f64, usize, VecQ)> = None;
-            let mut any_lift = false;
-            for m in 0..4 {
-                if !(s[m] && !eq.contact[m]) {
+            let guess = q - lin.w * h;
+            let Some((q_next, _)) = branch_equilibrium(
+                model,
+                ladder,
+                pose,
+                &mut lin,
+                &s,
+                guess,
+                l_next,
+                &opts.statics,
+            ) else {
+                if tries < 40 && h > h_min {
+                    h *= 0.5;
                     continue;
                 }
-                any_lift = true;
-                // Start at the tangent's prediction for this outrigger, clamped into the step.
-                let at = if t.gap_slope[m] > 0.0 {
-                    (l + (-t.gap[m]).max(0.0) / t.gap_slope[m]).clamp(l, l_next)
-                } else {
-                    0.5 * (l + l_next)
-                };
+                return Liftoff::failed(
+                    format!(
+                        "no static equilibrium at L = {l_next} m with all outriggers in contact \
+                         (singular or diverging)"
+                    ),
+                    steps,
+                );
+            };
+            let gap_next = model.gaps(&q_next, &VecQ::zeros()).outrigger;
+            if gap_next.iter().all(|g| *g < 0.0) {
+                l = l_next;
+                q = q_next;
+                gap = gap_next;
+                break;
+            }
+            // Flags flip in this step: locate each flipping outrigger's event.
+            let mut best: Option<(f64, usize, VecQ)> = None;
+            for m in (0..4).filter(|&m| gap_next[m] >= 0.0) {
+                // Start where the gap's secant over the step crosses zero.
+                let w = gap[m] / (gap[m] - gap_next[m]);
+                let at = l + w * h;
+                let q_at = q + (q_next - q) * w;
                 let Some((qe, le, its)) =
-                    locate_event(model, ladder, pose, m, &s, q + t.dq_dl * (at - l), at, opts)
+                    locate_event(model, ladder, pose, &mut lin, m, &s, q_at, at, opts)
                 else {
                     continue;
                 };
                 newton += its;
                 let slack = 1e-9 * span;
-                if le < l - slack || le > l_next + slack || !consistent_at_event(model, &qe, &s, m)
-                {
+                let others = model.gaps(&qe, &VecQ::zeros()).outrigger;
+                let consistent = (0..4).all(|k| k == m || others[k] < 0.0);
+                if le < l - slack || le > l_next + slack || !consistent {
                     continue;
                 }
                 if best.as_ref().is_none_or(|(b, _, _)| le < *b) {
@@ -368,20 +466,14 @@ pub fn critical_load(
                     failure: None,
                 };
             }
-            if any_lift {
-                if tries < 40 && h > h_min {
-                    h *= 0.5;
-                    continue;
-                }
-                return Liftoff::failed(
-                    format!("a lift-off between L = {l} and {l_next} m could not be located"),
-                    steps,
-                );
+            if tries < 40 && h > h_min {
+                h *= 0.5;
+                continue;
             }
-            l = l_next;
-            q = eq.q;
-            s = eq.contact; // a touch-down of an unloaded outrigger is followed silently
-            break;
+            return Liftoff::failed(
+                format!("a lift-off between L = {l} and {l_next} m could not be located"),
+                steps,
+            );
         }
         if l >= l_hi {
             return Liftoff {
@@ -480,7 +572,11 @@ pub fn liftoff_by_bisection(
             let (mut a, mut b, mut m_b) = (l_prev, l, m0);
             while b - a > tol {
                 let mid = 0.5 * (a + b);
-                let e = solve(mid, &prev.q, &prev.contact)?;
+                // Within rounding of the event the active-set solver may find neither flag
+                // consistent (the force is zero to rounding on both branches): that is the event.
+                let Some(e) = solve(mid, &prev.q, &prev.contact) else {
+                    return Some((mid, m_b));
+                };
                 match (0..4).find(|&m| prev.contact[m] && !e.contact[m]) {
                     Some(m) => {
                         b = mid;

@@ -1,15 +1,18 @@
-//! Linearisation of the chassis model at a static equilibrium: M, K = -dr/dq, D = -dr/dqd with the equilibrium's contact flags (for the modal analysis).
+//! Linearisation of the chassis at a static equilibrium, and its free response, for the modal analysis.
 //!
 //! About an equilibrium q0 of the load u (qd = 0), M(q0) dqdd = r(q0 + dq, dqd, u) to first
 //! order gives M dqdd + D dqd + K dq = 0 with K = -dr/dq and D = -dr/dqd at (q0, 0, u) on the
 //! branch of the equilibrium's contact flags (a lifted outrigger has no ground spring). The
 //! velocity terms of r are quadratic in qd, so they drop out; K is the static solver's stiffness
-//! (sign flipped) and is not exactly symmetric (the swing-bearing moment My acts through
+//! (sign flipped) and need not be exactly symmetric (the swing-bearing moment My acts through
 //! omega_1 = (phidot_1, psidot_1 (1 + phi_1^2 / 2), ..), a follower-type term).
 
 use crate::error::{LadderError, Result};
-use crate::model::{Contact, MatQ, Model, VecQ, VecY};
+use crate::integrator::{solve, Options, State};
+use crate::model::{Contact, MatQ, Model, VecQ, VecX, VecY};
+use crate::simulate::{ChassisOde, ContactEvent, DynamicOptions, DynamicResult, LoadSource};
 use crate::statics::{equilibrium, StaticOptions};
+use ladder_eom::NQ;
 
 /// The linearised chassis at one static equilibrium.
 #[derive(Debug, Clone)]
@@ -50,4 +53,83 @@ pub fn linearise_at(model: &Model, q: &VecQ, contact: &Contact, u: &[f64; 3]) ->
         stiffness: -model.static_stiffness(q, u, contact),
         damping: -jr.dqd,
     }
+}
+
+/// The chassis released at state x0 (q, qd) under a constant load u (e.g. an
+/// equilibrium plus a mode shape): the free decay, with contact events. The contact flags at
+/// the start are those the switch assigns to x0's plate gaps.
+pub fn free_response(
+    model: &Model,
+    x0: &VecX,
+    u: &[f64; 3],
+    t_out: &[f64],
+    opts: &DynamicOptions,
+) -> Result<DynamicResult> {
+    if x0.iter().any(|v| !v.is_finite()) || u.iter().any(|v| !v.is_finite()) {
+        return Err(LadderError::Input {
+            msg: "free response: initial state and load must be finite".into(),
+        });
+    }
+    if t_out.is_empty()
+        || t_out.iter().any(|v| !v.is_finite())
+        || t_out.windows(2).any(|w| w[1] < w[0])
+    {
+        return Err(LadderError::Input {
+            msg: "free response: output times must be sorted, finite and not empty".into(),
+        });
+    }
+    let q: VecQ = x0.fixed_rows::<NQ>(0).into();
+    let contact: Contact = model.gaps(&q, &VecQ::zeros()).outrigger.map(|g| g < 0.0);
+    let load = LoadSource::Table {
+        t: vec![t_out[0]],
+        u: vec![*u],
+    };
+    let sys = ChassisOde { model, load: &load };
+    let mut atol = VecX::repeat(opts.atol);
+    for k in NQ..26 {
+        atol[k] = opts.atol * 1e3;
+    }
+    let mut o = Options::<26>::new(opts.rtol, opts.atol).with_atol(atol);
+    o.h_max = opts.h_max;
+    o.dense_error_control = opts.dense_error_control;
+    let t_end = *t_out.last().unwrap();
+    let sol = solve(
+        &sys,
+        &o,
+        State {
+            t: t_out[0],
+            x: *x0,
+            mode: contact,
+        },
+        t_end,
+        t_out,
+    )?;
+    let y = sol
+        .x
+        .iter()
+        .zip(&sol.modes)
+        .map(|(x, s)| {
+            let q: VecQ = x.fixed_rows::<NQ>(0).into();
+            let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
+            model.outputs(&q, &qd, s)
+        })
+        .collect();
+    let events = sol
+        .events
+        .iter()
+        .map(|e| ContactEvent {
+            t: e.t,
+            outrigger: e.index,
+            liftoff: e.mode_before[e.index] && !e.mode_after[e.index],
+        })
+        .collect();
+    Ok(DynamicResult {
+        t: sol.t,
+        x: sol.x,
+        y,
+        contact: sol.modes,
+        events,
+        steps: sol.stats.steps,
+        rejected: sol.stats.rejected,
+    })
 }

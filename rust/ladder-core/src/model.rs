@@ -5,6 +5,8 @@ use crate::joints::JointEffects;
 use ladder_eom::{NE, NG, NP, NQ, NU, NY};
 use nalgebra::{SMatrix, SVector};
 
+use crate::integrator::linalg;
+
 pub type VecQ = SVector<f64, NQ>;
 pub type VecX = SVector<f64, 26>;
 pub type VecY = SVector<f64, NY>;
@@ -233,12 +235,8 @@ impl Model {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
         let m = self.mass_matrix(&q);
-        let r = self.rhs(&q, &qd, u, s);
-        let qdd = m.cholesky().map(|c| c.solve(&r)).unwrap_or_else(|| {
-            m.lu()
-                .solve(&r)
-                .unwrap_or_else(|| VecQ::from_element(f64::NAN))
-        });
+        let mut qdd = self.rhs(&q, &qd, u, s);
+        MassSolver::new(&m).solve_columns(qdd.as_mut_slice());
         let mut xd = VecX::zeros();
         xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
         xd.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
@@ -255,47 +253,36 @@ impl Model {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
         let m = self.mass_matrix(&q);
-        let chol = m.cholesky();
-        let solve = |b: &VecQ| -> VecQ {
-            match &chol {
-                Some(c) => c.solve(b),
-                None => m
-                    .lu()
-                    .solve(b)
-                    .unwrap_or_else(|| VecQ::from_element(f64::NAN)),
-            }
-        };
-        let r = self.rhs(&q, &qd, u, s);
-        let qdd = solve(&r);
-        let jr = self.rhs_state_jacobian(&q, &qd, u, s);
+        let solver = MassSolver::new(&m);
+        let mut qdd = self.rhs(&q, &qd, u, s);
+        solver.solve_columns(qdd.as_mut_slice());
+        // Only the blocks the integrator needs: dr/dq, dr/dqd, dr/du.
+        let mut a_q = MatQ::zeros();
+        let mut bqd = MatQ::zeros();
+        let mut bu = SMatrix::<f64, NQ, NU>::zeros();
+        ladder_eom::rhs_jac_state(
+            q.as_slice(),
+            qd.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            a_q.as_mut_slice(),
+            bqd.as_mut_slice(),
+            bu.as_mut_slice(),
+        );
         // d(M^-1 r)/dq = M^-1 (dr/dq - d(M a)/dq |_{a = qdd})
         let dma = self.mass_times_jacobian(&q, &qdd);
-        let a_q = jr.dq - dma;
+        a_q -= dma;
+        solver.solve_matrix(&mut a_q);
+        solver.solve_matrix(&mut bqd);
+        solver.solve_matrix(&mut bu);
         let mut jac = MatX::zeros();
-        jac.fixed_view_mut::<NQ, NQ>(0, NQ)
-            .copy_from(&MatQ::identity());
-        let (mut bq, mut bqd) = (MatQ::zeros(), MatQ::zeros());
-        let mut bu = SMatrix::<f64, NQ, NU>::zeros();
-        match &chol {
-            Some(c) => {
-                bq.copy_from(&c.solve(&a_q));
-                bqd.copy_from(&c.solve(&jr.dqd));
-                bu.copy_from(&c.solve(&jr.du));
-            }
-            None => {
-                let lu = m.lu();
-                bq = lu
-                    .solve(&a_q)
-                    .unwrap_or_else(|| MatQ::from_element(f64::NAN));
-                bqd = lu
-                    .solve(&jr.dqd)
-                    .unwrap_or_else(|| MatQ::from_element(f64::NAN));
-                bu = lu
-                    .solve(&jr.du)
-                    .unwrap_or_else(|| SMatrix::from_element(f64::NAN));
-            }
+        for k in 0..NQ {
+            jac[(k, NQ + k)] = 1.0;
         }
-        jac.fixed_view_mut::<NQ, NQ>(NQ, 0).copy_from(&bq);
+        jac.fixed_view_mut::<NQ, NQ>(NQ, 0).copy_from(&a_q);
         jac.fixed_view_mut::<NQ, NQ>(NQ, NQ).copy_from(&bqd);
         let mut ju = SMatrix::<f64, 26, NU>::zeros();
         ju.fixed_view_mut::<NQ, NU>(NQ, 0).copy_from(&bu);
@@ -364,6 +351,51 @@ impl Model {
             &mut tv,
         );
         (tv[0], tv[1])
+    }
+}
+
+/// Solves with the mass matrix: Cholesky (it is symmetric positive definite), LU as a fallback
+/// for a matrix that is not (NaN results if singular).
+#[allow(clippy::large_enum_variant)]
+enum MassSolver {
+    Cholesky(linalg::Cholesky<NQ>),
+    Lu(Option<nalgebra::LU<f64, nalgebra::Const<NQ>, nalgebra::Const<NQ>>>),
+}
+
+impl MassSolver {
+    fn new(m: &MatQ) -> MassSolver {
+        match linalg::Cholesky::new(m) {
+            Some(c) => MassSolver::Cholesky(c),
+            None => {
+                let lu = m.lu();
+                MassSolver::Lu(if lu.is_invertible() { Some(lu) } else { None })
+            }
+        }
+    }
+
+    /// Overwrites `b` with M^-1 b.
+    fn solve_matrix<const C: usize>(&self, b: &mut SMatrix<f64, NQ, C>) {
+        match self {
+            MassSolver::Cholesky(c) => c.solve_matrix(b),
+            MassSolver::Lu(_) => self.solve_columns(b.as_mut_slice()),
+        }
+    }
+
+    /// Overwrites each column (NQ entries) of `b` with M^-1 times it.
+    fn solve_columns(&self, b: &mut [f64]) {
+        match self {
+            MassSolver::Cholesky(c) => c.solve_columns(b),
+            MassSolver::Lu(lu) => {
+                for col in b.chunks_exact_mut(NQ) {
+                    let v = VecQ::from_column_slice(col);
+                    let x = lu
+                        .as_ref()
+                        .and_then(|lu| lu.solve(&v))
+                        .unwrap_or_else(|| VecQ::from_element(f64::NAN));
+                    col.copy_from_slice(x.as_slice());
+                }
+            }
+        }
     }
 }
 

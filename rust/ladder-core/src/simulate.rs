@@ -3,7 +3,7 @@
 
 use crate::error::{LadderError, Result};
 use crate::events::Crossing;
-use crate::integrator::{solve, OdeSystem, Options, State};
+use crate::integrator::{solve, OdeSystem, Options, State, Structure};
 use crate::load::{LadderLoad, PoseHistory};
 use crate::model::{Contact, Model, VecQ, VecX, VecY};
 use crate::statics::{equilibrium, StaticOptions};
@@ -133,6 +133,10 @@ impl OdeSystem<26> for ChassisOde<'_> {
         f.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
         let ft = ju * SVector::<f64, 3>::from_column_slice(&du);
         (f, jac, ft)
+    }
+
+    fn structure(&self) -> Structure {
+        Structure::SecondOrder
     }
 
     fn n_events(&self) -> usize {

@@ -46,6 +46,15 @@ fn sweep() -> (Vec<f64>, LoadSource) {
     (t, load)
 }
 
+/// On-CPU time of this thread (s), from the scheduler's statistics: less sensitive to other
+/// work on the shared cores than the wall time. NaN where /proc is not available.
+fn thread_cpu_time() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .map_or(f64::NAN, |ns| ns * 1e-9)
+}
+
 fn model() -> Model {
     let v = vehicle();
     Model::new(&v.vehicle_data(), v.nominal_p())
@@ -81,24 +90,31 @@ fn sweep_timing() {
             )
         };
         let mut times = Vec::new();
+        let mut cpu = Vec::new();
         let mut res = None;
         for _ in 0..reps {
+            let c0 = thread_cpu_time();
             let s = Instant::now();
             let r = simulate(&model, &load, 0.0, &t, &opts).unwrap();
             times.push(s.elapsed().as_secs_f64());
+            cpu.push(thread_cpu_time() - c0);
             res = Some(r);
         }
         times.sort_by(f64::total_cmp);
+        cpu.sort_by(f64::total_cmp);
         let r = res.unwrap();
         let med = times[times.len() / 2];
+        let cmed = cpu[cpu.len() / 2];
         println!(
-            "{label}: {} steps, {} rejected, {} events, median {:.4} s (min {:.4}), {:.1} us/step",
+            "{label}: {} steps, {} rejected, {} events, wall median {:.4} s (min {:.4}), thread CPU median {:.4} s (min {:.4}), {:.1} us/step (CPU)",
             r.steps,
             r.rejected,
             r.events.len(),
             med,
             times[0],
-            1e6 * med / r.steps as f64
+            cmed,
+            cpu[0],
+            1e6 * cmed / r.steps as f64
         );
     }
 }
@@ -388,6 +404,17 @@ fn sweep_accuracy() {
         );
         let s: Vec<String> = chan.iter().map(|e| format!("{e:.2e}")).collect();
         println!("   per channel: {}", s.join(" "));
+        let (mut wi, mut wv) = (0, 0.0);
+        for (i, (a, b)) in r.y.iter().zip(&yref).enumerate() {
+            for ch in 0..8 {
+                let e = (a[ch] - b[ch]).abs();
+                if e > wv {
+                    wv = e;
+                    wi = i;
+                }
+            }
+        }
+        println!("   worst force error {wv:.2} N at t = {:.1} s", t[wi]);
         if std::env::var("LADDER_PRINT_EVENTS").is_ok() {
             for e in &r.events {
                 println!("   event {:.6} {} {}", e.t, e.outrigger, e.liftoff);

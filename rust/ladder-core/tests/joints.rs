@@ -179,9 +179,42 @@ fn play_follows_the_torque_law() {
             }
         }
     }
-    assert!(saw_outside);
-    // An unloaded leg inside the play is pulled by its weight onto the end of the play.
-    let _ = saw_inside;
+    assert!(saw_outside && saw_inside);
+    // Well posed without a residual stiffness: inside the play an unloaded leg keeps the
+    // geometric stiffness of its weight, a loaded one the ground's.
+    let u = ladder.load(&Pose {
+        theta: 30f64.to_radians(),
+        alpha: 55f64.to_radians(),
+        length: 29.0,
+        payload: 180.0,
+    });
+    let eq = equilibrium(&model, &u, &VecQ::zeros(), &StaticOptions::default()).unwrap();
+    let k = nominal.static_stiffness(&eq.q, &u, &eq.contact);
+    let (k_free, k_loaded) = (-(k[(0, 0)] + kl), -(k[(2, 2)] + kl));
+    println!(
+        "joint stiffness without kL: unloaded RR {k_free:.4e} N m/rad, loaded FR {k_loaded:.4e} \
+         N m/rad (kL = {kl:.1e})"
+    );
+    assert!(!eq.contact[0] && eq.contact[2]);
+    assert!(k_free > 1e3 && k_loaded > 1e8);
+    // Newton iterations along a sweep with play on every joint vs none.
+    let loads = sweep_loads(&v, &sweep_thetas(1.0));
+    let opts = StaticOptions::default();
+    let mut all = JointEffects::none();
+    all.play = [2e-3; 4];
+    let it = |m: &Model| -> usize {
+        static_path(m, &loads, &opts)
+            .unwrap()
+            .iter()
+            .map(|e| e.iterations)
+            .sum()
+    };
+    let (i0, i1) = (it(&nominal), it(&nominal.clone().with_joints(all)));
+    println!(
+        "sweep of {} poses: {i0} Newton iterations without play, {i1} with 2e-3 rad on every joint",
+        loads.len()
+    );
+    assert!(i1 <= 3 * i0);
 }
 
 #[test]
@@ -217,7 +250,7 @@ fn friction_makes_the_sweep_hysteretic() {
         iters.0,
         iters.1
     );
-    println!("hysteresis of all channels (N, rad): {others:.3e?}");
+    println!("hysteresis of all channels (N, rad): {others:.3?}");
     assert!(h_off <= 1e-6, "{h_off}");
     assert!(h_on >= 100.0, "{h_on}");
     assert!(max_t <= tf * (1.0 + 1e-12));
@@ -229,8 +262,11 @@ fn friction_path_converges_with_the_step() {
     let v = vehicle();
     let opts = StaticOptions::default();
     let model = nominal_model(&v).with_joints(friction_fr(6000.0));
-    // FO_FR on a common 4-deg grid for steps 4, 2, 1, 0.5, 0.25, 0.125 deg.
-    let steps = [4.0, 2.0, 1.0, 0.5, 0.25, 0.125];
+    // FO_FR on a common 4-deg grid for steps 2 ... 1/32 deg against 1/64 deg. The return mapping
+    // is exact while dbeta_FR moves monotonically within a step; what remains is a reversal of
+    // dbeta_FR between two samples (here at the touch-down of RR near 36 deg, where dbeta_FR has
+    // a corner), an O(step) error.
+    let steps = [2.0, 1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625];
     let mut curves = Vec::new();
     for &st in &steps {
         let th = sweep_thetas(st);
@@ -245,18 +281,19 @@ fn friction_path_converges_with_the_step() {
     }
     let finest = curves.last().unwrap();
     let mut errs = Vec::new();
-    for (st, c) in steps.iter().zip(&curves) {
+    for (st, c) in steps.iter().zip(&curves).take(steps.len() - 1) {
         let e = c
             .iter()
             .zip(finest)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        println!("step {st:5.3} deg: max |FO_FR - FO_FR(0.125 deg)| = {e:.3} N");
+        println!("step {st:8.5} deg: max |FO_FR - FO_FR(1/64 deg)| = {e:.4} N");
         errs.push(e);
     }
-    // Converged: 0.25 deg is within 5 N of 0.125 deg, and the error shrinks with the step.
-    assert!(errs[4] <= 5.0, "{errs:?}");
-    assert!(errs[2] >= errs[4]);
+    // Converged: below 1 N (1e-3 of the hysteresis, 1/100 of the scale resolution) for every
+    // step up to 2 deg, and at least halving from 1/8 to 1/32 deg.
+    assert!(errs.iter().all(|e| *e <= 1.0), "{errs:?}");
+    assert!(errs[6] <= 0.5 * errs[4], "{errs:?}");
 }
 
 /// Residual of the static problem with the joint torques, as the solver sees it.
@@ -311,13 +348,14 @@ fn stiffness_matches_finite_differences_away_from_kinks() {
     assert_eq!(br[0], FrictionBranch::Stick);
     assert!(matches!(br[1], FrictionBranch::Slip(_)));
     for q in [eq.q, {
-        // and with RL inside its play, FR outside
+        // RL (unloaded) is inside its play at eq.q and outside it (and slipping) here
         let mut q = eq.q;
-        q[1] = 0.5e-3;
+        q[1] = 3e-3;
         q
     }] {
         let (_, k) = full_residual(&model, &q, &u, &eq.contact, &z);
         let mut worst: f64 = 0.0;
+        let mut worst_joint: f64 = 0.0;
         for c in 0..13 {
             let h = 1e-8;
             let mut qp = q;
@@ -328,9 +366,16 @@ fn stiffness_matches_finite_differences_away_from_kinks() {
                 - full_residual(&model, &qm, &u, &eq.contact, &z).0)
                 / (2.0 * h);
             worst = worst.max((fd - k.column(c)).amax() / k.amax());
+            if c < 4 {
+                worst_joint = worst_joint.max((fd[c] - k[(c, c)]).abs() / k[(c, c)].abs());
+            }
         }
-        println!("stiffness vs central differences: max rel err {worst:.2e}");
+        println!(
+            "stiffness vs central differences: max rel err {worst:.2e}, joint diagonal \
+             {worst_joint:.2e}"
+        );
         assert!(worst <= 1e-6, "{worst:e}");
+        assert!(worst_joint <= 1e-6, "{worst_joint:e}");
     }
 }
 
@@ -383,8 +428,15 @@ fn path_sensitivity_matches_finite_differences() {
         let (yp, ym) = (y_of(&mp), y_of(&mm));
         let mut err: f64 = 0.0;
         let mut scale: f64 = 0.0;
+        let contact = |m: &Model| -> Vec<[bool; 4]> {
+            static_path(m, &loads, &opts)
+                .unwrap()
+                .iter()
+                .map(|e| e.contact)
+                .collect()
+        };
+        assert_eq!(contact(&mp), contact(&mm), "flags held");
         for i in 0..path.len() {
-            assert_eq!(path[i].contact, [true; 4]);
             let fd = (yp[i] - ym[i]) / (2.0 * h);
             let an = if col < NJ {
                 sens[i].dy_dj.column(col).into_owned()
@@ -474,4 +526,38 @@ fn bad_joint_effects_are_input_errors() {
     )
     .unwrap();
     assert!(eq.slip[FR].is_finite());
+}
+
+#[test]
+fn newton_converges_from_cold_starts_with_every_joint_effect() {
+    // Plain semi-smooth Newton (no cut at the kinks) cycles between the slip branches here: it
+    // failed 561 of these 721 cold starts with 6000 N m on every joint, and the first load of
+    // the path. With the cut every solve converges.
+    let v = vehicle();
+    let loads = sweep_loads(&v, &sweep_thetas(1.0));
+    let opts = StaticOptions::default();
+    let mut both = JointEffects::none();
+    both.play = [2e-3; 4];
+    both.friction_torque = [6000.0; 4];
+    for j in [friction_fr(6000.0), both] {
+        let m = nominal_model(&v).with_joints(j);
+        let path: usize = static_path(&m, &loads, &opts)
+            .unwrap()
+            .iter()
+            .map(|e| e.iterations)
+            .sum();
+        let cold: usize = loads
+            .iter()
+            .map(|u| {
+                equilibrium(&m, u, &VecQ::zeros(), &opts)
+                    .unwrap()
+                    .iterations
+            })
+            .sum();
+        println!(
+            "{:?}: path {path} Newton iterations, cold starts {cold} ({} loads)",
+            j.to_array(),
+            loads.len()
+        );
+    }
 }

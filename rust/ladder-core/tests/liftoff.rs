@@ -90,6 +90,7 @@ fn event_agrees_with_bisection() {
                 assert_eq!(ev.outrigger, Some(m_bis));
                 let m_ref = ladder.moment_abs(&pose.at(l_bis));
                 let rel = (ev.moment - m_ref).abs() / m_ref;
+                println!("    M_crit event vs bisection: relative difference {rel:.1e}");
                 assert!(
                     rel <= 1e-6,
                     "M_crit {} vs bisection {m_ref}: {rel:e}",
@@ -177,6 +178,22 @@ fn stable_pose_and_unloaded_start_are_statuses() {
     );
     assert_eq!(r.status, LiftoffStatus::Failed);
     assert!(r.failure.unwrap().contains("length range"));
+    // Joint friction (history-dependent statics) is refused plainly.
+    let mut j = [0.0; ladder_core::joints::NJ];
+    j[0] = 500.0;
+    j[4] = 2e8;
+    let friction = model
+        .clone()
+        .with_joints(ladder_core::joints::JointEffects::from_array(&j));
+    let r = critical_load(
+        &friction,
+        &ladder,
+        &pose_deg(120.0, 45.0, 270.0),
+        range_of(&v),
+        &opts,
+    );
+    assert_eq!(r.status, LiftoffStatus::Failed);
+    assert!(r.failure.unwrap().contains("joint friction"));
 }
 
 #[test]

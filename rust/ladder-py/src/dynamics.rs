@@ -1,4 +1,4 @@
-//! Bindings of the dynamic-excitation features: ladder mode (history, one- and two-way simulation), tabulated-load simulation with stop times, linearisation for the modal analysis.
+//! Bindings of the dynamic-excitation features: ladder mode, tabulated-load runs, linearisation.
 
 use crate::{fixed, input_err, model_of, rows, to_py, without_gil, PyVehicle};
 use ladder_core::integrator::Stats;
@@ -7,7 +7,8 @@ use ladder_core::ladder_mode::{
     simulate_ladder as core_simulate_ladder, simulate_load_table as core_table, tabulated_load,
     Coupling, ElevationCommand, LadderMode, NX_LADDER,
 };
-use ladder_core::modal::linearise as core_linearise;
+use ladder_core::modal::{free_response, linearise as core_linearise};
+use ladder_core::model::VecX;
 use ladder_core::simulate::{ContactEvent, DynamicOptions, LoadSource};
 use ladder_eom::{NQ, NY};
 use numpy::ndarray::{Array1, Array2};
@@ -47,8 +48,18 @@ fn events_list(events: &[ContactEvent]) -> Vec<(f64, usize, bool)> {
         .collect()
 }
 
-fn ladder_of(vehicle: &PyVehicle, theta: f64, length: f64, payload: f64) -> PyResult<LadderMode> {
-    LadderMode::from_vehicle(&vehicle.inner, theta, length, payload).map_err(to_py)
+fn ladder_of(
+    vehicle: &PyVehicle,
+    theta: f64,
+    length: f64,
+    payload: f64,
+    freq_hz: Option<f64>,
+) -> PyResult<LadderMode> {
+    let m = LadderMode::from_vehicle(&vehicle.inner, theta, length, payload).map_err(to_py)?;
+    match freq_hz {
+        Some(f) => m.with_frequency(f).map_err(to_py),
+        None => Ok(m),
+    }
 }
 
 fn command_of(
@@ -84,7 +95,7 @@ fn ladder_coupling_row<'py>(
     payload: f64,
     alpha: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let m = ladder_of(vehicle, theta, length, payload)?;
+    let m = ladder_of(vehicle, theta, length, payload, None)?;
     Ok(m.coupling_vector(alpha)
         .as_slice()
         .to_vec()
@@ -95,8 +106,9 @@ fn ladder_coupling_row<'py>(
 /// elevation command (t_cmd, rate_cmd: each rate held from its time to the next), starting at
 /// rest at alpha0. Returns a dict of arrays: alpha, alphadot, alphaddot, eta, etadot, a_perp,
 /// strain (um/m), u (n, 3) (static load at alpha plus the mode's increments when with_mode).
+/// `freq_hz` replaces the vehicle file's mode frequency at this length.
 #[pyfunction]
-#[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t, with_mode=true, t0=None))]
+#[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t, with_mode=true, t0=None, freq_hz=None))]
 #[allow(clippy::too_many_arguments)]
 fn ladder_history<'py>(
     py: Python<'py>,
@@ -110,8 +122,9 @@ fn ladder_history<'py>(
     t: PyReadonlyArray1<'py, f64>,
     with_mode: bool,
     t0: Option<f64>,
+    freq_hz: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mode = ladder_of(vehicle, theta, length, payload)?;
+    let mode = ladder_of(vehicle, theta, length, payload, freq_hz)?;
     let cmd = command_of(t_cmd, rate_cmd)?;
     let t = t.as_slice()?.to_vec();
     if t.is_empty() {
@@ -192,7 +205,10 @@ fn simulate_load_table<'py>(
             t.len()
         )));
     }
-    if let Some(i) = t.windows(2).position(|w| !(w[1] > w[0])) {
+    if let Some(i) = t
+        .windows(2)
+        .position(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+    {
         return Err(input_err(format!(
             "t must be strictly increasing (row {} t = {} after {})",
             i + 1,
@@ -239,8 +255,9 @@ type LadderArrays<'py> = (
 /// alphadot, eta, etadot), from the static equilibrium at rest at (t0, alpha0); coupling
 /// "none" (static load at the driven alpha), "one-way" or "two-way". Returns x (m, 30),
 /// y (m, 16), contact (m, 4), u (m, 3) at t_out, events and integrator statistics.
+/// `freq_hz` replaces the vehicle file's mode frequency at this length.
 #[pyfunction]
-#[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t_out, coupling="one-way", t0=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0))]
+#[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t_out, coupling="one-way", t0=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, freq_hz=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_ladder<'py>(
     py: Python<'py>,
@@ -259,8 +276,9 @@ fn simulate_ladder<'py>(
     rtol: f64,
     atol: f64,
     h_max: f64,
+    freq_hz: Option<f64>,
 ) -> PyResult<LadderArrays<'py>> {
-    let mode = ladder_of(vehicle, theta, length, payload)?;
+    let mode = ladder_of(vehicle, theta, length, payload, freq_hz)?;
     let cmd = command_of(t_cmd, rate_cmd)?;
     let coupling = Coupling::parse(coupling).map_err(to_py)?;
     let t_out = t_out.as_slice()?.to_vec();
@@ -313,6 +331,49 @@ fn linearise<'py>(
     Ok(d)
 }
 
+/// Free response of the chassis from the state x0 (26: q, qd) under the constant load u
+/// (e.g. an equilibrium displaced along a mode shape), with contact events; the starting flags
+/// follow x0's plate gaps. Returns x (m, 26), y (m, 16), contact (m, 4) at t_out (t_out[0] is
+/// the start), events and integrator statistics.
+#[pyfunction]
+#[pyo3(signature = (vehicle, x0, u, t_out, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_free<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    x0: PyReadonlyArray1<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    t_out: PyReadonlyArray1<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    rtol: f64,
+    atol: f64,
+    h_max: f64,
+) -> PyResult<TableArrays<'py>> {
+    let x0 = VecX::from_column_slice(&fixed::<26>(x0.as_slice()?, "x0")?);
+    let u = fixed::<3>(u.as_slice()?, "u")?;
+    let t_out = t_out.as_slice()?.to_vec();
+    let model = model_of(vehicle, p, e)?;
+    let opts = options(rtol, atol, h_max)?;
+    let res = without_gil(py, || free_response(&model, &x0, &u, &t_out, &opts)).map_err(to_py)?;
+    let m = res.t.len();
+    let x = Array2::from_shape_fn((m, 26), |(i, k)| res.x[i][k]);
+    let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);
+    let c = Array2::from_shape_fn((m, 4), |(i, k)| res.contact[i][k]);
+    let stats = Stats {
+        steps: res.steps,
+        rejected: res.rejected,
+        ..Stats::default()
+    };
+    Ok((
+        x.into_pyarray(py),
+        y.into_pyarray(py),
+        c.into_pyarray(py),
+        events_list(&res.events),
+        stats_dict(py, &stats)?,
+    ))
+}
+
 /// Adds this module's functions to `ladder_fast._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NX_LADDER", NX_LADDER)?;
@@ -322,5 +383,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_load_table, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_ladder, m)?)?;
     m.add_function(wrap_pyfunction!(linearise, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_free, m)?)?;
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! pyo3 bindings of ladder-core: convert inputs, call the core once with the GIL released,
 //! convert outputs. No model logic lives here.
 
-use ladder_core::batch::{static_path_batch, with_workers};
+use ladder_core::batch::{static_path_batch_joints, with_workers};
 use ladder_core::load::{LadderLoad, Pose, PoseHistory};
 use ladder_core::model::{Model, VecQ, VecX};
 use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
@@ -304,18 +304,19 @@ type StaticArrays<'py> = (
 );
 
 /// Static equilibria along a path of loads (n, 3), warm-started: returns q (n, 13), y (n, 16),
-/// contact (n, 4).
+/// contact (n, 4). `joints` (9,): joint friction and play (see `joints.rs`).
 #[pyfunction]
-#[pyo3(signature = (vehicle, loads, p=None, e=None))]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
 fn static_path<'py>(
     py: Python<'py>,
     vehicle: &PyVehicle,
     loads: PyReadonlyArray2<'py, f64>,
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<StaticArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
-    let model = model_of(vehicle, p, e)?;
+    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let path = without_gil(py, || {
         core_static_path(&model, &loads, &StaticOptions::default())
     })
@@ -346,8 +347,9 @@ type BatchArrays<'py> = (
 
 /// Static paths of one load history (n, 3) for k stiffness sets (k, 10), in parallel:
 /// returns y (k, n, 16) (NaN where a set failed), ok (k,), messages (k, "" where ok).
+/// `j_sets` (k, 9): joint friction and play per set.
 #[pyfunction]
-#[pyo3(signature = (vehicle, loads, p_sets, e_sets=None, workers=None))]
+#[pyo3(signature = (vehicle, loads, p_sets, e_sets=None, workers=None, j_sets=None))]
 fn static_path_batch_y<'py>(
     py: Python<'py>,
     vehicle: &PyVehicle,
@@ -355,6 +357,7 @@ fn static_path_batch_y<'py>(
     p_sets: PyReadonlyArray2<'py, f64>,
     e_sets: Option<PyReadonlyArray2<'py, f64>>,
     workers: Option<usize>,
+    j_sets: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<BatchArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
     let p_sets = rows::<NP>(&p_sets, "p_sets")?;
@@ -372,14 +375,16 @@ fn static_path_batch_y<'py>(
         }
         None => None,
     };
+    let j_sets = joints::joint_sets_of(j_sets, p_sets.len())?;
     let base = model_of(vehicle, None, None)?;
     let results = without_gil(py, || {
         with_workers(workers, || {
-            static_path_batch(
+            static_path_batch_joints(
                 &base,
                 &loads,
                 &p_sets,
                 e_sets.as_deref(),
+                j_sets.as_deref(),
                 &StaticOptions::default(),
             )
         })
@@ -413,19 +418,33 @@ type SensitivityArrays<'py> = (
 );
 
 /// Static path with output sensitivities: y (n, 16), dy/dp (n, 16, 10), dy/de (n, 16, 20),
-/// contact (n, 4). Derivatives are total (through the equilibrium), flags held.
+/// contact (n, 4). Derivatives are total (through the equilibrium), flags held. With `joints`
+/// (9,) through the slip history too (dy/dj: `static_path_joint_sensitivity`).
 #[pyfunction]
-#[pyo3(signature = (vehicle, loads, p=None, e=None))]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
 fn static_path_sensitivity<'py>(
     py: Python<'py>,
     vehicle: &PyVehicle,
     loads: PyReadonlyArray2<'py, f64>,
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<SensitivityArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
-    let model = model_of(vehicle, p, e)?;
+    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let result = without_gil(py, || {
+        if !model.joints.is_none() {
+            let (path, sens) =
+                ladder_core::joints::path_sensitivity(&model, &loads, &StaticOptions::default())?;
+            let sens = sens
+                .into_iter()
+                .map(|s| ladder_core::statics::OutputSensitivity {
+                    dy_dp: s.dy_dp,
+                    dy_de: s.dy_de,
+                })
+                .collect();
+            return Ok((path, sens));
+        }
         let path = core_static_path(&model, &loads, &StaticOptions::default())?;
         let sens = path
             .iter()
@@ -475,7 +494,7 @@ type DynamicArrays<'py> = (
 /// equilibrium at t[0]: returns x (m, 26), y (m, 16), contact (m, 4) at t_out, the events
 /// (t, outrigger index, is_liftoff) and integrator statistics.
 #[pyfunction]
-#[pyo3(signature = (vehicle, t, poses, t_out, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, load=None))]
+#[pyo3(signature = (vehicle, t, poses, t_out, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, load=None, joints=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_dynamic<'py>(
     py: Python<'py>,
@@ -489,7 +508,9 @@ fn simulate_dynamic<'py>(
     atol: f64,
     h_max: f64,
     load: Option<PyReadonlyArray2<'py, f64>>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<DynamicArrays<'py>> {
+    joints::require_no_joints(joints, "the dynamic simulation")?;
     let t = t.as_slice()?.to_vec();
     let t_out = t_out.as_slice()?.to_vec();
     let model = model_of(vehicle, p, e)?;
@@ -618,6 +639,8 @@ fn evaluate_state<'py>(
 
 // Binding modules of the other features register their functions here (one line each).
 mod dynamics;
+mod joints;
+mod liftoff;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -640,5 +663,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(static_path_sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_dynamic, m)?)?;
     dynamics::register(m)?;
+    joints::register(m)?;
+    liftoff::register(m)?;
     Ok(())
 }

@@ -1,0 +1,193 @@
+//! Bindings of the joint effects (friction and play of the outrigger joints, static paths only):
+//! conversion of the joint arrays, the static path with its slip history, and the path
+//! sensitivity including the derivatives w.r.t. the joint parameters.
+//!
+//! Joint array layout (9,): [friction_torque RR RL FR FL (N m), stick_stiffness (N m/rad),
+//! play RR RL FR FL (rad)]; a batch takes one row per set (k, 9).
+
+use crate::{fixed, input_err, model_of, rows, sim_err, to_py, without_gil, PyVehicle};
+use ladder_core::joints::{path_sensitivity, JointEffects, JOINT_PARAM_NAMES, NJ};
+use ladder_core::model::Model;
+use ladder_core::statics::{static_path as core_static_path, StaticOptions};
+use ladder_eom::{NE, NP, NQ, NY};
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+fn checked(a: &[f64; NJ], what: &str) -> PyResult<JointEffects> {
+    let j = JointEffects::from_array(a);
+    j.validate()
+        .map_err(|e| input_err(format!("{what}: {e}")))?;
+    Ok(j)
+}
+
+/// Joint effects from an optional (9,) array (None = no joint effects).
+pub(crate) fn joints_of(j: Option<PyReadonlyArray1<'_, f64>>) -> PyResult<Option<JointEffects>> {
+    match j {
+        None => Ok(None),
+        Some(j) => Ok(Some(checked(
+            &fixed::<NJ>(j.as_slice()?, "joints")?,
+            "joints",
+        )?)),
+    }
+}
+
+/// Joint effects per set from an optional (k, 9) array; `k` rows required.
+pub(crate) fn joint_sets_of(
+    j: Option<PyReadonlyArray2<'_, f64>>,
+    k: usize,
+) -> PyResult<Option<Vec<JointEffects>>> {
+    let Some(j) = j else { return Ok(None) };
+    let r = rows::<NJ>(&j, "j_sets")?;
+    if r.len() != k {
+        return Err(input_err(format!(
+            "j_sets has {} rows but p_sets has {k}",
+            r.len()
+        )));
+    }
+    r.iter()
+        .enumerate()
+        .map(|(i, a)| checked(a, &format!("j_sets row {i}")))
+        .collect::<PyResult<Vec<_>>>()
+        .map(Some)
+}
+
+/// The model with the joint effects of an optional (9,) array.
+pub(crate) fn with_joints(model: Model, j: Option<PyReadonlyArray1<'_, f64>>) -> PyResult<Model> {
+    Ok(match joints_of(j)? {
+        Some(j) => model.with_joints(j),
+        None => model,
+    })
+}
+
+type JointPathArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<bool>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+/// Static equilibria along a path of loads (n, 3) with joint effects (9,): returns q (n, 13),
+/// y (n, 16), contact (n, 4), slip (n, 4) (rad, the friction elements' history after each
+/// load) and friction_torque (n, 4) (N m, the torque T each friction element carries,
+/// |T| <= Tf; it acts as -T on dbeta).
+#[pyfunction]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
+fn static_path_joints<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    loads: PyReadonlyArray2<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<JointPathArrays<'py>> {
+    let loads = rows::<3>(&loads, "loads")?;
+    let model = with_joints(model_of(vehicle, p, e)?, joints)?;
+    let path = without_gil(py, || {
+        core_static_path(&model, &loads, &StaticOptions::default())
+    })
+    .map_err(|f| sim_err(f.msg))?;
+    let n = path.len();
+    let mut q = Array2::<f64>::zeros((n, NQ));
+    let mut y = Array2::<f64>::zeros((n, NY));
+    let mut c = Array2::<bool>::from_elem((n, 4), false);
+    let mut z = Array2::<f64>::zeros((n, 4));
+    let mut t = Array2::<f64>::zeros((n, 4));
+    for (i, eq) in path.iter().enumerate() {
+        for k in 0..NQ {
+            q[[i, k]] = eq.q[k];
+        }
+        for k in 0..NY {
+            y[[i, k]] = eq.y[k];
+        }
+        let torque = model.joints.friction_torques(&eq.q, &eq.slip);
+        for k in 0..4 {
+            c[[i, k]] = eq.contact[k];
+            z[[i, k]] = eq.slip[k];
+            t[[i, k]] = torque[k];
+        }
+    }
+    Ok((
+        q.into_pyarray(py),
+        y.into_pyarray(py),
+        c.into_pyarray(py),
+        z.into_pyarray(py),
+        t.into_pyarray(py),
+    ))
+}
+
+type JointSensitivityArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray2<bool>>,
+);
+
+/// Static path (n, 3) with total output derivatives through the slip history: y (n, 16),
+/// dy/dp (n, 16, 10), dy/de (n, 16, 20), dy/dj (n, 16, 9) (j as the joint array), contact
+/// (n, 4). Flags held. At zero friction or play dy/dj is the one-sided derivative.
+#[pyfunction]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
+fn static_path_joint_sensitivity<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    loads: PyReadonlyArray2<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<JointSensitivityArrays<'py>> {
+    let loads = rows::<3>(&loads, "loads")?;
+    let model = with_joints(model_of(vehicle, p, e)?, joints)?;
+    let (path, sens) = without_gil(py, || {
+        path_sensitivity(&model, &loads, &StaticOptions::default())
+    })
+    .map_err(|f| sim_err(f.msg))?;
+    let n = path.len();
+    let mut y = Array2::<f64>::zeros((n, NY));
+    let mut dp = Array3::<f64>::zeros((n, NY, NP));
+    let mut de = Array3::<f64>::zeros((n, NY, NE));
+    let mut dj = Array3::<f64>::zeros((n, NY, NJ));
+    let mut c = Array2::<bool>::from_elem((n, 4), false);
+    for i in 0..n {
+        for r in 0..NY {
+            y[[i, r]] = path[i].y[r];
+            for k in 0..NP {
+                dp[[i, r, k]] = sens[i].dy_dp[(r, k)];
+            }
+            for k in 0..NE {
+                de[[i, r, k]] = sens[i].dy_de[(r, k)];
+            }
+            for k in 0..NJ {
+                dj[[i, r, k]] = sens[i].dy_dj[(r, k)];
+            }
+        }
+        for k in 0..4 {
+            c[[i, k]] = path[i].contact[k];
+        }
+    }
+    Ok((
+        y.into_pyarray(py),
+        dp.into_pyarray(py),
+        de.into_pyarray(py),
+        dj.into_pyarray(py),
+        c.into_pyarray(py),
+    ))
+}
+
+/// Error for a joint array given to a simulation that does not model joint effects.
+pub(crate) fn require_no_joints(j: Option<PyReadonlyArray1<'_, f64>>, what: &str) -> PyResult<()> {
+    match joints_of(j)? {
+        Some(j) => j.require_none(what).map_err(to_py),
+        None => Ok(()),
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("NJ", NJ)?;
+    m.add("JOINT_PARAM_NAMES", JOINT_PARAM_NAMES.to_vec())?;
+    m.add_function(wrap_pyfunction!(static_path_joints, m)?)?;
+    m.add_function(wrap_pyfunction!(static_path_joint_sensitivity, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,267 @@
+//! Bindings of ladder_core::liftoff: critical ladder length and moment, one pose or a batch.
+
+use crate::{fixed, input_err, model_of, without_gil, PyVehicle};
+use ladder_core::batch::with_workers;
+use ladder_core::liftoff::{
+    critical_load as core_critical_load, critical_load_batch_into, liftoff_by_bisection, Liftoff,
+    LiftoffOptions, LiftoffPose, LiftoffSample,
+};
+use ladder_core::load::LadderLoad;
+use ladder_core::model::nominal_extensions;
+use ladder_eom::{NE, NP};
+use numpy::ndarray::Array1;
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// [length_min, length_max] of the vehicle, or the given range.
+fn range_of(vehicle: &PyVehicle, range: Option<(f64, f64)>) -> PyResult<[f64; 2]> {
+    let r = match range {
+        Some((a, b)) => [a, b],
+        None => [
+            vehicle.inner.ladder.length_min,
+            vehicle.inner.ladder.length_max,
+        ],
+    };
+    if !(r[0].is_finite() && r[1].is_finite() && r[1] > r[0]) {
+        return Err(input_err(format!(
+            "length_range must be finite (m) with end > start, got [{}, {}]",
+            r[0], r[1]
+        )));
+    }
+    Ok(r)
+}
+
+/// Rows of a contiguous (n, N) float64 array, copied without a per-row allocation; errors name
+/// the array, the row and the column.
+fn flat_rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<[f64; N]>> {
+    let view = a.as_array();
+    let shape = view.shape();
+    if shape.len() != 2 || shape[1] != N {
+        return Err(input_err(format!(
+            "{what} must have shape (n, {N}), got {shape:?}"
+        )));
+    }
+    let flat = a.as_slice().map_err(|_| {
+        input_err(format!(
+            "{what} must be a C-contiguous float64 array (use numpy.ascontiguousarray)"
+        ))
+    })?;
+    let mut out = Vec::with_capacity(shape[0]);
+    for (i, row) in flat.chunks_exact(N).enumerate() {
+        if let Some(j) = row.iter().position(|x| !x.is_finite()) {
+            return Err(input_err(format!(
+                "{what}[{i}, {j}] is not finite ({})",
+                row[j]
+            )));
+        }
+        let mut r = [0.0; N];
+        r.copy_from_slice(row);
+        out.push(r);
+    }
+    Ok(out)
+}
+
+fn result_dict<'py>(py: Python<'py>, r: &Liftoff) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("status", r.status.name())?;
+    d.set_item("outrigger", r.outrigger)?;
+    d.set_item("L_crit", r.length)?;
+    d.set_item("M_crit", r.moment)?;
+    d.set_item("q", r.q.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("steps", r.steps)?;
+    d.set_item("newton_iterations", r.newton_iterations)?;
+    d.set_item("message", r.failure.clone())?;
+    Ok(d)
+}
+
+/// Critical load of one pose (theta, alpha in rad, payload in kg) over `length_range` (m,
+/// default the vehicle's [length_min, length_max]): a dict with status ("liftoff",
+/// "no_liftoff", "unloaded_at_start", "failed"), outrigger (0..3 RR RL FR FL or None), L_crit
+/// (m), M_crit (N m), q (13) at the event, steps, newton_iterations, message.
+#[pyfunction]
+#[pyo3(signature = (vehicle, theta, alpha, payload, p=None, e=None, length_range=None))]
+#[allow(clippy::too_many_arguments)]
+fn critical_load<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    theta: f64,
+    alpha: f64,
+    payload: f64,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    length_range: Option<(f64, f64)>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pose = fixed::<3>(&[theta, alpha, payload], "pose (theta, alpha, payload)")?;
+    let model = model_of(vehicle, p, e)?;
+    let range = range_of(vehicle, length_range)?;
+    let ladder = LadderLoad::from_vehicle(&vehicle.inner);
+    let pose = LiftoffPose {
+        theta: pose[0],
+        alpha: pose[1],
+        payload: pose[2],
+    };
+    let r = without_gil(py, || {
+        core_critical_load(&model, &ladder, &pose, range, &LiftoffOptions::default())
+    });
+    result_dict(py, &r)
+}
+
+type BatchArrays<'py> = (
+    Bound<'py, PyArray1<i8>>,
+    Bound<'py, PyArray1<i8>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Vec<(usize, String)>,
+);
+
+/// Critical loads of n samples in parallel on `workers` cores (default all), the GIL released:
+/// poses (n, 3) = theta, alpha (rad), payload (kg); p_sets (n, 10) (default: nominal for all);
+/// e_sets (n, 20) (default: nominal). Returns status (n,) int8 (0 liftoff, 1 no_liftoff,
+/// 2 unloaded_at_start, 3 failed), outrigger (n,) int8 (-1 none), L_crit (n,) m, M_crit (n,)
+/// N m (NaN where none), and [(index, message)] of the failed samples.
+#[pyfunction]
+#[pyo3(signature = (vehicle, poses, p_sets=None, e_sets=None, length_range=None, workers=None))]
+fn critical_load_batch<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    poses: PyReadonlyArray2<'py, f64>,
+    p_sets: Option<PyReadonlyArray2<'py, f64>>,
+    e_sets: Option<PyReadonlyArray2<'py, f64>>,
+    length_range: Option<(f64, f64)>,
+    workers: Option<usize>,
+) -> PyResult<BatchArrays<'py>> {
+    let poses = flat_rows::<3>(&poses, "poses")?;
+    let n = poses.len();
+    let base = model_of(vehicle, None, None)?;
+    let p_rows = match p_sets {
+        Some(a) => Some(flat_rows::<NP>(&a, "p_sets")?),
+        None => None,
+    };
+    let e_rows = match e_sets {
+        Some(a) => Some(flat_rows::<NE>(&a, "e_sets")?),
+        None => None,
+    };
+    for (what, len) in [
+        ("p_sets", p_rows.as_ref().map(Vec::len)),
+        ("e_sets", e_rows.as_ref().map(Vec::len)),
+    ] {
+        if let Some(len) = len {
+            if len != n {
+                return Err(input_err(format!(
+                    "{what} has {len} rows but poses has {n}"
+                )));
+            }
+        }
+    }
+    if let Some(rows) = &p_rows {
+        for (i, row) in rows.iter().enumerate() {
+            if let Some(j) = row.iter().position(|x| *x <= 0.0) {
+                return Err(input_err(format!(
+                    "p_sets[{i}, {j}] ({}) must be > 0, got {}",
+                    ladder_core::model::PARAM_NAMES[j],
+                    row[j]
+                )));
+            }
+        }
+    }
+    let range = range_of(vehicle, length_range)?;
+    let ladder = LadderLoad::from_vehicle(&vehicle.inner);
+    let e0 = nominal_extensions();
+    let samples: Vec<LiftoffSample> = (0..n)
+        .map(|i| LiftoffSample {
+            p: p_rows.as_ref().map_or(base.p, |r| r[i]),
+            e: e_rows.as_ref().map_or(e0, |r| r[i]),
+            pose: LiftoffPose {
+                theta: poses[i][0],
+                alpha: poses[i][1],
+                payload: poses[i][2],
+            },
+        })
+        .collect();
+    let mut out = vec![Liftoff::pending(); n];
+    without_gil(py, || {
+        with_workers(workers, || {
+            critical_load_batch_into(
+                &base,
+                &ladder,
+                &samples,
+                range,
+                &LiftoffOptions::default(),
+                &mut out,
+            )
+        })
+    });
+    let status = Array1::from_iter(out.iter().map(|r| r.status as i8));
+    let outrigger = Array1::from_iter(out.iter().map(|r| r.outrigger.map_or(-1, |m| m as i8)));
+    let length = Array1::from_iter(out.iter().map(|r| r.length));
+    let moment = Array1::from_iter(out.iter().map(|r| r.moment));
+    let failures = out
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| r.failure.clone().map(|m| (i, m)))
+        .collect();
+    Ok((
+        status.into_pyarray(py),
+        outrigger.into_pyarray(py),
+        length.into_pyarray(py),
+        moment.into_pyarray(py),
+        failures,
+    ))
+}
+
+/// Reference for tests: the first lift-off on the static path by bisection of the contact flag
+/// (grid of `n_grid` lengths, then bisection to `tol` m). Returns (L, outrigger) or None.
+#[pyfunction]
+#[pyo3(signature = (vehicle, theta, alpha, payload, p=None, e=None, length_range=None, n_grid=200, tol=1e-11))]
+#[allow(clippy::too_many_arguments)]
+fn liftoff_bisection<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    theta: f64,
+    alpha: f64,
+    payload: f64,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    length_range: Option<(f64, f64)>,
+    n_grid: usize,
+    tol: f64,
+) -> PyResult<Option<(f64, usize)>> {
+    let pose = fixed::<3>(&[theta, alpha, payload], "pose (theta, alpha, payload)")?;
+    if n_grid == 0 || tol.is_nan() || tol <= 0.0 {
+        return Err(input_err(format!(
+            "n_grid must be >= 1 and tol > 0 (got {n_grid}, {tol})"
+        )));
+    }
+    let model = model_of(vehicle, p, e)?;
+    let range = range_of(vehicle, length_range)?;
+    let ladder = LadderLoad::from_vehicle(&vehicle.inner);
+    let pose = LiftoffPose {
+        theta: pose[0],
+        alpha: pose[1],
+        payload: pose[2],
+    };
+    Ok(without_gil(py, || {
+        liftoff_by_bisection(
+            &model,
+            &ladder,
+            &pose,
+            range,
+            n_grid,
+            tol,
+            &ladder_core::statics::StaticOptions::default(),
+        )
+    }))
+}
+
+/// Add this module's functions to `ladder_fast._core`.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(critical_load, m)?)?;
+    m.add_function(wrap_pyfunction!(critical_load_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(liftoff_bisection, m)?)?;
+    m.add(
+        "LIFTOFF_STATUS",
+        vec!["liftoff", "no_liftoff", "unloaded_at_start", "failed"],
+    )?;
+    Ok(())
+}
