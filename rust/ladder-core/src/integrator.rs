@@ -731,7 +731,7 @@ where
 {
     pub fn new(sys: &'a S, opts: &'a Options<N>) -> Self {
         let structure = match sys.structure() {
-            Structure::SecondOrder if N.is_multiple_of(2) && N > 0 => Structure::SecondOrder,
+            Structure::SecondOrder if N % 2 == 0 && N > 0 => Structure::SecondOrder,
             _ => Structure::Dense,
         };
         Stepper {
@@ -1074,7 +1074,6 @@ where
         };
         let (out, landing) = out;
         stepper.stats.steps += 1;
-        #[allow(unused_assignments)]
         let mut landed_on_stop = false;
 
         // Events inside (t, t + h]: located on the real solution, the step cut short there.
@@ -1291,7 +1290,6 @@ pub mod linalg {
 
         /// Factors the leading `n x n` block of the columns `w` (overwritten; rows `>= n` of
         /// the first `n` columns must be zero) into `self`; `false` if singular or not finite.
-        #[allow(clippy::needless_range_loop)]
         pub fn factor(&mut self, w: &mut Columns<N>, n: usize) -> bool {
             debug_assert!(n <= N);
             self.n = n;
@@ -1369,16 +1367,18 @@ pub mod linalg {
         }
     }
 
-    /// Cholesky factor `L` (lower, `a = L L^T`) of a symmetric positive definite `N x N`
-    /// matrix (only its lower triangle is read).
+    /// Cholesky factorisation of a symmetric positive definite `N x N` matrix in the
+    /// square-root-free form `a = L D L^T` (unit lower `L`, diagonal `D > 0`): one division
+    /// and no square root on the sequential path per column. Only the lower triangle of `a`
+    /// is read.
     #[derive(Clone)]
     pub struct Cholesky<const N: usize> {
         /// Column `k`: `L(i, k)` for `i > k` (rows `<= k`: finite garbage, see [`Lu`]).
-        l: [[f64; N]; N],
+        l: Columns<N>,
         /// Column `k`: `L(k, i)` for `i < k`, zero elsewhere (columns of the strict upper
         /// part of L^T).
-        lt: [[f64; N]; N],
-        /// 1 / L(k, k).
+        lt: Columns<N>,
+        /// 1 / D(k).
         dinv: [f64; N],
     }
 
@@ -1399,7 +1399,7 @@ pub mod linalg {
                 if !(d > 0.0 && d.is_finite()) {
                     return None;
                 }
-                let inv = 1.0 / d.sqrt();
+                let inv = 1.0 / d;
                 c.dinv[k] = inv;
                 let (done, rest) = w.split_at_mut(k + 1);
                 let wk = &done[k];
@@ -1409,12 +1409,12 @@ pub mod linalg {
                     lk[i] = wk[i] * inv;
                 }
                 let lk = &c.l[k];
-                // Trailing update of the lower triangle (whole columns: the upper part of the
-                // working copy is never read again).
+                // Trailing update of the lower triangle: w_j -= L(:, k) D(k) L(j, k), whole
+                // columns (the upper part of the working copy is never read again).
                 for (off, wj) in rest.iter_mut().enumerate() {
-                    let ljk = lk[k + 1 + off];
+                    let djk = wk[k + 1 + off];
                     for i in 0..N {
-                        wj[i] -= lk[i] * ljk;
+                        wj[i] -= lk[i] * djk;
                     }
                 }
             }
@@ -1432,15 +1432,15 @@ pub mod linalg {
             // Solved entries go to a second array (see `Lu::solve_in_place`).
             let mut y = [0.0; N];
             for k in 0..N {
-                let yk = b[k] * self.dinv[k];
-                y[k] = yk;
+                let yk = b[k];
+                y[k] = yk * self.dinv[k];
                 let lk = &self.l[k];
                 for i in 0..N {
                     b[i] -= lk[i] * yk;
                 }
             }
             for k in (0..N).rev() {
-                let xk = y[k] * self.dinv[k];
+                let xk = y[k];
                 b[k] = xk;
                 let lk = &self.lt[k];
                 for i in 0..N {
@@ -1460,12 +1460,8 @@ pub mod linalg {
                 }
             }
             for k in 0..N {
-                let d = self.dinv[k];
                 let (head, tail) = rows.split_at_mut(k + 1);
-                let yk = &mut head[k];
-                for v in yk.iter_mut() {
-                    *v *= d;
-                }
+                let yk = &head[k];
                 let lk = &self.l[k];
                 for (off, ri) in tail.iter_mut().enumerate() {
                     let lik = lk[k + 1 + off];
@@ -1476,13 +1472,14 @@ pub mod linalg {
                     }
                 }
             }
-            for k in (0..N).rev() {
-                let d = self.dinv[k];
-                let (head, tail) = rows.split_at_mut(k);
-                let xk = &mut tail[0];
-                for v in xk.iter_mut() {
+            for (row, &d) in rows.iter_mut().zip(&self.dinv) {
+                for v in row.iter_mut() {
                     *v *= d;
                 }
+            }
+            for k in (0..N).rev() {
+                let (head, tail) = rows.split_at_mut(k);
+                let xk = &tail[0];
                 let lk = &self.lt[k];
                 for (i, ri) in head.iter_mut().enumerate() {
                     let lki = lk[i];

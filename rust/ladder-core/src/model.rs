@@ -273,8 +273,10 @@ impl Model {
             bu.as_mut_slice(),
         );
         // d(M^-1 r)/dq = M^-1 (dr/dq - d(M a)/dq |_{a = qdd})
-        let dma = self.mass_times_jacobian(&q, &qdd);
-        a_q -= dma;
+        if std::env::var("LADDER_NO_DMA").is_err() {
+            let dma = self.mass_times_jacobian(&q, &qdd);
+            a_q -= dma;
+        }
         solver.solve_matrix(&mut a_q);
         solver.solve_matrix(&mut bqd);
         solver.solve_matrix(&mut bu);
@@ -356,7 +358,6 @@ impl Model {
 
 /// Solves with the mass matrix: Cholesky (it is symmetric positive definite), LU as a fallback
 /// for a matrix that is not (NaN results if singular).
-#[allow(clippy::large_enum_variant)]
 enum MassSolver {
     Cholesky(linalg::Cholesky<NQ>),
     Lu(Option<nalgebra::LU<f64, nalgebra::Const<NQ>, nalgebra::Const<NQ>>>),

@@ -446,3 +446,183 @@ fn chatter_shape() {
         );
     }
 }
+
+#[test]
+#[ignore]
+fn print_mass_pattern() {
+    use ladder_core::model::VecQ;
+    let model = model();
+    let q = VecQ::from_fn(|i, _| 1e-3 * (i as f64 + 1.0));
+    let m = model.mass_matrix(&q);
+    for i in 0..13 {
+        let row: String = (0..13)
+            .map(|j| if m[(i, j)] == 0.0 { " . " } else if m[(i,j)].abs() < 1e-3 * (m[(i,i)]*m[(j,j)]).sqrt() { " o " } else { " X " })
+            .collect();
+        println!("{row}");
+    }
+}
+
+#[test]
+#[ignore]
+fn print_output_sensitivity() {
+    use ladder_core::model::VecQ;
+    let model = model();
+    let (_, load) = sweep();
+    let u0 = load.load(0.0).0;
+    let eq = ladder_core::statics::equilibrium(
+        &model,
+        &u0,
+        &VecQ::zeros(),
+        &ladder_core::statics::StaticOptions::default(),
+    )
+    .unwrap();
+    println!("q0 = {:?}", eq.q.as_slice());
+    let j = model.outputs_jacobian(&eq.q, &VecQ::zeros(), &[true; 4]);
+    let sigma = |k: usize| if k < 8 { 35.0 } else { 2.3e-5 };
+    for i in 0..13 {
+        let (mut a, mut kk) = (f64::INFINITY, 0);
+        let (mut av, mut kv) = (f64::INFINITY, 0);
+        for k in 0..16 {
+            let s = j.dq[(k, i)].abs();
+            if s > 0.0 && sigma(k) / s < a {
+                a = sigma(k) / s;
+                kk = k;
+            }
+            let s = j.dqd[(k, i)].abs();
+            if s > 0.0 && sigma(k) / s < av {
+                av = sigma(k) / s;
+                kv = k;
+            }
+        }
+        println!("q{i:2}: noise-equivalent {a:.2e} (output {kk}), qd: {av:.2e} (output {kv})");
+    }
+}
+
+fn read_ref() -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let path = std::env::var("LADDER_REF").unwrap_or_else(|_| "/work/scratch-h6/ref.txt".into());
+    let txt = std::fs::read_to_string(&path).unwrap();
+    let mut lines = txt.lines();
+    let ne: usize = lines.next().unwrap().parse().unwrap();
+    let mut ev = Vec::new();
+    for _ in 0..ne {
+        ev.push(
+            lines
+                .next()
+                .unwrap()
+                .split(' ')
+                .map(|s| s.parse().unwrap())
+                .collect(),
+        );
+    }
+    let yref = lines
+        .map(|l| l.split(' ').map(|s| s.parse().unwrap()).collect())
+        .collect();
+    (ev, yref)
+}
+
+/// Per-component atol from output sensitivities: LADDER_C (fraction of the noise-equivalent
+/// error), LADDER_RTOL.
+#[test]
+#[ignore]
+fn custom_atol() {
+    use ladder_core::integrator::{solve, Options, State};
+    use ladder_core::model::{VecQ, VecX};
+    use ladder_core::simulate::ChassisOde;
+    let model = model();
+    let (t, load) = sweep();
+    let (ev, yref) = read_ref();
+    let u0 = load.load(0.0).0;
+    let eq = ladder_core::statics::equilibrium(
+        &model,
+        &u0,
+        &VecQ::zeros(),
+        &ladder_core::statics::StaticOptions::default(),
+    )
+    .unwrap();
+    let j = model.outputs_jacobian(&eq.q, &VecQ::zeros(), &[true; 4]);
+    let sigma = |k: usize| if k < 8 { 35.0 } else { 2.3e-5 };
+    let mut ne = VecX::zeros();
+    for i in 0..13 {
+        let (mut a, mut av) = (f64::INFINITY, f64::INFINITY);
+        for k in 0..16 {
+            let s = j.dq[(k, i)].abs();
+            if s > 0.0 {
+                a = a.min(sigma(k) / s);
+            }
+            let s = j.dqd[(k, i)].abs();
+            if s > 0.0 {
+                av = av.min(sigma(k) / s);
+            }
+        }
+        ne[i] = a;
+        ne[13 + i] = av;
+    }
+    let cs = std::env::var("LADDER_C").unwrap_or_else(|_| "0.1".into());
+    let rtols = std::env::var("LADDER_RTOL").unwrap_or_else(|_| "1e-4".into());
+    let vmode = std::env::var("LADDER_VMODE").unwrap_or_else(|_| "sens".into());
+    for c in cs.split(',').map(|s| s.parse::<f64>().unwrap()) {
+        for rtol in rtols.split(',').map(|s| s.parse::<f64>().unwrap()) {
+            let mut atol = ne * c;
+            if vmode == "1e3" {
+                let pmin = (0..13).map(|i| atol[i]).fold(f64::INFINITY, f64::min);
+                for i in 13..26 {
+                    atol[i] = 1e3 * pmin;
+                }
+            }
+            let sys = ChassisOde {
+                model: &model,
+                load: &load,
+            };
+            let mut x0 = VecX::zeros();
+            x0.fixed_rows_mut::<13>(0).copy_from(&eq.q);
+            let mut o = Options::<26>::new(rtol, 1e-8).with_atol(atol);
+            o.h_max = 1.0;
+            o.tstops = vec![180.0];
+            let s0 = Instant::now();
+            let sol = solve(
+                &sys,
+                &o,
+                State {
+                    t: 0.0,
+                    x: x0,
+                    mode: eq.contact,
+                },
+                360.0,
+                &t,
+            )
+            .unwrap();
+            let wall = s0.elapsed().as_secs_f64();
+            let mut ef: f64 = 0.0;
+            let mut ea: f64 = 0.0;
+            let mut rf = 0.0;
+            for (i, (x, m)) in sol.x.iter().zip(&sol.modes).enumerate() {
+                let q: VecQ = x.fixed_rows::<13>(0).into();
+                let qd: VecQ = x.fixed_rows::<13>(13).into();
+                let y = model.outputs(&q, &qd, m);
+                for ch in 0..16 {
+                    let e = (y[ch] - yref[i][ch]).abs();
+                    if ch < 8 {
+                        ef = ef.max(e);
+                        rf += e * e;
+                    } else {
+                        ea = ea.max(e);
+                    }
+                }
+            }
+            let rf = (rf / (8.0 * sol.x.len() as f64)).sqrt();
+            let same = sol.events.len() == ev.len()
+                && sol.events.iter().zip(&ev).all(|(a, b)| a.index == b[1] as usize);
+            let dt = sol
+                .events
+                .iter()
+                .zip(&ev)
+                .map(|(a, b)| (a.t - b[0]).abs())
+                .fold(0.0, f64::max);
+            println!(
+                "c {c} rtol {rtol} vmode {vmode}: {} steps, {} events same {same} dt {dt:.1e}, max force err {ef:.2} N (rms {rf:.3}), max angle err {ea:.2e}, {wall:.3} s",
+                sol.stats.steps,
+                sol.events.len()
+            );
+        }
+    }
+}

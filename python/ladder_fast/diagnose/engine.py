@@ -1,0 +1,703 @@
+"""The diagnosis: fit the nominal model, locate the mismatch, search the effect library, refit,
+rank by BIC, accept what is significant, and say what is left."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import sim
+from ..recording import Recording, read_recording
+from .candidates import Candidate, Context, library
+from .data import CHANNELS, RecordingData
+from .model import Plant
+from .refit import Component, ExtendedModel, FitResult, bic, lm_fit, screen
+from .residuals import Mismatch, NoiseTest, locate, noise_test
+
+__all__ = ["DELTA_BIC_MIN", "Diagnosis", "Finding", "diagnose"]
+
+PARAM_NAMES = tuple(sim.PARAM_NAMES)
+#: A candidate is accepted when it lowers BIC by more than this (Kass & Raftery: > 10 is "very
+#: strong" evidence); calibrated on generated clean recordings (false alarms, see the bench).
+DELTA_BIC_MIN = 10.0
+#: Refit nonlinearly at most this many of the best screened candidate/location pairs per round.
+TOP_K = 6
+#: ... and of each effect at most this many locations.
+PER_EFFECT = 2
+#: ... and only those whose linearised chi^2 drop is at least this share of the best one's.
+MIN_SHARE_OF_BEST = 0.02
+#: ... and not those whose linearised BIC change is below -HOPELESS_MARGIN.
+HOPELESS_MARGIN = 5.0
+#: A parameter counts as identifiable from a recording when its relative standard deviation
+#: (with the other identifiable ones free) is below this.
+IDENTIFIABLE_SD = 0.05
+
+ProgressCallback = Callable[[str, float], None]
+
+
+@dataclass
+class Finding:
+    """An accepted effect: catalogue name, location, parameters (SI) with 95 % intervals, the
+    drop in BIC it brings (delta_ic) and the evidence."""
+
+    effect: str
+    location: object
+    params: dict[str, float]
+    ci95: dict[str, list[float]]
+    delta_ic: float
+    evidence: dict
+
+    def to_json(self) -> dict:
+        return {
+            "effect": self.effect,
+            "location": self.location,
+            "params": self.params,
+            "ci95": self.ci95,
+            "delta_ic": self.delta_ic,
+            "evidence": self.evidence,
+        }
+
+
+@dataclass
+class FitSummary:
+    cost: float
+    rms: dict[str, float | None]
+    chi2_reduced: float
+    bic: float
+    n_params: int
+
+    def to_json(self) -> dict:
+        return {
+            "cost": self.cost,
+            "rms": self.rms,
+            "chi2_reduced": self.chi2_reduced,
+            "bic": self.bic,
+            "n_params": self.n_params,
+        }
+
+
+@dataclass
+class Diagnosis:
+    """The result of `diagnose` (to_json() follows INTERFACE.md)."""
+
+    verdict: str
+    mismatch: Mismatch
+    findings: list[Finding]
+    before: FitSummary
+    after: FitSummary
+    p_before: dict[str, float]
+    p_after: dict[str, float]
+    vehicle: str
+    recordings: list[str]
+    notes: list[str] = field(default_factory=list)
+    ranking: list[dict] = field(default_factory=list)
+    noise_before: NoiseTest | None = None
+    noise_after: NoiseTest | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+    free_params: list[str] = field(default_factory=list)
+    p_source: str = ""
+    # for figures
+    datas: list[RecordingData] = field(default_factory=list, repr=False)
+    views_before: list[np.ndarray] = field(default_factory=list, repr=False)
+    views_after: list[np.ndarray] = field(default_factory=list, repr=False)
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        from .report import plain
+
+        return plain(self._json())
+
+    def _json(self) -> dict:
+        return {
+            "verdict": self.verdict,
+            "mismatch": self.mismatch.to_json(),
+            "findings": [f.to_json() for f in self.findings],
+            "fit": {"before": self.before.to_json(), "after": self.after.to_json()},
+            "p_before": self.p_before,
+            "p_after": self.p_after,
+            "recordings": self.recordings,
+            "p_source": self.p_source,
+            "free_params": self.free_params,
+            "ranking": self.ranking,
+            "residual_after": {
+                "consistent_with_noise": bool(self.noise_after.consistent)
+                if self.noise_after
+                else None,
+                "structured_channels": self.noise_after.structured if self.noise_after else {},
+            },
+            "notes": self.notes,
+            "timings_s": self.timings,
+            **self.extra,
+        }
+
+    def summary(self) -> str:
+        from .report import text_report
+
+        return text_report(self)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _as_recordings(recordings) -> list[Recording]:
+    if isinstance(recordings, Recording | str | os.PathLike):
+        recordings = [recordings]
+    out = []
+    for r in recordings:
+        out.append(r if isinstance(r, Recording) else read_recording(r))
+    if not out:
+        raise ValueError("diagnose needs at least one recording")
+    return out
+
+
+def _as_vehicle(vehicle, recs: list[Recording]) -> sim.Vehicle:
+    if isinstance(vehicle, sim.Vehicle):
+        return vehicle
+    from ..vehicles import find_vehicle
+
+    first = recs[0]
+    path = find_vehicle(
+        vehicle,
+        name=first.vehicle,
+        recording_path=first.path,
+        source=f"{first.sidecar_path} key 'vehicle'" if first.path else "recording",
+    )
+    return sim.load_vehicle(path)
+
+
+def _p_vector(vehicle: sim.Vehicle, params) -> np.ndarray:
+    p = vehicle.nominal_p.copy()
+    if params is None:
+        return p
+    if isinstance(params, dict):
+        values = params.get("p", params)
+        if isinstance(values, dict):
+            for k, v in values.items():
+                if k not in PARAM_NAMES:
+                    raise ValueError(f"params: unknown parameter {k!r}")
+                p[PARAM_NAMES.index(k)] = float(v)
+            return p
+        params = values
+    arr = np.asarray(params, dtype=np.float64)
+    if arr.shape != (10,):
+        raise ValueError(f"params must give 10 values, got shape {arr.shape}")
+    return arr.copy()
+
+
+def identifiable_subset(
+    jac_lnp: np.ndarray, names: Sequence[str], max_sd: float = IDENTIFIABLE_SD
+) -> list[str]:
+    """The largest set of parameters (dropping the worst one at a time) whose relative standard
+    deviations, all free together, are below max_sd."""
+    keep = list(range(len(names)))
+    while keep:
+        j = jac_lnp[:, keep]
+        fim = j.T @ j
+        d = np.sqrt(np.maximum(np.diag(fim), 1e-300))
+        try:
+            cov = np.linalg.inv(fim / np.outer(d, d)) / np.outer(d, d)
+            sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        except np.linalg.LinAlgError:
+            sd = np.full(len(keep), np.inf)
+        worst = int(np.argmax(sd))
+        if sd[worst] <= max_sd:
+            break
+        keep.pop(worst)
+    return [names[k] for k in keep]
+
+
+def _rms(model: ExtendedModel, z: np.ndarray) -> dict[str, float | None]:
+    views = model.views(z)
+    sq = np.zeros(len(CHANNELS))
+    cnt = np.zeros(len(CHANNELS))
+    for v, d in zip(views, model.ctx.datas, strict=True):
+        diff = np.where(d.mask, d.meas - v, 0.0)
+        sq += (diff**2).sum(axis=0)
+        cnt += d.mask.sum(axis=0)
+    return {
+        c: (float(math.sqrt(sq[i] / cnt[i])) if cnt[i] else None) for i, c in enumerate(CHANNELS)
+    }
+
+
+def _summary(model: ExtendedModel, fit: FitResult) -> FitSummary:
+    n = model.n_cells
+    return FitSummary(
+        cost=fit.cost,
+        rms=_rms(model, fit.z),
+        chi2_reduced=fit.cost / max(n - model.nz, 1),
+        bic=bic(fit.cost, model.nz, n),
+        n_params=model.nz,
+    )
+
+
+@dataclass
+class _Trial:
+    components: list[Component]
+    model: ExtendedModel
+    fit: FitResult
+
+    @property
+    def bic(self) -> float:
+        return bic(self.fit.cost, self.model.nz, self.model.n_cells)
+
+
+def diagnose(
+    recordings,
+    vehicle=None,
+    params=None,
+    *,
+    candidates: Sequence[Candidate] | None = None,
+    max_effects: int = 2,
+    top_k: int = TOP_K,
+    delta_bic_min: float = DELTA_BIC_MIN,
+    seed: int | None = 0,
+    workers: int | None = None,
+    progress: ProgressCallback | None = None,
+    identify_options: dict | None = None,
+) -> Diagnosis:
+    """Diagnose why the model and the recordings differ.
+
+    recordings: Recording objects or paths (a sweep is identified first; lift-off and impulse
+    recordings use `params` or the vehicle's nominal stiffness and refit what they determine).
+    vehicle: sim.Vehicle, a path or name (default: the sidecar's vehicle). params: stiffness
+    ({name: value}, {"p": {...}} as identify writes it, or 10 values).
+    The effects are searched as common to all the recordings given.
+    """
+    started = time.perf_counter()
+    timings: dict[str, float] = {}
+    notes: list[str] = []
+
+    def say(stage: str, frac: float) -> None:
+        if progress is not None:
+            progress(stage, frac)
+
+    recs = _as_recordings(recordings)
+    veh = _as_vehicle(vehicle, recs)
+    datas = [RecordingData.build(r, veh.sensors) for r in recs]
+    ctx = Context.build(veh, datas)
+    plants = [Plant(veh, d, workers) for d in datas]
+    lib = list(candidates) if candidates is not None else library()
+
+    # -- 1. the nominal model --------------------------------------------------------------
+    say("nominal fit", 0.0)
+    sweeps = [r for r in recs if r.test == "sweep"]
+    p_start = _p_vector(veh, params)
+    free: list[str]
+    if params is not None:
+        p_source = "given (--params)"
+    elif sweeps:
+        p_source = "identified on the sweep(s) (two-run + refine)"
+    else:
+        p_source = "the vehicle file's nominal values"
+    identified = None
+    if sweeps and params is None:
+        from ..identify import IdentificationError, identify
+
+        # no final Gauss-Newton there: the nominal fit below is that same step on the samples
+        opts = {"on_bound": "warn", "seed": seed, "workers": workers, "refine": False}
+        opts.update(identify_options or {})
+        try:
+            identified = identify(sweeps, veh, **opts)
+            p_start = identified.p_vector
+        except (IdentificationError, RuntimeError) as exc:
+            notes.append(f"identification failed ({exc}); starting from the nominal stiffness")
+            p_source = "the vehicle file's nominal values (identification failed)"
+    timings["identify"] = time.perf_counter() - started
+
+    candidates_free = [n for n in PARAM_NAMES if n != "kG"]
+    probe = ExtendedModel(ctx, plants, p_start, candidates_free)
+    r0, j0 = probe.jacobian(probe.z0())
+    j0 = j0[:, : probe.n_p]
+    if sweeps:
+        free = [n for n in candidates_free if n in identifiable_subset(j0, candidates_free, 0.2)]
+    else:
+        free = identifiable_subset(j0, candidates_free)
+        notes.append(
+            "no sweep among the recordings: stiffness from "
+            + p_source
+            + "; refitted on the recording(s) only what they determine: "
+            + (", ".join(free) if free else "nothing")
+        )
+    base_model = ExtendedModel(ctx, plants, p_start, free)
+    base_fit = lm_fit(base_model, base_model.z0())
+    timings["nominal_fit"] = time.perf_counter() - started
+    r_maps0 = base_model.residual_maps(base_fit.z)
+    views0 = base_model.views(base_fit.z)
+    nt0 = noise_test(r_maps0, datas, base_model.nz)
+    mismatch = locate(r_maps0, views0, datas, nt0)
+    p_before_vec, _ = base_model.unpack(base_fit.z)
+
+    # -- 2. search the library --------------------------------------------------------------
+    pairs: list[Component] = []
+    for cand in lib:
+        if not cand.applicable(ctx):
+            continue
+        for loc in cand.locations(ctx):
+            pairs.append(Component(cand, loc))
+    current = _Trial([], base_model, base_fit)
+    ranking: list[dict] = []
+    history: list[_Trial] = [current]
+    delta_first: dict[str, float] = {}
+    nt_cur = nt0
+    for round_ in range(max_effects):
+        say(f"screening round {round_ + 1}", 0.2 + 0.3 * round_)
+        t_s = time.perf_counter()
+        active = {c.label for c in current.components}
+        todo = [c for c in pairs if c.label not in active and _linearisable(c)]
+        rows = screen(current.model, current.fit, todo)
+        rows.sort(key=lambda r: -r.delta_chi2)
+        timings[f"screen_{round_ + 1}"] = time.perf_counter() - t_s
+        chosen = []
+        per_effect: dict[str, int] = {}
+        best_lin = rows[0].delta_chi2 if rows else 0.0
+        for row in rows:
+            eff = row.component.candidate.effect
+            if per_effect.get(eff, 0) >= PER_EFFECT:
+                continue
+            if row.delta_chi2 <= 0 or row.delta_chi2 < MIN_SHARE_OF_BEST * best_lin:
+                continue
+            if row.delta_bic < -HOPELESS_MARGIN:
+                # a small effect is close to linear: its refit will not gain much more
+                ranking.append(_lin_row(round_, row, current))
+                continue
+            chosen.append(row)
+            per_effect[eff] = per_effect.get(eff, 0) + 1
+            if len(chosen) >= top_k:
+                break
+        # candidates with starts of their own (the modes: no linearisation at zero amplitude)
+        # go first: on a dynamic test the oscillation is usually the bulk of the residual
+        chosen = (
+            _extra_starts(current, ctx, pairs, active, plants, p_start, free, delta_bic_min)
+            + chosen
+        )
+        t_r = time.perf_counter()
+        trials = []
+        dof = current.model.n_cells
+        floor = dof + 3.0 * math.sqrt(2.0 * dof)
+        at_noise = False
+        for row in chosen:
+            if trials and math.isfinite(row.delta_chi2):
+                best_cost = min(tr.fit.cost for _, tr in trials)
+                achieved = current.fit.cost - best_cost
+                if best_cost < floor and row.delta_chi2 < 0.5 * achieved:
+                    # the best refit already fits to the noise; this one cannot come close
+                    ranking.append(_lin_row(round_, row, current))
+                    continue
+            if at_noise and not math.isfinite(row.delta_chi2):
+                # a start of its own (the modes) after a refit that leaves only noise
+                continue
+            comps = current.components + [row.component]
+            model = ExtendedModel(ctx, plants, p_start, free, comps)
+            thetas = [th for th in current.model.thetas(current.fit.z)] + [
+                np.asarray(row.theta_lin, dtype=np.float64)
+            ]
+            p_cur, _ = current.model.unpack(current.fit.z)
+            dl = current.model.delays(current.fit.z)
+            z0 = model.z0(thetas, p_cur, dl)
+            neutral = thetas[:-1] + [row.component.candidate.neutral(row.component.location)]
+            if not np.all(np.isfinite(neutral[-1])):
+                neutral[-1] = np.asarray(row.theta_lin, dtype=np.float64)
+            try:
+                fit = lm_fit(model, z0, z_fallback=model.z0(neutral, p_cur, dl))
+            except (RuntimeError, ValueError) as exc:
+                notes.append(f"refit of {row.component.label} failed: {exc}")
+                continue
+            trials.append((row, _Trial(comps, model, fit)))
+            if (
+                fit.cost < floor
+                and noise_test(model.residual_maps(fit.z), datas, model.nz).consistent
+            ):
+                at_noise = True
+        timings[f"refit_{round_ + 1}"] = time.perf_counter() - t_r
+        if not trials:
+            break
+        trials.sort(key=lambda rt: rt[1].bic)
+        for row, tr in trials:
+            ranking.append(
+                {
+                    "round": round_ + 1,
+                    "effect": row.component.candidate.effect,
+                    "location": row.component.candidate.location_json(row.component.location),
+                    "delta_chi2_linear": row.delta_chi2,
+                    "delta_bic": current.bic - tr.bic,
+                    "params": row.component.candidate.to_params(
+                        row.component.location, tr.model.thetas(tr.fit.z)[-1]
+                    ),
+                    "refitted": True,
+                }
+            )
+        best_row, best = trials[0]
+        gain = current.bic - best.bic
+        if gain < delta_bic_min:
+            break
+        if round_ > 0:
+            # a second effect must also be material: a real part of what is left
+            excess = current.fit.cost - (current.model.n_cells - current.model.nz)
+            if excess > 0 and (current.fit.cost - best.fit.cost) < 0.1 * excess:
+                notes.append(
+                    f"{best_row.component.label} lowers BIC by {gain:.1f} but explains under "
+                    "10 % of the excess chi^2: not accepted"
+                )
+                break
+        delta_first[best_row.component.label] = gain
+        current = best
+        history.append(current)
+        nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, current.model.nz)
+        if nt_cur.consistent:
+            break
+
+    # backward check: with two effects, is each still needed?
+    if len(current.components) >= 2:
+        current, dropped = _backward(current, ctx, plants, p_start, free, delta_bic_min)
+        notes += dropped
+        nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, current.model.nz)
+
+    # -- 3. findings ----------------------------------------------------------------------
+    say("findings", 0.9)
+    findings = []
+    chi2_red = current.fit.cost / max(current.model.n_cells - current.model.nz, 1)
+    inflate = math.sqrt(max(1.0, chi2_red))
+    sd = current.fit.sd * inflate
+    k = current.model.k0
+    for comp, th in zip(current.components, current.model.thetas(current.fit.z), strict=True):
+        s = sd[k : k + comp.n]
+        k += comp.n
+        without = [c for c in current.components if c is not comp]
+        delta = _delta_without(current, without, ctx, plants, p_start, free)
+        findings.append(
+            Finding(
+                effect=comp.candidate.effect,
+                location=comp.candidate.location_json(comp.location),
+                params=comp.candidate.to_params(comp.location, th),
+                ci95=comp.candidate.ci95(comp.location, th, s),
+                delta_ic=delta,
+                evidence={
+                    **_evidence(comp, base_model, base_fit, current, ranking),
+                    **comp.candidate.extra(comp.location, th),
+                },
+            )
+        )
+    findings.sort(key=lambda f: -f.delta_ic)
+    if findings:
+        verdict = "explained" if nt_cur.consistent else "unexplained"
+        if not nt_cur.consistent:
+            notes.append(
+                "the accepted effects improve the fit but a structured residual remains in "
+                + ", ".join(nt_cur.channel_list())
+                + ": no candidate explains it"
+            )
+    else:
+        verdict = "clean" if nt0.consistent else "unexplained"
+        if verdict == "unexplained":
+            notes.append("structured residual that no candidate explains")
+    p_after_vec, _ = current.model.unpack(current.fit.z)
+    before = _summary(base_model, base_fit)
+    after = _summary(current.model, current.fit)
+    timings["total"] = time.perf_counter() - started
+    diag = Diagnosis(
+        verdict=verdict,
+        mismatch=mismatch,
+        findings=findings,
+        before=before,
+        after=after,
+        p_before=dict(zip(PARAM_NAMES, p_before_vec.tolist(), strict=True)),
+        p_after=dict(zip(PARAM_NAMES, p_after_vec.tolist(), strict=True)),
+        vehicle=veh.name,
+        recordings=[r.name for r in recs],
+        notes=notes,
+        ranking=ranking,
+        noise_before=nt0,
+        noise_after=nt_cur,
+        timings=timings,
+        free_params=free,
+        p_source=p_source,
+        datas=datas,
+        views_before=views0,
+        views_after=current.model.views(current.fit.z),
+    )
+    diag.extra["plant_calls"] = sum(pl.calls for pl in plants)
+    diag.extra["n_cells"] = base_model.n_cells
+    diag.extra["noise"] = {
+        c: float(datas[0].sigma[i]) for i, c in enumerate(CHANNELS) if datas[0].mask[:, i].any()
+    }
+    diag.extra["information_criterion"] = (
+        "BIC = chi^2 + k ln n (chi^2 of the readings in units of their sensor noise, k fitted "
+        "parameters, n readings); delta_ic = BIC without the effect (refitted) minus BIC with it"
+    )
+    diag.extra["sampling_delay_s"] = current.model.delays(current.fit.z)
+    if any(d.test == "liftoff" for d in datas):
+        from .liftoff_check import critical_moments
+
+        diag.extra["liftoff"] = critical_moments(
+            diag, base_model, base_fit.z, current.model, current.fit.z
+        )
+    return diag
+
+
+def _lin_row(round_: int, row, current: _Trial) -> dict:
+    comp = row.component
+    return {
+        "round": round_ + 1,
+        "effect": comp.candidate.effect,
+        "location": comp.candidate.location_json(comp.location),
+        "delta_chi2_linear": row.delta_chi2,
+        "delta_bic": row.delta_bic,
+        "params": comp.candidate.to_params(comp.location, row.theta_lin),
+        "refitted": False,
+    }
+
+
+def _linearisable(comp: Component) -> bool:
+    return bool(np.all(np.isfinite(comp.candidate.neutral(comp.location))))
+
+
+def _extra_starts(
+    current: _Trial,
+    ctx: Context,
+    pairs: list[Component],
+    active: set,
+    plants: list[Plant] | None = None,
+    p_start: np.ndarray | None = None,
+    free: list[str] | None = None,
+    delta_min: float = DELTA_BIC_MIN,
+) -> list:
+    """Candidates without a useful linearisation at their neutral value (the modes) enter the
+    refit with starting values of their own, each screened first by one Gauss-Newton step from
+    its start (the chi^2 it would reach, linearised there): only a start that promises to lower
+    BIC by delta_min is refitted."""
+    from .refit import ScreenRow
+
+    out = []
+    p_cur, _ = current.model.unpack(current.fit.z)
+    dl = current.model.delays(current.fit.z)
+    thetas = current.model.thetas(current.fit.z)
+    log_n = math.log(max(current.model.n_cells, 2))
+    for comp in pairs:
+        if comp.label in active or _linearisable(comp):
+            continue
+        start = getattr(comp.candidate, "start", None)
+        if start is None:
+            continue
+        for th in start(comp.location, ctx, current):
+            th = np.asarray(th, dtype=np.float64)
+            if plants is None:
+                out.append(ScreenRow(comp, float("nan"), th, float("nan")))
+                continue
+            model = ExtendedModel(ctx, plants, p_start, free, current.components + [comp])
+            z0 = model.z0(thetas + [th], p_cur, dl)
+            try:
+                r, jac = model.jacobian(z0)
+            except (RuntimeError, ValueError):
+                continue
+            d = np.sqrt(np.maximum(np.einsum("ij,ij->j", jac, jac), 1e-300))
+            js = jac / d
+            step = np.linalg.lstsq(js, -r, rcond=1e-10)[0]
+            pred = js @ step
+            reach = float((r + pred) @ (r + pred))
+            gain = current.fit.cost - min(reach, float(r @ r))
+            if gain - comp.n * log_n > delta_min:
+                out.append(ScreenRow(comp, float("nan"), th, gain - comp.n * log_n))
+    return out
+
+
+def _delta_without(
+    current: _Trial,
+    without: list[Component],
+    ctx: Context,
+    plants: list[Plant],
+    p_start: np.ndarray,
+    free: list[str],
+) -> float:
+    """BIC of the model without one of its components (refitted) minus the model's."""
+    model = ExtendedModel(ctx, plants, p_start, free, without)
+    keep = [i for i, c in enumerate(current.components) if c in without]
+    th_all = current.model.thetas(current.fit.z)
+    p_cur, _ = current.model.unpack(current.fit.z)
+    z0 = model.z0([th_all[i] for i in keep], p_cur, current.model.delays(current.fit.z))
+    fit = lm_fit(model, z0)
+    return bic(fit.cost, model.nz, model.n_cells) - current.bic
+
+
+def _backward(current: _Trial, ctx, plants, p_start, free, delta_min) -> tuple[_Trial, list[str]]:
+    notes = []
+    changed = True
+    while changed and len(current.components) > 1:
+        changed = False
+        for comp in list(current.components):
+            without = [c for c in current.components if c is not comp]
+            model = ExtendedModel(ctx, plants, p_start, free, without)
+            th_all = current.model.thetas(current.fit.z)
+            keep = [i for i, c in enumerate(current.components) if c in without]
+            p_cur, _ = current.model.unpack(current.fit.z)
+            dl = current.model.delays(current.fit.z)
+            fit = lm_fit(model, model.z0([th_all[i] for i in keep], p_cur, dl))
+            trial = _Trial(without, model, fit)
+            if trial.bic - current.bic < delta_min:
+                notes.append(
+                    f"{comp.label} dropped: without it BIC rises by only "
+                    f"{trial.bic - current.bic:.1f}"
+                )
+                current = trial
+                changed = True
+                break
+    return current, notes
+
+
+def _evidence(
+    comp: Component,
+    base_model: ExtendedModel,
+    base_fit: FitResult,
+    current: _Trial,
+    ranking: list[dict],
+) -> dict:
+    """Per-channel chi^2 before and after, the linear screening score, and the runner-up."""
+    before = base_model.residual_maps(base_fit.z)
+    after = current.model.residual_maps(current.fit.z)
+    per = {}
+    for rb, ra, d in zip(before, after, base_model.ctx.datas, strict=True):
+        for i in d.channels_with_data:
+            cb = float(np.nansum(rb[:, i] ** 2))
+            ca = float(np.nansum(ra[:, i] ** 2))
+            n = int(d.mask[:, i].sum())
+            if cb - ca > max(0.05 * cb, 20.0):
+                key = CHANNELS[i] if len(before) == 1 else f"{d.name}:{CHANNELS[i]}"
+                per[key] = {"chi2_before": cb / n, "chi2_after": ca / n}
+    label = comp.candidate.effect
+    mine = [
+        r
+        for r in ranking
+        if r["effect"] == label and r["location"] == comp.candidate.location_json(comp.location)
+    ]
+    others = [
+        r
+        for r in ranking
+        if not (
+            r["effect"] == label and r["location"] == comp.candidate.location_json(comp.location)
+        )
+    ]
+    runner = None
+    if mine:
+        rnd = mine[0]["round"]
+        same_round = [r for r in others if r["round"] == rnd]
+        if same_round:
+            best = max(same_round, key=lambda r: r["delta_bic"])
+            runner = {
+                "effect": best["effect"],
+                "location": best["location"],
+                "delta_bic": best["delta_bic"],
+            }
+    return {
+        "channels": per,
+        "delta_chi2_linear": mine[0]["delta_chi2_linear"] if mine else None,
+        "runner_up": runner,
+    }
+
+
+def load_recordings(paths: Sequence[str | Path]) -> list[Recording]:
+    return [read_recording(p) for p in paths]

@@ -1,0 +1,218 @@
+"""The diagnosis as terminal text, as plain JSON (INTERFACE.md) and as figures (measured vs
+nominal vs extended model; residual before and after)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .data import CHANNELS, N_CH
+
+__all__ = ["plain", "plot_diagnosis", "text_report"]
+
+
+def plain(obj):
+    """JSON-ready values: numpy to Python, tuples to lists, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float | np.floating):
+        v = float(v)
+        if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
+            return f"{v:.4g}"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _unit(channel: str) -> str:
+    if channel.startswith("F"):
+        return "N"
+    if channel == "ladder_strain":
+        return "um/m"
+    return "rad"
+
+
+def _loc(location) -> str:
+    if location is None:
+        return "(whole vehicle)"
+    if isinstance(location, list):
+        return "[" + ", ".join(location) + "]"
+    return str(location)
+
+
+def text_report(d) -> str:
+    """The human summary: verdict, the located mismatch, findings with intervals, the fit per
+    channel before and after, and the notes."""
+    lines = [f"diagnose: {', '.join(d.recordings)} on vehicle {d.vehicle}"]
+    lines.append(
+        f"stiffness: {d.p_source}; refitted with the effects: {', '.join(d.free_params) or 'none'}"
+    )
+    verdict_text = {
+        "clean": "clean: no missing physics found (the nominal model fits to the sensor noise)",
+        "explained": "explained: the accepted effects explain the residual (left: sensor noise)",
+        "unexplained": "unexplained: structured residual that no candidate explains",
+    }[d.verdict]
+    lines.append(f"verdict: {verdict_text}")
+    m = d.mismatch
+    if m.channels:
+        lines.append(f"mismatch: shape {m.shape}; channels {', '.join(m.channels)}")
+        if m.where.get("text"):
+            lines.append(f"  where: {m.where['text']}")
+        if "turn_direction" in m.where:
+            lines.append(f"  turn direction: {m.where['turn_direction']}")
+        if "frequency_hz" in m.where:
+            f = np.median(list(m.where["frequency_hz"].values()))
+            lines.append(f"  frequency band: residual peak near {f:.3g} Hz")
+    else:
+        lines.append("mismatch: none (every channel's residual is consistent with its noise)")
+    if d.findings:
+        lines.append("findings (best first; BIC = chi^2 + k ln n, lower is better):")
+    for f in d.findings:
+        ps = "; ".join(
+            f"{k} = {_fmt(v)} (95 % [{_fmt(f.ci95[k][0])}, {_fmt(f.ci95[k][1])}])"
+            for k, v in f.params.items()
+        )
+        lines.append(f"  {f.effect} at {_loc(f.location)}: {ps}; BIC lower by {f.delta_ic:.1f}")
+        ru = f.evidence.get("runner_up")
+        if ru:
+            lines.append(
+                f"    runner-up: {ru['effect']} at {_loc(ru['location'])} (BIC lower by "
+                f"{ru['delta_bic']:.1f})"
+            )
+    lines.append(
+        f"fit: chi^2 {d.before.cost:.1f} -> {d.after.cost:.1f} over {d.extra.get('n_cells', 0)} "
+        f"readings (chi^2/dof {d.before.chi2_reduced:.3f} -> {d.after.chi2_reduced:.3f}); "
+        f"BIC {d.before.bic:.1f} -> {d.after.bic:.1f}"
+    )
+    noise = d.extra.get("noise", {})
+    lines.append(f"  {'channel':<14} {'rms before':>12} {'rms after':>12} {'noise':>10}")
+    for c in CHANNELS:
+        b, a = d.before.rms.get(c), d.after.rms.get(c)
+        if b is None:
+            continue
+        u = _unit(c)
+        lines.append(f"  {c:<14} {b:>12.4g} {a:>12.4g} {noise.get(c, float('nan')):>10.3g} {u}")
+    for row in d.extra.get("liftoff", []):
+        lines.append(
+            f"lift-off {row['recording']}: outrigger {row['outrigger']} lifts; M_crit measured "
+            f"{row['M_crit_meas'] / 1e3:.1f} kN m, nominal model {row['M_crit_before'] / 1e3:.1f} "
+            f"kN m (error {100 * row['err_rel_before']:+.2f} %), extended model "
+            f"{row['M_crit_after'] / 1e3:.1f} kN m (error {100 * row['err_rel_after']:+.2f} %)"
+        )
+    for n in d.notes:
+        lines.append(f"note: {n}")
+    lines.append(
+        f"time: {d.timings.get('total', float('nan')):.1f} s ({d.extra.get('plant_calls', 0)} "
+        "simulator calls)"
+    )
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------
+# Figures
+
+
+def _x(data):
+    if data.test == "sweep":
+        return np.degrees(data.poses[:, 0]), "theta (deg)"
+    if data.test == "liftoff":
+        return data.poses[:, 2], "L (m)"
+    return data.t, "t (s)"
+
+
+def _display(channel: str) -> tuple[float, str]:
+    if channel.startswith("F"):
+        return 1e-3, "kN"
+    if channel == "ladder_strain":
+        return 1.0, "um/m"
+    return 1e3, "mrad"
+
+
+def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
+    """Per recording: NAME_diagnose_fit.png (readings, nominal model, extended model per
+    channel) and NAME_diagnose_residual.png (residual in noise units before and after)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    written = []
+    labels = ", ".join(f"{f.effect}@{_loc(f.location)}" for f in d.findings) or "none"
+    for data, vb, va in zip(d.datas, d.views_before, d.views_after, strict=True):
+        x, xlabel = _x(data)
+        chans = [i for i in range(N_CH) if data.mask[:, i].any()]
+        ncol = 4
+        nrow = int(math.ceil(len(chans) / ncol))
+        # 1. measured vs nominal vs extended
+        fig = Figure(figsize=(16, 3.0 * nrow))
+        fig.subplots_adjust(left=0.05, right=0.99, bottom=0.06, top=0.92, hspace=0.45, wspace=0.25)
+        FigureCanvasAgg(fig)
+        axes = np.atleast_1d(fig.subplots(nrow, ncol)).ravel()
+        order = np.argsort(x, kind="stable") if data.test != "sweep" else np.arange(len(x))
+        for ax, i in zip(axes, chans, strict=False):
+            c = CHANNELS[i]
+            s, unit = _display(c)
+            have = data.mask[:, i]
+            ax.plot(x[have], data.meas[have, i] * s, ".", ms=1.5, color="0.55", label="measured")
+            ax.plot(x[order], vb[order, i] * s, "-", lw=0.9, color="C3", label="nominal")
+            ax.plot(x[order], va[order, i] * s, "-", lw=0.9, color="C0", label="extended")
+            ax.set_title(c, fontsize="small")
+            ax.set_ylabel(unit, fontsize="small")
+            ax.tick_params(labelsize="x-small")
+            ax.grid(True, lw=0.3)
+        for ax in axes[len(chans) :]:
+            ax.set_visible(False)
+        for ax in axes[max(0, len(chans) - ncol) : len(chans)]:
+            ax.set_xlabel(xlabel, fontsize="small")
+        axes[0].legend(fontsize="x-small", loc="best")
+        fig.suptitle(
+            f"{data.name}: measured vs nominal vs extended model ({labels}); verdict {d.verdict}"
+        )
+        path = outdir / f"{data.name}_diagnose_fit.png"
+        fig.savefig(path, dpi=90)
+        written.append(path)
+        # 2. residual before / after in noise units
+        fig = Figure(figsize=(16, 3.0 * nrow))
+        fig.subplots_adjust(left=0.05, right=0.99, bottom=0.06, top=0.92, hspace=0.45, wspace=0.25)
+        FigureCanvasAgg(fig)
+        axes = np.atleast_1d(fig.subplots(nrow, ncol)).ravel()
+        for ax, i in zip(axes, chans, strict=False):
+            c = CHANNELS[i]
+            have = data.mask[:, i]
+            rb = (data.meas[have, i] - vb[have, i]) / data.sigma[i]
+            ra = (data.meas[have, i] - va[have, i]) / data.sigma[i]
+            ax.plot(x[have], rb, ".", ms=1.2, color="C3", alpha=0.6, label="before")
+            ax.plot(x[have], ra, ".", ms=1.2, color="C0", alpha=0.6, label="after")
+            ax.axhline(2, color="0.3", lw=0.5, ls="--")
+            ax.axhline(-2, color="0.3", lw=0.5, ls="--")
+            ax.set_title(
+                f"{c}: rms {np.sqrt(np.mean(rb**2)):.2f} -> {np.sqrt(np.mean(ra**2)):.2f} sigma",
+                fontsize="small",
+            )
+            ax.tick_params(labelsize="x-small")
+            ax.grid(True, lw=0.3)
+        for ax in axes[len(chans) :]:
+            ax.set_visible(False)
+        for ax in axes[max(0, len(chans) - ncol) : len(chans)]:
+            ax.set_xlabel(xlabel, fontsize="small")
+        axes[0].legend(fontsize="x-small", loc="best")
+        fig.suptitle(f"{data.name}: residual in noise units (sensor model), before and after")
+        path = outdir / f"{data.name}_diagnose_residual.png"
+        fig.savefig(path, dpi=90)
+        written.append(path)
+    return written

@@ -1,0 +1,415 @@
+"""Locate a mismatch: which channels, which part of the test, what shape, and whether it is
+structure or sensor noise (chi^2 against its degrees of freedom, Ljung-Box whiteness, runs,
+projections on shape templates)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import chi2 as chi2_dist
+
+from .data import CHANNELS, N_CH, RecordingData
+
+__all__ = [
+    "ChannelStats",
+    "Mismatch",
+    "NoiseTest",
+    "channel_stats",
+    "ljung_box",
+    "locate",
+    "noise_test",
+    "runs_z",
+]
+
+#: Calibrated on generated clean recordings (benches/diagnose_confusion.py): a channel is
+#: structured when a test rejects white noise of the sensor model's level at this family-wise
+#: level (Bonferroni over the channels and tests of a diagnosis).
+FAMILY_ALPHA = 1e-3
+#: ... and the structure is material: the channel's chi^2 exceeds its dof by this share, or
+#: its residual correlation is this strong (a white sequence of n samples has |rho1| ~ 1/sqrt(n)).
+MIN_EXCESS = 0.04
+#: ... or the slow structure (projection on the first cosines) carries this share of a
+#: noise variance per sample.
+SMOOTH_MATERIAL = 0.002
+
+
+@dataclass
+class ChannelStats:
+    """Statistics of one channel's residual (noise units) over the cells holding a reading."""
+
+    channel: str
+    n: int
+    chi2: float
+    dof: float
+    lb_q: float
+    lb_lags: int
+    lb_p: float
+    runs_z: float
+    chi2_p: float
+    rho1: float
+    smooth_q: float = 0.0
+    smooth_k: int = 0
+    smooth_p: float = 1.0
+
+    @property
+    def chi2_reduced(self) -> float:
+        return self.chi2 / max(self.dof, 1.0)
+
+    def to_json(self) -> dict:
+        return {
+            "n": self.n,
+            "chi2_reduced": self.chi2_reduced,
+            "ljung_box_q": self.lb_q,
+            "ljung_box_lags": self.lb_lags,
+            "ljung_box_p": self.lb_p,
+            "runs_z": self.runs_z,
+            "chi2_p": self.chi2_p,
+            "rho1": self.rho1,
+            "smooth_q": self.smooth_q,
+            "smooth_k": self.smooth_k,
+            "smooth_p": self.smooth_p,
+        }
+
+
+def ljung_box(x: np.ndarray, lags: int) -> tuple[float, float]:
+    """Ljung-Box Q over `lags` autocorrelations of x (mean removed) and its p-value (chi^2)."""
+    x = np.asarray(x, dtype=np.float64)
+    n = len(x)
+    if n < 3 or lags < 1:
+        return 0.0, 1.0
+    x = x - x.mean()
+    den = float(x @ x)
+    if den <= 0:
+        return 0.0, 1.0
+    lags = min(lags, n - 2)
+    rho = np.array([float(x[:-k] @ x[k:]) / den for k in range(1, lags + 1)])
+    q = float(n * (n + 2) * np.sum(rho**2 / (n - np.arange(1, lags + 1))))
+    return q, float(chi2_dist.sf(q, lags))
+
+
+def runs_z(x: np.ndarray) -> float:
+    """Wald-Wolfowitz runs test on the signs of x: z (negative = too few runs = structure)."""
+    s = np.asarray(x) > 0
+    n1, n2 = int(s.sum()), int((~s).sum())
+    n = n1 + n2
+    if n1 == 0 or n2 == 0:
+        return -math.inf if n > 10 else 0.0
+    runs = 1 + int(np.sum(s[1:] != s[:-1]))
+    mu = 2.0 * n1 * n2 / n + 1.0
+    var = 2.0 * n1 * n2 * (2.0 * n1 * n2 - n) / (n * n * max(n - 1, 1))
+    return float((runs - mu) / math.sqrt(max(var, 1e-12)))
+
+
+def smooth_projection(x: np.ndarray, k: int) -> tuple[float, float]:
+    """chi^2 of x (noise units) on the first k orthonormal cosines in sample order (DCT-II, the
+    constant included): slow structure of any shape concentrates there, white noise gives
+    chi^2 with k dof. Returns (Q, p-value)."""
+    n = len(x)
+    k = int(min(k, n))
+    if k < 1:
+        return 0.0, 1.0
+    i = np.arange(n) + 0.5
+    basis = np.cos(np.pi * np.outer(np.arange(k), i) / n) * math.sqrt(2.0 / n)
+    basis[0] /= math.sqrt(2.0)
+    c = basis @ x
+    q = float(c @ c)
+    return q, float(chi2_dist.sf(q, k))
+
+
+def channel_stats(
+    r_map: np.ndarray, data: RecordingData, dof_share: float = 0.0
+) -> list[ChannelStats]:
+    """Per channel: chi^2 (dof = cells minus this channel's share of the fitted parameters),
+    Ljung-Box over min(20, n/10) lags in time order, the runs test, lag-1 correlation."""
+    out = []
+    for i in range(N_CH):
+        have = data.mask[:, i]
+        n = int(have.sum())
+        if n < 5:
+            continue
+        x = r_map[have, i]
+        c2 = float(x @ x)
+        dof = max(n - dof_share * n, 1.0)
+        lags = int(max(1, min(20, n // 10)))
+        q, p = ljung_box(x, lags)
+        xc = x - x.mean()
+        den = float(xc @ xc)
+        rho1 = float(xc[:-1] @ xc[1:]) / den if den > 0 else 0.0
+        ks = int(max(4, min(40, n // 8)))
+        sq, sp = smooth_projection(x, ks)
+        out.append(
+            ChannelStats(
+                channel=CHANNELS[i],
+                n=n,
+                chi2=c2,
+                dof=dof,
+                lb_q=q,
+                lb_lags=lags,
+                lb_p=p,
+                runs_z=runs_z(x),
+                chi2_p=float(chi2_dist.sf(c2, dof)),
+                rho1=rho1,
+                smooth_q=sq,
+                smooth_k=ks,
+                smooth_p=sp,
+            )
+        )
+    return out
+
+
+@dataclass
+class NoiseTest:
+    """Is a residual consistent with the sensor noise? `structured` lists the channels that are
+    not (name -> reasons)."""
+
+    consistent: bool
+    structured: dict[str, list[str]]
+    stats: dict[str, list[ChannelStats]]
+    alpha: float
+    chi2_reduced: float
+
+    def channel_list(self) -> list[str]:
+        return list(self.structured)
+
+
+def noise_test(
+    r_maps: list[np.ndarray],
+    datas: list[RecordingData],
+    n_params: int = 0,
+    family_alpha: float = FAMILY_ALPHA,
+    min_excess: float = MIN_EXCESS,
+) -> NoiseTest:
+    """Test every channel of every recording: chi^2 too large for its dof, or a residual that
+    is not white (Ljung-Box), or slow structure (projection on the first cosines). Bonferroni
+    over channels and three tests. (The runs test is reported but not used: the quantised
+    readings of an unloaded plate tie for long stretches.)
+    A rejection also has to be material (chi^2 excess or lag-1 correlation above min_excess),
+    so that the quantisation of the readings alone never flags a channel."""
+    n_cells = sum(d.n_cells for d in datas)
+    share = n_params / max(n_cells, 1)
+    stats: dict[str, list[ChannelStats]] = {}
+    structured: dict[str, list[str]] = {}
+    n_tests = 3 * sum(len(d.channels_with_data) for d in datas)
+    alpha = family_alpha / max(n_tests, 1)
+    total, dof = 0.0, 0.0
+    for r, d in zip(r_maps, datas, strict=True):
+        st = channel_stats(r, d, share)
+        stats[d.name] = st
+        for s in st:
+            total += s.chi2
+            dof += s.dof
+            reasons = []
+            excess = s.chi2_reduced - 1.0
+            if s.chi2_p < alpha and excess > min_excess:
+                reasons.append(f"chi2/dof {s.chi2_reduced:.2f}")
+            if s.lb_p < alpha and abs(s.rho1) > min_excess:
+                reasons.append(f"Ljung-Box p {s.lb_p:.1e}")
+            if s.smooth_p < alpha and (s.smooth_q - s.smooth_k) / s.n > SMOOTH_MATERIAL:
+                reasons.append(f"slow structure p {s.smooth_p:.1e}")
+            if reasons:
+                key = s.channel if len(datas) == 1 else f"{d.name}:{s.channel}"
+                structured[key] = reasons
+    return NoiseTest(
+        consistent=not structured,
+        structured=structured,
+        stats=stats,
+        alpha=alpha,
+        chi2_reduced=total / max(dof, 1.0),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Shape and place
+
+
+@dataclass
+class Mismatch:
+    """Where the nominal fit misses: channels, shape, and where in the test (free-form)."""
+
+    channels: list[str]
+    shape: str
+    where: dict = field(default_factory=dict)
+    shapes: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {"channels": self.channels, "shape": self.shape, "where": self.where}
+
+
+SHAPES = (
+    "offset",
+    "gain",
+    "phase lag",
+    "hysteresis",
+    "one-sided clipping",
+    "oscillation",
+    "drift",
+)
+
+
+def _templates(data: RecordingData, view: np.ndarray, i: int) -> dict[str, np.ndarray]:
+    """Shape templates of channel i at every row (n,)."""
+    t = data.t
+    v = view[:, i]
+    out = {
+        "offset": np.ones(len(t)),
+        "gain": v - np.mean(v[data.mask[:, i]]) if data.mask[:, i].any() else v * 0,
+        "phase lag": np.gradient(v, t),
+        "drift": t - t[0],
+    }
+    if data.test == "sweep" and np.any(data.direction != 0):
+        out["hysteresis"] = data.direction.astype(float)
+    have = data.mask[:, i]
+    if have.sum() > 10:
+        vv = v[have]
+        lo, hi = np.quantile(vv, [0.2, 0.8])
+        span = max(hi - lo, 1e-12)
+        out["one-sided clipping"] = np.maximum(v - hi, 0.0) / span
+        out["one-sided clipping (low)"] = np.minimum(v - lo, 0.0) / span
+    return out
+
+
+def _r2(x: np.ndarray, a: np.ndarray, centre: bool) -> float:
+    if centre:
+        a = a - a.mean()
+    den = float(a @ a)
+    if den <= 0:
+        return 0.0
+    c = float(a @ x) / den
+    return float((c * c * den) / max(float(x @ x), 1e-300))
+
+
+def _fisher_g(x: np.ndarray, dt: float) -> tuple[float, float, float]:
+    """Largest periodogram ordinate: (frequency Hz, share of the power, p-value of Fisher's g)."""
+    n = len(x)
+    if n < 16:
+        return 0.0, 0.0, 1.0
+    spec = np.abs(np.fft.rfft(x - x.mean())) ** 2
+    spec = spec[1:]
+    if spec.sum() <= 0:
+        return 0.0, 0.0, 1.0
+    k = int(np.argmax(spec))
+    g = float(spec[k] / spec.sum())
+    m = len(spec)
+    p = min(1.0, m * (1.0 - g) ** (m - 1))
+    freqs = np.fft.rfftfreq(n, dt)[1:]
+    return float(freqs[k]), g, p
+
+
+def _ranges(mask: np.ndarray, centres: np.ndarray, width: float) -> list[list[float]]:
+    out: list[list[float]] = []
+    for c, m in zip(centres, mask, strict=True):
+        if not m:
+            continue
+        lo, hi = c - width / 2, c + width / 2
+        if out and abs(out[-1][1] - lo) < 1e-9:
+            out[-1][1] = float(hi)
+        else:
+            out.append([float(lo), float(hi)])
+    return out
+
+
+def locate(
+    r_maps: list[np.ndarray],
+    views: list[np.ndarray],
+    datas: list[RecordingData],
+    test: NoiseTest,
+) -> Mismatch:
+    """Channels, shape and place of the structure in the residual (noise units)."""
+    if test.consistent:
+        return Mismatch(channels=[], shape="none", where={"text": "residual consistent with noise"})
+    channels = test.channel_list()
+    votes: dict[str, float] = {}
+    per_channel: dict[str, dict[str, float]] = {}
+    where: dict = {}
+    texts = []
+    for r, v, d in zip(r_maps, views, datas, strict=True):
+        flagged = [
+            CHANNELS.index(c.split(":")[-1])
+            for c in channels
+            if (":" not in c or c.split(":")[0] == d.name)
+        ]
+        if not flagged:
+            continue
+        x_all, label, unit = d.x_axis()
+        energy_rows = np.zeros(len(d.t))
+        for i in flagged:
+            have = d.mask[:, i]
+            x = r[have, i]
+            tpl = _templates(d, v, i)
+            scores = {}
+            for name, a in tpl.items():
+                scores[name.replace(" (low)", "")] = max(
+                    scores.get(name.replace(" (low)", ""), 0.0), _r2(x, a[have], name != "offset")
+                )
+            if not d.quasi_static or d.test == "impulse":
+                dt = float(np.median(np.diff(d.t[have]))) if have.sum() > 2 else 1.0
+                f, g, pg = _fisher_g(x, dt)
+                if pg < 1e-4:
+                    scores["oscillation"] = g
+                    where.setdefault("frequency_hz", {})[CHANNELS[i]] = f
+            per_channel[CHANNELS[i]] = scores
+            e = float(x @ x)
+            best = max(scores, key=scores.get)
+            votes[best] = votes.get(best, 0.0) + e * scores[best]
+            rr = np.zeros(len(d.t))
+            rr[have] = x
+            energy_rows += rr**2 * (1.0 / max(have.mean(), 1e-6))
+        # part of the test
+        if d.test == "sweep":
+            theta = np.degrees(np.mod(d.poses[:, 0], 2 * np.pi))
+            width = 30.0
+            centres = np.arange(width / 2, 360.0, width)
+            part = {}
+            for dirn, dname in ((1, "increasing"), (-1, "decreasing")):
+                rows = d.direction == dirn
+                if not rows.any():
+                    continue
+                mean_e = []
+                for c in centres:
+                    sel = rows & (np.abs(theta - c) <= width / 2)
+                    mean_e.append(float(energy_rows[sel].mean()) if sel.any() else 0.0)
+                mean_e = np.array(mean_e)
+                base = len(flagged)  # energy of pure noise per row: ~1 per flagged channel
+                hot = mean_e > 2.0 * base
+                part[dname] = _ranges(hot, centres, width)
+            where["swing_angle_deg"] = part
+            if "hysteresis" in votes and max(votes, key=votes.get) == "hysteresis":
+                where["turn_direction"] = "differs between the two turn directions"
+            spans = []
+            for k, v in part.items():
+                ranges = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in v) or "none"
+                spans.append(f"theta {k}: {ranges} deg")
+            texts.append(f"{d.name}: structure at " + "; ".join(spans))
+        else:
+            # time window: where the smoothed residual energy is above the noise
+            w = max(5, len(d.t) // 40)
+            kernel = np.ones(w) / w
+            smooth = np.convolve(energy_rows, kernel, mode="same")
+            base = len(flagged)
+            hot = smooth > 2.0 * base
+            if hot.any():
+                idx = np.flatnonzero(hot)
+                t0, t1 = float(d.t[idx[0]]), float(d.t[idx[-1]])
+                where["time_window_s"] = [t0, t1]
+                if d.test == "liftoff":
+                    where["ladder_length_m"] = [
+                        float(d.poses[idx[0], 2]),
+                        float(d.poses[idx[-1], 2]),
+                    ]
+                texts.append(f"{d.name}: structure within t = {t0:.1f}..{t1:.1f} s")
+    shape = max(votes, key=votes.get) if votes else "structured"
+    total = sum(votes.values())
+    if (
+        total > 0
+        and votes.get(shape, 0)
+        / max(
+            sum(float(np.nansum(r[d.mask] ** 2)) for r, d in zip(r_maps, datas, strict=True)),
+            1e-300,
+        )
+        < 0.05
+    ):
+        shape = "structured (no simple shape)"
+    where["text"] = " | ".join(texts)
+    return Mismatch(channels=channels, shape=shape, where=where, shapes=per_channel)

@@ -1,0 +1,458 @@
+"""Test-side effect injector: synthesises recordings that carry effects of the catalogue, with the
+simulator and sensors.synthesize_recording. Written separately from the diagnosis (it must not
+import ladder_fast.diagnose): each effect is implemented here from INTERFACE.md's table on its
+own, so that a shared mistake cannot make a test pass.
+
+An effect is a dict as in KEYS.json: {"effect": name, "location"/"channel"/"channels": ...,
+parameters...}. `make_sweep`, `make_liftoff` and `make_impulse` return a Recording.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+from ladder_fast import sim
+from ladder_fast.recording import SENSOR_CHANNELS, Recording, SensorSettings
+from ladder_fast.sensors import synthesize_recording
+
+CORNERS = ("RR", "RL", "FR", "FL")
+AXLES = {"rear": (0, 1), "front": (2, 3)}
+PLANT_EFFECTS = {
+    "setup_offset",
+    "ground_step",
+    "ground_slope",
+    "soft_ground",
+    "joint_friction",
+    "joint_play",
+    "joint_stiffening",
+    "tyre_progressive",
+    "payload_error",
+}
+SENSOR_EFFECTS = {"sensor_offset", "sensor_gain", "sensor_drift", "sensor_lag"}
+
+
+def has_extension(name: str) -> bool:
+    """Does the simulator's Extensions have this field (friction and play arrive with H11)?"""
+    return name in {f.name for f in dataclasses.fields(sim.Extensions)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Vehicles
+
+
+def variant_vehicle(base_toml: Path, folder: Path, name: str = "beta", **changes) -> Path:
+    """A variant of a vehicle file written into folder/NAME.toml: other geometry and masses.
+
+    Changes by default (a heavier, longer truck): chassis lengths x1.1, body masses x1.15,
+    outrigger length 2.6 m and pivots 0.1 m further out, tyre preloads x1.2, front tyres
+    further forward, nominal stiffness scaled. Keyword arguments override single scalars by
+    key path, e.g. `h=0.4`.
+    """
+    text = Path(base_toml).read_text()
+    text = re.sub(r'^name = ".*"', f'name = "{name}"', text, count=1, flags=re.M)
+
+    def scale_list(match, factor):
+        values = [float(v) * factor for v in match.group(2).split(",")]
+        return match.group(1) + ", ".join(f"{v:.6g}" for v in values) + "]"
+
+    text = re.sub(r"^(lengths = \[)([^\]]*)\]", lambda m: scale_list(m, 1.1), text, flags=re.M)
+    text = re.sub(
+        r"^(mass = )([0-9.]+)(\s*#?.*)$",
+        lambda m: f"{m.group(1)}{float(m.group(2)) * 1.15:.6g}{m.group(3)}",
+        text,
+        flags=re.M,
+    )
+    text = re.sub(r"^length = 2\.3", "length = 2.6", text, flags=re.M)
+    text = re.sub(
+        r"^(pivot = \[)([^,]+), ([^,]+), ([^\]]+)\]",
+        lambda m: f"{m.group(1)}{m.group(2)}, {float(m.group(3)) * 1.2:.6g}, {m.group(4)}]",
+        text,
+        flags=re.M,
+    )
+    text = re.sub(
+        r"^(preload = )([0-9.]+)",
+        lambda m: f"{m.group(1)}{float(m.group(2)) * 1.2:.6g}",
+        text,
+        flags=re.M,
+    )
+    text = text.replace("point = [0.3, -1.0, -0.9]", "point = [0.45, -1.05, -0.9]")
+    text = text.replace("point = [0.3, 1.0, -0.9]", "point = [0.45, 1.05, -0.9]")
+    text = re.sub(r"^kL = [0-9.e+]+", "kL = 2.4e7", text, flags=re.M)
+    text = re.sub(r"^kWR = [0-9.e+]+", "kWR = 1.3e6", text, flags=re.M)
+    text = re.sub(r"^kWF = [0-9.e+]+", "kWF = 4.6e6", text, flags=re.M)
+    for key, value in changes.items():
+        text = re.sub(rf"^{key} = [^#\n]+", f"{key} = {value} ", text, flags=re.M)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / f"{name}.toml"
+    out.write_text(text)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Effects
+
+
+def _corner(effect: dict) -> int:
+    return CORNERS.index(effect["location"])
+
+
+def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
+    """The plant effects as the simulator's model extensions (MODEL.md + INTERFACE.md)."""
+    ground = np.zeros(8)  # plates RR RL FR FL, tyres RR RL FR FL (m, up)
+    kg = np.ones(4)
+    jk3 = np.zeros(4)
+    tk3 = np.zeros(4)
+    friction = np.zeros(4)
+    stick = None
+    play = np.zeros(4)
+    for e in effects:
+        kind = e["effect"]
+        if kind == "setup_offset":
+            # the plate was set `value` lower = pressed harder: as if the ground were higher
+            ground[_corner(e)] += e["value"]
+        elif kind == "ground_step":
+            ground[4 + _corner(e)] += e["value"]
+        elif kind == "ground_slope":
+            pts = vehicle.contact_points()
+            ground += e.get("slope_x", 0.0) * pts[:, 0] + e.get("slope_y", 0.0) * pts[:, 1]
+        elif kind == "soft_ground":
+            kg[_corner(e)] *= e["stiffness_factor"]
+        elif kind == "joint_stiffening":
+            idx = range(4) if e["location"] == "all" else [_corner(e)]
+            for m in idx:
+                jk3[m] += e["k3"]
+        elif kind == "tyre_progressive":
+            loc = e["location"]
+            idx = AXLES[loc] if loc in AXLES else [_corner(e)]
+            for j in idx:
+                tk3[j] += e["k3"]
+        elif kind == "joint_friction":
+            friction[_corner(e)] = e["friction_torque"]
+            stick = e.get("stick_stiffness")
+        elif kind == "joint_play":
+            play[_corner(e)] = e["play"]
+    fields = {
+        "ground_outrigger": ground[:4],
+        "ground_wheel": ground[4:],
+        "kG_factor": kg,
+        "joint_k3": jk3,
+        "tyre_k3": tk3,
+    }
+    if np.any(friction):
+        if not has_extension("friction_torque"):
+            raise RuntimeError("the simulator has no joint friction yet (H11)")
+        fields["friction_torque"] = friction
+        if stick is not None and has_extension("stick_stiffness"):
+            fields["stick_stiffness"] = np.full(4, float(stick))
+    if np.any(play):
+        if not has_extension("play"):
+            raise RuntimeError("the simulator has no joint play yet (H11)")
+        fields["play"] = play
+    return sim.Extensions(**fields)
+
+
+def _sensor_effects(y: np.ndarray, t: np.ndarray, effects: list[dict], plate: float) -> np.ndarray:
+    """Sensor effects on the model outputs y (m, 16) at times t, before noise and rounding.
+    Order: lag (the sensing element), then gain, offset and drift (the electronics)."""
+    y = y.copy()
+    y[:, :4] += plate  # a scale weighs the plate too
+    for e in effects:
+        if e["effect"] != "sensor_lag":
+            continue
+        tau = float(e["tau"])
+        cols = [SENSOR_CHANNELS.index(c) for c in e["channels"]]
+        out = y[:, cols].copy()
+        # exact response of dx/dt = (u - x)/tau to u held constant over each step (ZOH):
+        # a different discretisation from the diagnosis on purpose
+        for k in range(1, len(t)):
+            a = math.exp(-(t[k] - t[k - 1]) / tau)
+            out[k] = a * out[k - 1] + (1.0 - a) * y[k - 1, cols]
+        y[:, cols] = out
+    for e in effects:
+        kind = e["effect"]
+        if kind not in ("sensor_gain", "sensor_offset", "sensor_drift"):
+            continue
+        c = SENSOR_CHANNELS.index(e["channel"])
+        if kind == "sensor_gain":
+            y[:, c] *= e["value"]
+        elif kind == "sensor_offset":
+            y[:, c] += e["value"]
+        else:
+            y[:, c] += e["rate"] * (t - t[0])
+    y[:, :4] -= plate
+    return y
+
+
+def sensors_for(vehicle: sim.Vehicle, incl_log_period: float) -> SensorSettings:
+    return SensorSettings.from_vehicle(vehicle.sensors, incl_log_period=incl_log_period)
+
+
+def _synthesize(
+    vehicle: sim.Vehicle,
+    name: str,
+    test: str,
+    t_log: np.ndarray,
+    poses_log: np.ndarray,
+    t_fine: np.ndarray,
+    poses_fine: np.ndarray,
+    p: np.ndarray,
+    effects: list[dict],
+    incl_log_period: float,
+    seed: int,
+) -> Recording:
+    payload_extra = sum(e["value"] for e in effects if e["effect"] == "payload_error")
+    plant_poses = poses_fine.copy()
+    plant_poses[:, 3] += payload_extra
+    ext = _extensions(vehicle, [e for e in effects if e["effect"] in PLANT_EFFECTS])
+    y = np.asarray(sim.simulate_static(vehicle, plant_poses, p, ext).y)
+    sensors = sensors_for(vehicle, incl_log_period)
+    y = _sensor_effects(y, t_fine, effects, sensors.plate_weight)
+    rng = np.random.default_rng(seed)
+    return synthesize_recording(
+        name,
+        t_log,
+        poses_log,
+        y,
+        sensors,
+        vehicle=vehicle.name,
+        test=test,
+        t_y=t_fine,
+        scale_phase=float(rng.uniform(0.0, sensors.scale_period)),
+        incl_sample_period=float(vehicle.sensors["incl_period"]),
+        rng=rng,
+        notes=f"synthesised by tests/effects_injector.py: {effects}",
+    )
+
+
+def sweep_poses(
+    t: np.ndarray, alpha: float, length: float, payload: float, rate_deg: float = 2.0
+) -> np.ndarray:
+    """theta from 0 to 2 pi at rate_deg and back to 0 (MODEL.md sec. 9)."""
+    half = 360.0 / rate_deg
+    th = np.radians(rate_deg * np.where(t <= half, t, 2 * half - t))
+    n = len(t)
+    return np.column_stack(
+        [th, np.full(n, alpha), np.full(n, length), np.full(n, payload), np.zeros(n)]
+    )
+
+
+def make_sweep(
+    vehicle: sim.Vehicle,
+    effects: list[dict] | None = None,
+    *,
+    p: np.ndarray | None = None,
+    alpha_deg: float = 55.0,
+    length: float = 29.0,
+    payload: float = 180.0,
+    seed: int = 0,
+    name: str = "generated_sweep",
+    fine: bool = True,
+) -> Recording:
+    """An identification sweep (0 -> 360 -> 0 deg at 2 deg/s, logged every 0.1 s). The model
+    runs on the inclinometers' internal 0.02 s grid (fine=True), so that the scales' sampling
+    instants between the logger ticks see the pose of their own instant."""
+    effects = list(effects or [])
+    p = vehicle.nominal_p.copy() if p is None else np.asarray(p, dtype=np.float64)
+    t_log = np.round(np.arange(0.0, 360.0 + 1e-9, 0.1), 6)
+    poses_log = sweep_poses(t_log, math.radians(alpha_deg), length, payload)
+    t_fine = np.round(np.arange(0.0, 360.0 + 1e-9, 0.02), 6) if fine else t_log
+    poses_fine = sweep_poses(t_fine, math.radians(alpha_deg), length, payload)
+    return _synthesize(
+        vehicle, name, "sweep", t_log, poses_log, t_fine, poses_fine, p, effects, 0.1, seed
+    )
+
+
+def make_liftoff(
+    vehicle: sim.Vehicle,
+    effects: list[dict] | None = None,
+    *,
+    p: np.ndarray | None = None,
+    theta_deg: float = 150.0,
+    alpha_deg: float = 45.0,
+    l_start: float = 16.0,
+    l_end: float = 28.0,
+    payload: float = 270.0,
+    seed: int = 0,
+    name: str = "generated_liftoff",
+) -> Recording:
+    """A lift-off ramp: L from l_start to l_end at 0.1 m/s at constant theta, alpha, payload."""
+    effects = list(effects or [])
+    p = vehicle.nominal_p.copy() if p is None else np.asarray(p, dtype=np.float64)
+    duration = (l_end - l_start) / 0.1
+
+    def poses_at(t):
+        n = len(t)
+        return np.column_stack(
+            [
+                np.full(n, math.radians(theta_deg)),
+                np.full(n, math.radians(alpha_deg)),
+                l_start + 0.1 * t,
+                np.full(n, payload),
+                np.zeros(n),
+            ]
+        )
+
+    t = np.round(np.arange(0.0, duration + 1e-9, 0.1), 6)
+    t_fine = np.round(np.arange(0.0, duration + 1e-9, 0.02), 6)
+    return _synthesize(
+        vehicle, name, "liftoff", t, poses_at(t), t_fine, poses_at(t_fine), p, effects, 0.1, seed
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Impulse tests (dynamic): the ladder mode of MODEL.md sec. 7 and an unmodelled oscillation,
+# integrated here with scipy's solve_ivp (the diagnosis uses matrix exponentials)
+
+
+def _ladder_ode_load(
+    vehicle: sim.Vehicle,
+    t: np.ndarray,
+    rate_cmd: np.ndarray,
+    alpha0: float,
+    theta: float,
+    length: float,
+    payload: float,
+    ladder: tuple[float, float] | None,
+    other: tuple | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(poses (n, 4), load u (n, 3), strain (n,)) at the times t for the drive and the modes."""
+    from scipy.integrate import solve_ivp
+
+    lad = vehicle.ladder
+    tau = float(lad["elevation_time_constant"])
+    f_l, z_l = ladder if ladder is not None else (1.0, 0.05)
+    w_l = 2 * math.pi * f_l
+    f_o, z_o = (other[0], other[1]) if other is not None else (1.0, 0.05)
+    w_o = 2 * math.pi * f_o
+
+    def cmd_at(s):
+        k = np.searchsorted(t, s + 1e-12, side="right") - 1
+        return rate_cmd[max(k, 0)]
+
+    def rhs(s, x):
+        a_dot, eta, eta_dot, q, q_dot = x[1], x[2], x[3], x[4], x[5]
+        a_dd = (cmd_at(s) - a_dot) / tau
+        eta_dd = -length * a_dd - 2 * z_l * w_l * eta_dot - w_l**2 * eta
+        q_dd = -a_dd - 2 * z_o * w_o * q_dot - w_o**2 * q
+        return [a_dot, a_dd, eta_dot, eta_dd, q_dot, q_dd]
+
+    # integrate piece by piece between command changes (the right-hand side jumps there)
+    changes = [0] + [k for k in range(1, len(t)) if rate_cmd[k] != rate_cmd[k - 1]] + [len(t) - 1]
+    x = np.zeros((len(t), 6))
+    x[0, 0] = alpha0
+    for a, b in zip(changes[:-1], changes[1:], strict=True):
+        if b <= a:
+            continue
+        sol = solve_ivp(
+            rhs, (t[a], t[b]), x[a], t_eval=t[a : b + 1], rtol=1e-10, atol=1e-12, max_step=0.01
+        )
+        x[a : b + 1] = sol.y.T
+    a_dd = (np.array([cmd_at(s) for s in t]) - x[:, 1]) / tau
+    eta_dd = -length * a_dd - 2 * z_l * w_l * x[:, 3] - w_l**2 * x[:, 2]
+    q_dd = -a_dd - 2 * z_o * w_o * x[:, 5] - w_o**2 * x[:, 4]
+    n = len(t)
+    poses = np.column_stack([np.full(n, theta), x[:, 0], np.full(n, length), np.full(n, payload)])
+    u = sim.pose_loads(vehicle, poses).copy()
+    strain = np.zeros(n)
+    if ladder is not None:
+        mm = float(lad["mode_mass"])
+        a_perp = length * a_dd + eta_dd
+        ca = np.cos(x[:, 0])
+        d_mabs = mm * a_perp * (length + float(lad["pivot_offset"]) * ca)
+        u[:, 0] -= mm * a_perp * ca
+        u[:, 1] += d_mabs * math.sin(theta)
+        u[:, 2] += d_mabs * math.cos(theta)
+        strain = float(vehicle.sensors["strain_per_deflection"]) * x[:, 2]
+    if other is not None:
+        u += q_dd[:, None] * np.asarray(other[2:5], dtype=np.float64)[None, :]
+    return poses, u, strain
+
+
+def make_impulse(
+    vehicle: sim.Vehicle,
+    effects: list[dict] | None = None,
+    *,
+    p: np.ndarray | None = None,
+    theta_deg: float = 90.0,
+    alpha_deg: float = 45.0,
+    length: float = 24.0,
+    payload: float = 90.0,
+    duration: float = 20.0,
+    t_start: float = 2.0,
+    pulse: float = 0.5,
+    seed: int = 0,
+    name: str = "generated_impulse",
+) -> Recording:
+    """An impulse test (MODEL.md sec. 9): maximum elevation rate for `pulse` s from t_start,
+    then free oscillation; logged every 0.02 s with the ladder strain gauge.
+
+    Effects: {"effect": "ladder_mode", "freq_hz", "damping_ratio"} (the load carries the mode;
+    without it the ladder is rigid), {"effect": "unmodelled_mode", "freq_hz", "damping_ratio",
+    "load": [aFz, aMx, aMy]} and the sensor effects."""
+    effects = list(effects or [])
+    p = vehicle.nominal_p.copy() if p is None else np.asarray(p, dtype=np.float64)
+    t = np.round(np.arange(0.0, duration + 1e-9, 0.02), 6)
+    rate = np.where(
+        (t >= t_start - 1e-9) & (t < t_start + pulse - 1e-9),
+        float(vehicle.ladder["elevation_rate_max"]),
+        0.0,
+    )
+    ladder = next(
+        ((e["freq_hz"], e["damping_ratio"]) for e in effects if e["effect"] == "ladder_mode"), None
+    )
+    other = next(
+        (
+            (e["freq_hz"], e["damping_ratio"], *e["load"])
+            for e in effects
+            if e["effect"] == "unmodelled_mode"
+        ),
+        None,
+    )
+    t_fine = np.round(np.arange(0.0, duration + 1e-9, 0.002), 6)
+    rate_fine = np.interp(t_fine, t, rate)
+    rate_fine = rate[np.searchsorted(t, t_fine + 1e-12, side="right") - 1]
+    theta = math.radians(theta_deg)
+    payload_extra = sum(e["value"] for e in effects if e["effect"] == "payload_error")
+    poses, u, strain = _ladder_ode_load(
+        vehicle,
+        t_fine,
+        rate_fine,
+        math.radians(alpha_deg),
+        theta,
+        length,
+        payload + payload_extra,
+        ladder,
+        other,
+    )
+    ext = _extensions(vehicle, [e for e in effects if e["effect"] in PLANT_EFFECTS])
+    res = sim.simulate_dynamic(
+        vehicle, t_fine, poses, t_out=t_fine, p=p, ext=ext, load=u, h_max=0.05
+    )
+    y = np.asarray(res.y)
+    sensors = sensors_for(vehicle, 0.02)
+    y = _sensor_effects(y, t_fine, effects, sensors.plate_weight)
+    rng = np.random.default_rng(seed)
+    n = len(t)
+    alpha_logged = np.interp(t, t_fine, poses[:, 1]) + rng.normal(0.0, 2e-5, n)
+    poses_log = np.column_stack(
+        [np.full(n, theta), alpha_logged, np.full(n, length), np.full(n, payload), rate]
+    )
+    return synthesize_recording(
+        name,
+        t,
+        poses_log,
+        y,
+        sensors,
+        vehicle=vehicle.name,
+        test="impulse",
+        t_y=t_fine,
+        scale_phase=float(rng.uniform(0.0, sensors.scale_period)),
+        incl_sample_period=float(vehicle.sensors["incl_period"]),
+        strain=strain,
+        rng=rng,
+        notes=f"synthesised by tests/effects_injector.py: {effects}",
+    )

@@ -1,0 +1,112 @@
+"""Diagnosis of generated recordings (tests/effects_injector.py, written apart from the diagnosis):
+effects, locations and sizes the shared recordings do not have, pairs, clean cases, and a variant
+truck. The fast cases run here; the whole set with its confusion table is
+benches/diagnose_confusion.py."""
+
+from __future__ import annotations
+
+import pytest
+from effects_injector import has_extension, make_liftoff, make_sweep, variant_vehicle
+from ladder_fast import sim
+from ladder_fast.diagnose import diagnose
+
+
+@pytest.fixture(scope="module")
+def alpha(shared_dir):
+    return sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
+
+
+@pytest.fixture(scope="module")
+def beta(shared_dir, tmp_path_factory):
+    path = variant_vehicle(
+        shared_dir / "vehicles" / "alpha.toml", tmp_path_factory.mktemp("veh"), "beta"
+    )
+    return sim.load_vehicle(path)
+
+
+def _label(effect: str, loc) -> tuple:
+    return (effect, tuple(sorted(loc)) if isinstance(loc, list | tuple) else loc)
+
+
+def _key(e: dict) -> tuple:
+    loc = e.get("location", e.get("channel", e.get("channels")))
+    return _label(e["effect"], loc)
+
+
+def _check(d, effects: list[dict]) -> None:
+    if not effects:
+        assert d.verdict == "clean", d.summary()
+        return
+    assert d.verdict == "explained", d.summary()
+    found = {_label(f.effect, f.location): f for f in d.findings}
+    assert set(found) == {_key(e) for e in effects}, d.summary()
+    for e in effects:
+        f = found[_key(e)]
+        for k, v in e.items():
+            if k in ("effect", "location", "channel", "channels"):
+                continue
+            assert abs(f.params[k] - v) <= 0.2 * abs(v), (k, f.params[k], v)
+            lo, hi = f.ci95[k]
+            assert lo <= f.params[k] <= hi
+
+
+CASES = [
+    ("beta", "liftoff", [], {"theta_deg": 150.0, "seed": 21}),
+    (
+        "beta",
+        "liftoff",
+        [{"effect": "setup_offset", "location": "RL", "value": -0.003}],
+        {"theta_deg": -150.0, "seed": 22},
+    ),
+    (
+        "alpha",
+        "liftoff",
+        [{"effect": "soft_ground", "location": "FR", "stiffness_factor": 0.15}],
+        {"theta_deg": -150.0, "seed": 23},
+    ),
+    (
+        "alpha",
+        "liftoff",
+        [
+            {"effect": "setup_offset", "location": "FL", "value": -0.003},
+            {"effect": "sensor_offset", "channel": "phi1", "value": 2e-4},
+        ],
+        {"theta_deg": 150.0, "seed": 24},
+    ),
+    (
+        "alpha",
+        "liftoff",
+        [{"effect": "payload_error", "value": 120.0}],
+        {"theta_deg": 135.0, "seed": 25},
+    ),
+    (
+        "alpha",
+        "sweep",
+        [
+            {"effect": "ground_step", "location": "RR", "value": 0.003},
+            {"effect": "sensor_drift", "channel": "psi1", "rate": 5e-7},
+        ],
+        {"seed": 26},
+    ),
+    ("beta", "sweep", [], {"seed": 27, "alpha_deg": 45.0, "length": 26.0}),
+]
+
+
+@pytest.mark.parametrize(
+    "vehicle_name, test, effects, opts",
+    CASES,
+    ids=[f"{v}-{t}-" + ("+".join(e["effect"] for e in eff) or "clean") for v, t, eff, _ in CASES],
+)
+def test_generated_case(vehicle_name, test, effects, opts, alpha, beta):
+    veh = {"alpha": alpha, "beta": beta}[vehicle_name]
+    maker = make_sweep if test == "sweep" else make_liftoff
+    rec = maker(veh, effects, **opts)
+    d = diagnose(rec, veh)
+    _check(d, effects)
+
+
+@pytest.mark.skipif(not has_extension("play"), reason="the simulator has no joint play yet (H11)")
+def test_generated_joint_play_sweep(alpha):
+    effects = [{"effect": "joint_play", "location": "RL", "play": 4e-4}]
+    rec = make_sweep(alpha, effects, seed=28)
+    _check(diagnose(rec, alpha), effects)
