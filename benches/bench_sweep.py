@@ -241,35 +241,52 @@ def build_table(res: dict[str, Any]) -> dict[str, Any]:
             "(cpu: both threads)",
         ),
     ]
+    tgt = TARGETS
     ratios = [
         (
             "CasADi CVODES (MX) / Rust dynamic",
-            _ratio(t_cv, t_dyn),
-            _verdict(_ratio(t_cv, t_dyn), TARGETS["casadi_over_rust_dynamic"]),
+            t_cv,
+            t_dyn,
+            c_cv,
+            c_dyn,
+            tgt["casadi_over_rust_dynamic"],
         ),
         (
             "Rust dynamic / Rust static (5 deg)",
-            _ratio(t_dyn, t_st),
-            _verdict(_ratio(t_dyn, t_st), TARGETS["rust_dynamic_over_static"]),
+            t_dyn,
+            t_st,
+            c_dyn,
+            c_st,
+            tgt["rust_dynamic_over_static"],
         ),
-        (
-            "batch throughput 2 cores / 1 core",
-            b["speedup_2_over_1"],
-            _verdict(b["speedup_2_over_1"], TARGETS["batch_2core_over_1core"]),
-        ),
-        (
-            "CasADi CVODES (SX, ref.) / Rust dynamic",
-            _ratio(t_sx, t_dyn),
-            "for information: the stricter CasADi figure",
-        ),
-        ("CasADi IDAS (MX) / Rust dynamic", _ratio(t_id, t_dyn), "for information"),
-        ("scipy Radau / Rust dynamic", _ratio(t_ra, t_dyn), "for information"),
-        ("scipy BDF / Rust dynamic", _ratio(t_bd, t_dyn), "for information"),
-        ("CasADi CVODES (MX) / Rust static", _ratio(t_cv, t_st), "for information"),
+        ("CasADi CVODES (SX, ref.) / Rust dynamic", t_sx, t_dyn, c_sx, c_dyn, None),
+        ("CasADi IDAS (MX) / Rust dynamic", t_id, t_dyn, c_id, c_dyn, None),
+        ("scipy Radau / Rust dynamic", t_ra, t_dyn, c_ra, c_dyn, None),
+        ("scipy BDF / Rust dynamic", t_bd, t_dyn, c_bd, c_dyn, None),
+        ("CasADi CVODES (MX) / Rust static", t_cv, t_st, c_cv, c_st, None),
     ]
+    out_ratios = [
+        {
+            "label": label,
+            "ratio": _ratio(a, bb),
+            "cpu_ratio": _ratio(ca_, cb_),
+            "verdict": _verdict(_ratio(a, bb), target) if target else "for information",
+        }
+        for label, a, bb, ca_, cb_, target in ratios
+    ]
+    speedup = b["speedup_2_over_1"]
+    out_ratios.insert(
+        2,
+        {
+            "label": "batch throughput 2 cores / 1 core",
+            "ratio": speedup,
+            "cpu_ratio": None,
+            "verdict": _verdict(speedup, tgt["batch_2core_over_1core"]),
+        },
+    )
     return {
         "rows": [{"label": a, "seconds": s, "cpu_s": c, "how": h} for a, s, c, h in rows],
-        "ratios": [{"label": a, "ratio": r, "verdict": v} for a, r, v in ratios],
+        "ratios": out_ratios,
     }
 
 
@@ -305,10 +322,11 @@ def print_table(res: dict[str, Any]) -> None:
         )
     print()
     w = max(len(r["label"]) for r in tab["ratios"])
-    print(f"{'ratio':{w}s}  {'value':>10s}  verdict")
+    print(f"{'ratio':{w}s}  {'wall':>10s}  {'cpu':>10s}  verdict (on wall)")
     for r in tab["ratios"]:
         val = "n/a" if r["ratio"] is None else f"{r['ratio']:9.1f}x"
-        print(f"{r['label']:{w}s}  {val:>10s}  {r['verdict']}")
+        cpu = "n/a" if r.get("cpu_ratio") is None else f"{r['cpu_ratio']:9.1f}x"
+        print(f"{r['label']:{w}s}  {val:>10s}  {cpu:>10s}  {r['verdict']}")
     print("\nagreement (largest force deviation, % of that force's range over the sweep):")
     for label, chk in _checks(res):
         print(f"  {label}: {chk}")

@@ -164,6 +164,11 @@ class Candidate:
         """Nuisance parameters of theta beyond the catalogue's, for the evidence."""
         return {}
 
+    def max_step(self, loc: Location, theta: np.ndarray) -> np.ndarray:
+        """Largest change of each theta entry in one refit iteration (a trust region where the
+        cost is far from quadratic, e.g. in a frequency); inf = unlimited."""
+        return np.full(self.n_theta, np.inf)
+
     def location_json(self, loc: Location) -> Any:
         if isinstance(loc, tuple):
             return list(loc)
@@ -569,6 +574,10 @@ class LadderMode(Candidate):
             out.append(np.array([f_peak, 0.03]))
         return out
 
+    def max_step(self, loc, theta):
+        # an oscillation's fit has a basin a fraction of a line width wide in frequency
+        return np.array([0.03 * abs(theta[0]) + 1e-3, 0.5 * abs(theta[1]) + 0.005])
+
     def apply(self, eff, loc, theta, ctx):
         eff.ladder_mode = (float(theta[0]), float(theta[1]))
 
@@ -619,6 +628,11 @@ class UnmodelledMode(Candidate):
         if f_peak is None:
             return []
         return [np.array([f_peak, 0.03, 0.0, 0.0, 0.0])]
+
+    def max_step(self, loc, theta):
+        return np.array(
+            [0.03 * abs(theta[0]) + 1e-3, 0.5 * abs(theta[1]) + 0.005, np.inf, np.inf, np.inf]
+        )
 
     def apply(self, eff, loc, theta, ctx):
         eff.mode = tuple(float(v) for v in theta[:5])

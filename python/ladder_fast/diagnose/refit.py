@@ -109,6 +109,12 @@ class ExtendedModel:
             k += comp.n
         return z
 
+    def max_steps(self, z: np.ndarray) -> np.ndarray:
+        out = [np.full(self.k0, np.inf)]
+        for comp, th in zip(self.components, self.thetas(z), strict=True):
+            out.append(comp.candidate.max_step(comp.location, th))
+        return np.concatenate(out)
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = [np.full(self.n_p, math.log(0.05)), np.zeros(self.n_d)]
         hi = [
@@ -353,6 +359,9 @@ def lm_fit(
                 step_s = -np.linalg.lstsq(a, gs, rcond=None)[0]
             step = np.zeros_like(z)
             step[free] = step_s / dscale[free]
+            ratio = float(np.max(np.abs(step) / model.max_steps(z)))
+            if ratio > 1.0:  # the trust region of a strongly nonlinear parameter
+                step /= ratio
             z_new = np.clip(z + step, lo, hi)
             moved = np.abs(z_new - z)[free]
             if np.all(moved < tol_sd * sd):

@@ -371,16 +371,25 @@ impl EventTracker {
 
         let mut first: Option<(usize, f64)> = None;
         for &(root, i, tau_hi) in &cands {
-            // The real value at the end of the dense bracket must confirm the crossing; if it
-            // does not, the dense output saw a dip below its own accuracy: not an event.
-            if !pts.iter().any(|p| p.tau == tau_hi) {
-                let p = real_point(stepper, st, tau_hi)?;
+            // First the real solution at the dense root: if the event has fired there, that
+            // confirms the crossing and is already a bracket end next to the root. Otherwise
+            // the real value at the end of the dense bracket must confirm it; if it does not,
+            // the dense output saw a dip below its own accuracy: not an event.
+            if root > tol && root < tau_hi && !pts.iter().any(|p| p.tau == root) {
+                let p = real_point(stepper, st, root)?;
                 insert_sorted(&mut pts, p);
             }
-            let confirmed = pts
-                .iter()
-                .filter(|p| p.tau <= tau_hi)
-                .any(|p| self.fired(i, p.g[i]));
+            let fired_by = |pts: &Vec<RealPoint<N>>| {
+                pts.iter()
+                    .filter(|p| p.tau <= tau_hi)
+                    .any(|p| self.fired(i, p.g[i]))
+            };
+            let mut confirmed = fired_by(&pts);
+            if !confirmed && !pts.iter().any(|p| p.tau == tau_hi) {
+                let p = real_point(stepper, st, tau_hi)?;
+                insert_sorted(&mut pts, p);
+                confirmed = fired_by(&pts);
+            }
             if confirmed {
                 first = Some((i, root));
                 break;
@@ -443,8 +452,23 @@ impl EventTracker {
             (ib - 1, ib)
         };
         let (mut ia, mut ib) = bracket(pts);
+        // Regula falsi on the bracket ends.
+        let falsi = |pts: &Vec<RealPoint<N>>, ia: usize, ib: usize| {
+            let (a, b) = (pts[ia].tau, pts[ib].tau);
+            let (ga, gb) = (pts[ia].g[i], pts[ib].g[i]);
+            if gb != ga {
+                a - ga * (b - a) / (gb - ga)
+            } else {
+                0.5 * (a + b)
+            }
+        };
         let mut t_try = guess;
         let mut last: Option<(f64, f64)> = None;
+        if let Some(p) = pts.iter().find(|p| p.tau == guess) {
+            // The guess is already a real point (the confirmation): go on from it.
+            last = Some((guess, p.g[i]));
+            t_try = falsi(pts, ia, ib);
+        }
         let mut width_hist = [f64::INFINITY; 3];
         for it in 0..200 {
             let (a, b) = (pts[ia].tau, pts[ib].tau);
@@ -452,10 +476,13 @@ impl EventTracker {
                 break;
             }
             // Keep trial points tol/2 inside the bracket: converging onto either end then
-            // closes the bracket on the next evaluation.
+            // closes the bracket on the next evaluation. A secant step that lands on or a
+            // little beyond a bracket end is clamped (it has converged onto that end); one far
+            // outside is not trusted.
             let lo = a + 0.5 * tol;
             let hi = b - 0.5 * tol;
-            let mut t = if t_try.is_finite() && t_try > a && t_try < b {
+            let w = b - a;
+            let mut t = if t_try.is_finite() && t_try > a - w && t_try < b + w {
                 t_try
             } else {
                 0.5 * (a + b)
@@ -471,17 +498,9 @@ impl EventTracker {
             insert_sorted(pts, p);
             (ia, ib) = bracket(pts);
             // Next trial: secant through the last two evaluations, else regula falsi.
-            let (ga, gb) = (pts[ia].g[i], pts[ib].g[i]);
             t_try = match last {
                 Some((tl, gl)) if gl != gi => t - gi * (t - tl) / (gi - gl),
-                _ => {
-                    let (a, b) = (pts[ia].tau, pts[ib].tau);
-                    if gb != ga {
-                        a - ga * (b - a) / (gb - ga)
-                    } else {
-                        0.5 * (a + b)
-                    }
-                }
+                _ => falsi(pts, ia, ib),
             };
             last = Some((t, gi));
         }
@@ -551,6 +570,7 @@ where
     let mut g = vec![0.0; sys.n_events()];
     sys.events(st.t + tau, &step.x1, st.mode, &mut g);
     stepper.stats.event_evals += 1;
+
     Ok(RealPoint {
         tau,
         g,

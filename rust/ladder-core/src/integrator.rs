@@ -847,17 +847,7 @@ where
             return failed(h);
         }
         let mut err = rms_weighted(&k[s - 1], &st.x, &x1, self.opts);
-        if std::env::var("LADDER_DEBUG2").is_ok() && err <= 1.0 {
-            let mut best = (0, 0.0);
-            for i in 0..N {
-                let sc = self.opts.atol[i] + self.opts.rtol[i] * st.x[i].abs().max(x1[i].abs());
-                let r = (k[s - 1][i] / sc).abs();
-                if r > best.1 {
-                    best = (i, r);
-                }
-            }
-            eprintln!("ERRCOMP {} h {:.3e} t {:.2}", best.0, h, st.t);
-        }
+
         let mut dense = [SVector::<f64, N>::zeros(); 3];
         for (dj, hj) in dense.iter_mut().zip(tab.h.iter()) {
             for (ki, &hji) in k.iter().zip(hj.iter()).take(s) {
@@ -1021,7 +1011,10 @@ where
     let span = t_end - t0;
     let mut h = match opts.h_init {
         Some(h) => h,
-        None => stepper.initial_step(&st, opts.h_max.min(span.max(f64::MIN_POSITIVE))),
+        None => {
+            let h0 = stepper.initial_step(&st, opts.h_max.min(span.max(f64::MIN_POSITIVE)));
+            restart_step(h0, &st, opts, span)
+        }
     };
     // Controller memory: the previous accepted error (PI controller, Gustafsson/Soederlind).
     let mut err_prev = 1.0_f64;
@@ -1074,7 +1067,6 @@ where
         };
         let (out, landing) = out;
         stepper.stats.steps += 1;
-        let mut landed_on_stop = false;
 
         // Events inside (t, t + h]: located on the real solution, the step cut short there.
         let located = tracker.check_step(&mut stepper, &st, &out)?;
@@ -1090,7 +1082,6 @@ where
                 let h_new = h * fac;
                 t = t1;
                 x = out.x1;
-                landed_on_stop = landing;
                 if landing && t < t_end {
                     err_prev = 1.0;
                 } else {
@@ -1125,49 +1116,23 @@ where
                 x = loc.step.x1;
                 tracker.reset(sys, &mut stepper.stats, t, &x, mode);
                 err_prev = 1.0;
-                // Restart small: the new branch may have a fast transient (a leg landing on
-                // kG = 1e8 N/m); the controller grows the step again by up to 6x per step.
-                let h_last = loc.step.h.max(h_floor);
+                // Restart from the step the controller had planned, but resolving the fastest
+                // time scale of the new branch: a switch can excite a fast transient there (a
+                // leg landing on kG = 1e8 N/m bounces at ~100 Hz). A first step much longer than
+                // 1/rho(J) would let the L-stable method damp that transient out unseen (both
+                // solutions of the embedded pair go to zero, so the error estimate stays small)
+                // and lose the chatter events it causes. The controller takes over from there.
                 let st_new = stepper.start(t, x, mode);
-                let cap = h_last
-                    .min(opts.h_max)
-                    .min((t_end - t).max(f64::MIN_POSITIVE));
-                let variant: u32 = std::env::var("LADDER_RESTART")
-                    .ok()
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(0);
-                let rho = spectral_radius(&st_new.jac);
-                let c: f64 = std::env::var("LADDER_RESTART_C")
-                    .ok()
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(1.0);
-                h = match variant {
-                    0 => stepper.initial_step(&st_new, cap),
-                    1 => out
-                        .h
-                        .min(c / rho)
-                        .min(opts.h_max)
-                        .min((t_end - t).max(f64::MIN_POSITIVE)),
-                    _ => stepper.initial_step(&st_new, cap).min(c / rho),
-                }
-                .max(h_floor);
-                if std::env::var("LADDER_DEBUG").is_ok() {
-                    eprintln!(
-                        "restart t {t:.6} rho {rho:.1} h_last {h_last:.3e} out.h {:.3e} h0 {h:.3e}",
-                        out.h
-                    );
-                }
+                h = restart_step(out.h, &st_new, opts, t_end - t).max(h_floor);
                 st = st_new;
                 continue;
             }
         }
         if t < t_end {
             st = stepper.start(t, x, mode);
-            if landed_on_stop && std::env::var("LADDER_TSTOP_CAP").is_ok() {
-                let rho = spectral_radius(&st.jac);
-                if rho > 0.0 {
-                    h = h.min(1.0 / rho);
-                }
+            if landing {
+                // A breakpoint of the input (a kink of u(t)) excites transients like a switch.
+                h = restart_step(h, &st, opts, t_end - t);
             }
         }
     }
@@ -1181,6 +1146,23 @@ where
         stats: stepper.stats,
         last: State { t, x, mode },
     })
+}
+
+/// The first step after a discontinuity (start, switch, breakpoint): `h_planned`, but at most
+/// `1/rho(J)` (the fastest time scale of the linearised system at the new start), `h_max` and
+/// the remaining span.
+fn restart_step<const N: usize, M>(
+    h_planned: f64,
+    st: &StepStart<N, M>,
+    opts: &Options<N>,
+    remaining: f64,
+) -> f64 {
+    let rho = spectral_radius(&st.jac);
+    let cap = if rho > 0.0 { 1.0 / rho } else { f64::INFINITY };
+    h_planned
+        .min(cap)
+        .min(opts.h_max)
+        .min(remaining.max(f64::MIN_POSITIVE))
 }
 
 /// Estimate of the spectral radius of `j` (the fastest time scale `1/rho` of the linearised

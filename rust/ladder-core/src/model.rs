@@ -273,10 +273,8 @@ impl Model {
             bu.as_mut_slice(),
         );
         // d(M^-1 r)/dq = M^-1 (dr/dq - d(M a)/dq |_{a = qdd})
-        if std::env::var("LADDER_NO_DMA").is_err() {
-            let dma = self.mass_times_jacobian(&q, &qdd);
-            a_q -= dma;
-        }
+        let dma = self.mass_times_jacobian(&q, &qdd);
+        a_q -= dma;
         solver.solve_matrix(&mut a_q);
         solver.solve_matrix(&mut bqd);
         solver.solve_matrix(&mut bu);

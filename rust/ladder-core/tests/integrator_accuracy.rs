@@ -1,6 +1,6 @@
 //! Accuracy and order of the Rosenbrock integrator against analytic solutions.
 
-use ladder_core::integrator::{solve, Method, OdeSystem, Options, State};
+use ladder_core::integrator::{solve, Method, OdeSystem, Options, State, Structure};
 use nalgebra::{SMatrix, SVector};
 
 /// x' = A x + b(t) with constant A (analytic Jacobian), optional forcing.
@@ -322,4 +322,113 @@ fn energy_conserved_without_damping() {
         sol.stats.steps
     );
     assert!(worst < 1e-6, "{worst}");
+}
+
+/// A nonlinear, damped, forced chain of three masses in second-order form x = [q, v]:
+/// v' = a(t, q, v) with a stiff spring (1e6) and a cubic one. `second_order` selects the
+/// structured (Schur complement, 3 x 3 LU) or the dense (6 x 6 LU) linear algebra.
+struct Chain3 {
+    second_order: bool,
+}
+
+impl Chain3 {
+    const M: [f64; 3] = [2.0, 1.0, 0.5];
+    fn accel(t: f64, x: &SVector<f64, 6>) -> SVector<f64, 3> {
+        let (q, v) = (x.fixed_rows::<3>(0), x.fixed_rows::<3>(3));
+        let f = [
+            -1e6 * (q[0] - q[1]) - 4.0 * q[0] - 30.0 * v[0] + (3.0 * t).sin(),
+            1e6 * (q[0] - q[1]) - 50.0 * (q[1] - q[2]).powi(3) - 2.0 * (v[1] - v[2]),
+            50.0 * (q[1] - q[2]).powi(3) + 2.0 * (v[1] - v[2]) - 9.0 * q[2],
+        ];
+        SVector::<f64, 3>::from_fn(|i, _| f[i] / Self::M[i])
+    }
+}
+
+impl OdeSystem<6> for Chain3 {
+    type Mode = ();
+    fn rhs(&self, t: f64, x: &SVector<f64, 6>, _: ()) -> SVector<f64, 6> {
+        let a = Self::accel(t, x);
+        SVector::<f64, 6>::from_fn(|i, _| if i < 3 { x[3 + i] } else { a[i - 3] })
+    }
+    fn jacobian(
+        &self,
+        t: f64,
+        x: &SVector<f64, 6>,
+        _: (),
+    ) -> (SMatrix<f64, 6, 6>, SVector<f64, 6>) {
+        let d = 3.0 * (x[1] - x[2]).powi(2) * 50.0;
+        let (m0, m1, m2) = (Self::M[0], Self::M[1], Self::M[2]);
+        let mut j = SMatrix::<f64, 6, 6>::zeros();
+        for i in 0..3 {
+            j[(i, 3 + i)] = 1.0;
+        }
+        // da/dq
+        j[(3, 0)] = (-1e6 - 4.0) / m0;
+        j[(3, 1)] = 1e6 / m0;
+        j[(4, 0)] = 1e6 / m1;
+        j[(4, 1)] = (-1e6 - d) / m1;
+        j[(4, 2)] = d / m1;
+        j[(5, 1)] = d / m2;
+        j[(5, 2)] = (-d - 9.0) / m2;
+        // da/dv
+        j[(3, 3)] = -30.0 / m0;
+        j[(4, 4)] = -2.0 / m1;
+        j[(4, 5)] = 2.0 / m1;
+        j[(5, 4)] = 2.0 / m2;
+        j[(5, 5)] = -2.0 / m2;
+        let mut ft = SVector::<f64, 6>::zeros();
+        ft[3] = 3.0 * (3.0 * t).cos() / m0;
+        (j, ft)
+    }
+    fn structure(&self) -> Structure {
+        if self.second_order {
+            Structure::SecondOrder
+        } else {
+            Structure::Dense
+        }
+    }
+}
+
+#[test]
+fn second_order_schur_solve_matches_the_dense_solve() {
+    let start = State {
+        t: 0.0,
+        x: SVector::<f64, 6>::from_column_slice(&[1e-3, 0.0, 0.2, 0.0, 0.5, -0.3]),
+        mode: (),
+    };
+    let t_out: Vec<f64> = (1..=20).map(|k| k as f64 * 0.05).collect();
+    let run = |second_order: bool, opts: &Options<6>| {
+        solve(&Chain3 { second_order }, opts, start, 1.0, &t_out).unwrap()
+    };
+    // The same step sequence (fixed steps, hand over hand across the stiff oscillation and
+    // far beyond it): the two linear solves differ by rounding only.
+    for h in [1e-4, 1e-2] {
+        let opts = fixed::<6>(Method::Rodas5P, h);
+        let (dense, schur) = (run(false, &opts), run(true, &opts));
+        let scale = dense.x.iter().map(|x| x.amax()).fold(0.0, f64::max);
+        let diff = dense
+            .x
+            .iter()
+            .zip(&schur.x)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0, f64::max);
+        println!("fixed h {h:.0e}: max |dense - Schur| = {diff:.2e} of {scale:.2e}");
+        assert_eq!(dense.stats.steps, schur.stats.steps);
+        assert!(diff <= 1e-11 * scale, "{diff}");
+    }
+    // Adaptive: step sequences may part where an error estimate sits at the acceptance
+    // threshold; the solutions then still agree to well within the tolerance.
+    let opts = Options::new(1e-8, 1e-12);
+    let (dense, schur) = (run(false, &opts), run(true, &opts));
+    let diff = dense
+        .x
+        .iter()
+        .zip(&schur.x)
+        .map(|(a, b)| (a - b).amax())
+        .fold(0.0, f64::max);
+    println!(
+        "adaptive rtol 1e-8: dense {} steps, Schur {} steps, max |dx| {diff:.2e}",
+        dense.stats.steps, schur.stats.steps
+    );
+    assert!(diff <= 1e-7, "{diff}");
 }
