@@ -1,7 +1,44 @@
 """Type stub of the native module ladder_fast._core (Rust, pyo3); checked by mypy stubtest in CI."""
 
+from typing import final
+
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "InputError",
+    "JOINT_PARAM_NAMES",
+    "LIFTOFF_STATUS",
+    "LadderError",
+    "NE",
+    "NJ",
+    "NX_LADDER",
+    "PARAM_NAMES",
+    "Q_NAMES",
+    "SimulationError",
+    "Vehicle",
+    "VehicleError",
+    "Y_NAMES",
+    "__version__",
+    "critical_load",
+    "critical_load_batch",
+    "evaluate_state",
+    "ladder_coupling_row",
+    "ladder_history",
+    "ladder_mode_frequency",
+    "liftoff_bisection",
+    "linearise",
+    "pose_loads",
+    "simulate_dynamic",
+    "simulate_free",
+    "simulate_ladder",
+    "simulate_load_table",
+    "static_path",
+    "static_path_batch_y",
+    "static_path_joint_sensitivity",
+    "static_path_joints",
+    "static_path_sensitivity",
+]
 
 __version__: str
 PARAM_NAMES: list[str]
@@ -16,6 +53,7 @@ class VehicleError(LadderError, ValueError): ...
 class InputError(LadderError, ValueError): ...
 class SimulationError(LadderError, RuntimeError): ...
 
+@final
 class Vehicle:
     @staticmethod
     def from_path(path: str) -> Vehicle: ...
