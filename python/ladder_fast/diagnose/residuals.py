@@ -204,7 +204,12 @@ def noise_test(
             excess = s.chi2_reduced - 1.0
             if s.chi2_p < alpha and excess > min_excess:
                 reasons.append(f"chi2/dof {s.chi2_reduced:.2f}")
-            if s.lb_p < alpha and abs(s.rho1) > min_excess:
+            # A missing effect adds variance; a residual that is anti-correlated with no chi^2
+            # excess is the quantisation of a reading that sits near a step (seen on unloaded
+            # plates), not physics.
+            if s.lb_p < alpha and (
+                s.rho1 > min_excess or (abs(s.rho1) > min_excess and excess > 0.0)
+            ):
                 reasons.append(f"Ljung-Box p {s.lb_p:.1e}")
             if s.smooth_p < alpha and (s.smooth_q - s.smooth_k) / s.n > SMOOTH_MATERIAL:
                 reasons.append(f"slow structure p {s.smooth_p:.1e}")
