@@ -808,4 +808,9 @@ register(
 )
 
 # Subcommands that live in their own modules register themselves on import.
-from . import commands_identify  # noqa: E402, F401  (identify, sensitivity)
+from . import (  # noqa: E402, F401
+    commands_diagnose,  # diagnose
+    commands_dynamics,  # impulse, modes
+    commands_identify,  # identify, sensitivity
+    commands_liftoff,  # liftoff, montecarlo
+)
