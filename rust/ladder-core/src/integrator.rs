@@ -731,7 +731,7 @@ where
 {
     pub fn new(sys: &'a S, opts: &'a Options<N>) -> Self {
         let structure = match sys.structure() {
-            Structure::SecondOrder if N % 2 == 0 && N > 0 => Structure::SecondOrder,
+            Structure::SecondOrder if N.is_multiple_of(2) && N > 0 => Structure::SecondOrder,
             _ => Structure::Dense,
         };
         Stepper {
@@ -1272,6 +1272,8 @@ pub mod linalg {
 
         /// Factors the leading `n x n` block of the columns `w` (overwritten; rows `>= n` of
         /// the first `n` columns must be zero) into `self`; `false` if singular or not finite.
+        // Index loops: rows and columns of the same working copy are addressed together.
+        #[allow(clippy::needless_range_loop)]
         pub fn factor(&mut self, w: &mut Columns<N>, n: usize) -> bool {
             debug_assert!(n <= N);
             self.n = n;

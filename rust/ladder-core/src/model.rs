@@ -356,6 +356,8 @@ impl Model {
 
 /// Solves with the mass matrix: Cholesky (it is symmetric positive definite), LU as a fallback
 /// for a matrix that is not (NaN results if singular).
+// Lives on the stack for one call: boxing the larger variant would add an allocation per call.
+#[allow(clippy::large_enum_variant)]
 enum MassSolver {
     Cholesky(linalg::Cholesky<NQ>),
     Lu(Option<nalgebra::LU<f64, nalgebra::Const<NQ>, nalgebra::Const<NQ>>>),
