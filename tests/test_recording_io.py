@@ -522,7 +522,12 @@ def test_vehicle_search_order(tmp_path):
 def test_bundled_data():
     from ladder_fast.vehicles import bundled_vehicle, list_bundled_vehicles
 
-    assert list_bundled() == ["alpha_impulse_mode", "alpha_liftoff_p120", "alpha_sweep_clean"]
+    assert list_bundled() == [
+        "alpha_impulse_mode",
+        "alpha_liftoff_p120",
+        "alpha_liftoff_p150",
+        "alpha_sweep_clean",
+    ]
     assert list_bundled_vehicles() == ["alpha"]
     for name in list_bundled():
         path = bundled_recording(name)

@@ -644,6 +644,7 @@ pub fn simulate_ladder(
     coupling: Coupling,
     opts: &DynamicOptions,
 ) -> Result<LadderResult> {
+    model.joints.require_none("the ladder-mode simulation")?;
     check_times(t0, t_out)?;
     if !alpha0.is_finite() {
         return Err(LadderError::Input {
@@ -741,6 +742,7 @@ pub fn simulate_load_table(
     tstops: &[f64],
     opts: &DynamicOptions,
 ) -> Result<(crate::simulate::DynamicResult, Stats)> {
+    model.joints.require_none("the load-table simulation")?;
     check_times(t0, t_out)?;
     if tstops.iter().any(|v| !v.is_finite()) {
         return Err(LadderError::Input {

@@ -31,6 +31,7 @@ pub struct Linearisation {
 
 /// Linearise at the static equilibrium of the load u = [Fz, Mx, My].
 pub fn linearise(model: &Model, u: &[f64; 3]) -> Result<Linearisation> {
+    model.joints.require_none("the linearisation")?;
     if u.iter().any(|v| !v.is_finite()) {
         return Err(LadderError::Input {
             msg: format!("load u = {u:?} is not finite"),

@@ -245,6 +245,7 @@ pub fn simulate(
     t_out: &[f64],
     opts: &DynamicOptions,
 ) -> Result<DynamicResult> {
+    model.joints.require_none("the dynamic simulation")?;
     if t_out.is_empty() {
         return Err(LadderError::Input {
             msg: "dynamic simulation needs at least one output time".into(),

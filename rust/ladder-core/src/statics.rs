@@ -79,6 +79,11 @@ pub fn equilibrium_from(
     equilibrium_with_slip(model, u, q0, s0, &[0.0; 4], opts)
 }
 
+/// An outrigger whose plate gap is within this of zero (m) is at a grazing contact: the ground
+/// force kG * gap is below 0.01 N (a ten-thousandth of a scale's resolution) on either branch.
+/// Used only to end a cycle of the active set between the two branches.
+pub const GRAZING_GAP: f64 = 1e-10;
+
 /// As `equilibrium_from`, with the joint friction elements at slip `z_prev` (the history; zero =
 /// joints unstressed at q = 0). The Newton iteration is semi-smooth in the joint laws and cuts a
 /// step at the first kink of a joint law it crosses (`JointEffects::kink_step`).
@@ -131,7 +136,15 @@ pub fn equilibrium_with_slip(
             break;
         }
         let gaps = model.gaps(&q, &VecQ::zeros()).outrigger;
-        let s_new = gaps.map(|gap| gap < 0.0);
+        let mut s_new: Contact = gaps.map(|gap| gap < 0.0);
+        if s_new != s && seen.contains(&s_new) {
+            // Cycling: if every disputed flag sits at a grazing contact (gap within
+            // GRAZING_GAP of zero), both branches give the same equilibrium; keep this one.
+            let grazing = (0..4).all(|m| s_new[m] == s[m] || gaps[m].abs() <= GRAZING_GAP);
+            if grazing {
+                s_new = s;
+            }
+        }
         if s_new == s {
             let y = model.outputs(&q, &VecQ::zeros(), &s);
             return Ok(Equilibrium {

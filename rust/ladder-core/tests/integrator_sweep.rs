@@ -5,7 +5,7 @@
 //!   atol 1e-12) in number, order and time, chatter triples included, and the outputs agree
 //!   to a fraction of the sensor noise (the reasoning behind the defaults);
 //! - the defaults are a fraction of the noise-equivalent state errors (output sensitivities);
-//! - a timing printout (ignored: `cargo test --release -p ladder-core --test integrator_sweep
+//! - a timing printout (ignored: `cargo test --release -p ladder-core --test core integrator_sweep::
 //!   -- --ignored --nocapture`).
 
 use std::path::PathBuf;

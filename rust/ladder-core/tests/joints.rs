@@ -561,3 +561,21 @@ fn newton_converges_from_cold_starts_with_every_joint_effect() {
         );
     }
 }
+
+/// The dynamic simulation does not model joint friction or play: a clear error, not a silently
+/// nominal result.
+#[test]
+fn dynamic_simulation_refuses_joint_effects() {
+    use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
+    let v = vehicle();
+    let model = nominal_model(&v).with_joints(friction_fr(6000.0));
+    let load = LoadSource::Table {
+        t: vec![0.0, 1.0],
+        u: vec![[0.0; 3], [0.0; 3]],
+    };
+    let err = simulate(&model, &load, 0.0, &[0.0, 0.1], &DynamicOptions::default())
+        .expect_err("joint friction must be refused in dynamics");
+    let msg = err.to_string();
+    assert!(msg.contains("static paths only"), "{msg}");
+    assert!(msg.contains("dynamic simulation"), "{msg}");
+}

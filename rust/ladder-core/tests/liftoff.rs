@@ -285,3 +285,41 @@ fn batch_throughput() {
         );
     }
 }
+
+/// At the critical load the lifting outrigger grazes (gap 0 within rounding): the active-set
+/// Newton converges from either contact state, to the same equilibrium, and just either side of
+/// the critical length too (it used to be able to cycle between the two flags there).
+#[test]
+fn grazing_contact_converges_from_either_branch() {
+    use ladder_core::statics::equilibrium_from;
+    let (v, model, ladder) = alpha();
+    let pose = pose_deg(-135.0, 45.0, 270.0);
+    let r = critical_load(
+        &model,
+        &ladder,
+        &pose,
+        range_of(&v),
+        &LiftoffOptions::default(),
+    );
+    assert_eq!(r.status, LiftoffStatus::Liftoff);
+    let m = r.outrigger.unwrap();
+    let opts = StaticOptions::default();
+    for rel in [-1e-12, 0.0, 1e-12, 1e-9] {
+        let u = ladder.load(&pose.at(r.length * (1.0 + rel)));
+        let mut lifted = [true; 4];
+        lifted[m] = false;
+        let a = equilibrium_from(&model, &u, &r.q, &[true; 4], &opts).expect("from contact");
+        let b = equilibrium_from(&model, &u, &r.q, &lifted, &opts).expect("from lifted");
+        assert!(
+            (a.q - b.q).amax() < 1e-9,
+            "rel {rel}: {}",
+            (a.q - b.q).amax()
+        );
+        assert!(
+            a.y[m].abs() < 1.0 && b.y[m].abs() < 1.0,
+            "{} {}",
+            a.y[m],
+            b.y[m]
+        );
+    }
+}

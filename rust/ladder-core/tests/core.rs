@@ -1,0 +1,15 @@
+//! The integration tests of ladder-core in one test binary: one optimised build and link
+//! instead of one per file (each links the large generated crate; this halves CI's compile).
+//! Run one group with `cargo test --release -p ladder-core --test core GROUP::`.
+
+mod conformance_states;
+mod conformance_statics;
+mod dynamics;
+mod integrator_accuracy;
+mod integrator_benchmarks;
+mod integrator_contact;
+mod integrator_sweep;
+mod jacobians;
+mod joints;
+mod ladder_mode;
+mod liftoff;
