@@ -159,6 +159,11 @@ pub struct Options<const N: usize> {
     pub h_min: f64,
     /// Step attempts (accepted + rejected) before giving up.
     pub max_steps: usize,
+    /// ... and at most `50_000 + max_steps_per_second * (t_end - t0)` of them: a model that
+    /// has become too stiff or unstable for its parameters fails in seconds instead of
+    /// grinding through `max_steps` (the identification sweep needs ~15 steps per simulated
+    /// second, an impulse test with its contact chatter ~140).
+    pub max_steps_per_second: f64,
     /// Times the integrator must not step across (breakpoints of a piecewise input `u(t)`).
     /// Each is hit exactly; the step controller restarts its history there.
     pub tstops: Vec<f64>,
@@ -195,6 +200,7 @@ impl<const N: usize> Options<N> {
             h_max: f64::INFINITY,
             h_min: 0.0,
             max_steps: 10_000_000,
+            max_steps_per_second: 20_000.0,
             tstops: Vec::new(),
             event_tol: 1e-10,
             event_subdivisions: 8,
@@ -1009,6 +1015,9 @@ where
 
     let mut st = stepper.start(t, x, mode);
     let span = t_end - t0;
+    let budget = opts
+        .max_steps
+        .min(50_000 + (opts.max_steps_per_second * span.max(0.0)).min(1e15) as usize);
     let mut h = match opts.h_init {
         Some(h) => h,
         None => {
@@ -1036,10 +1045,13 @@ where
                 landing = true;
             }
             attempts += 1;
-            if attempts > opts.max_steps {
+            if attempts > budget {
                 return Err(LadderError::Integrator {
                     t,
-                    msg: format!("more than {} step attempts", opts.max_steps),
+                    msg: format!(
+                        "more than {budget} step attempts for {span} s: the model is too stiff \
+                         or unstable with these parameters"
+                    ),
                 });
             }
             let out = stepper.attempt(&st, h);

@@ -432,3 +432,24 @@ fn second_order_schur_solve_matches_the_dense_solve() {
     );
     assert!(diff <= 1e-7, "{diff}");
 }
+
+/// A problem that needs far more steps than any chassis simulation (an undamped 16 kHz
+/// oscillation over 10 s at rtol 1e-10) runs into the step budget per simulated second and
+/// fails with a clear error within a fraction of the old 10-million-attempt limit.
+#[test]
+fn step_budget_per_simulated_second_stops_a_runaway() {
+    let w = 2.0 * std::f64::consts::PI * 16_000.0;
+    let sys = oscillator(w, 0.0);
+    let start = State {
+        t: 0.0,
+        x: SVector::<f64, 2>::new(1.0, 0.0),
+        mode: (),
+    };
+    let opts = Options::new(1e-10, 1e-10);
+    let t0 = std::time::Instant::now();
+    let err = solve(&sys, &opts, start, 10.0, &[10.0]).expect_err("must exceed the budget");
+    let msg = err.to_string();
+    assert!(msg.contains("step attempts"), "{msg}");
+    assert!(msg.contains("250000"), "{msg}");
+    assert!(t0.elapsed().as_secs_f64() < 30.0);
+}
