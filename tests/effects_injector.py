@@ -44,12 +44,26 @@ def has_extension(name: str) -> bool:
 # Vehicles
 
 
-def variant_vehicle(base_toml: Path, folder: Path, name: str = "beta", **changes) -> Path:
+def variant_vehicle(
+    base_toml: Path,
+    folder: Path,
+    name: str = "beta",
+    *,
+    length_factor: float = 1.1,
+    mass_factor: float = 1.15,
+    outrigger_length: float = 2.6,
+    pivot_y_factor: float = 1.2,
+    preload_factor: float = 1.2,
+    track_factor: float = 1.0,
+    **changes,
+) -> Path:
     """A variant of a vehicle file written into folder/NAME.toml: other geometry and masses.
 
-    Changes by default (a heavier, longer truck): chassis lengths x1.1, body masses x1.15,
-    outrigger length 2.6 m and pivots 0.1 m further out, tyre preloads x1.2, front tyres
-    further forward, nominal stiffness scaled. Keyword arguments override single scalars by
+    Changes by default (a heavier, longer truck): chassis lengths x1.1 (length_factor), body
+    masses x1.15 (mass_factor), outrigger length 2.6 m (outrigger_length) and pivots 0.1 m
+    further out (pivot_y_factor), tyre preloads x1.2 (preload_factor), front tyres further
+    forward, nominal stiffness scaled; track_factor scales the lateral (y) positions of the
+    wheels and pivots (default 1: unchanged). Keyword arguments override single scalars by
     key path, e.g. `h=0.4`.
     """
     text = Path(base_toml).read_text()
@@ -59,28 +73,42 @@ def variant_vehicle(base_toml: Path, folder: Path, name: str = "beta", **changes
         values = [float(v) * factor for v in match.group(2).split(",")]
         return match.group(1) + ", ".join(f"{v:.6g}" for v in values) + "]"
 
-    text = re.sub(r"^(lengths = \[)([^\]]*)\]", lambda m: scale_list(m, 1.1), text, flags=re.M)
+    text = re.sub(
+        r"^(lengths = \[)([^\]]*)\]", lambda m: scale_list(m, length_factor), text, flags=re.M
+    )
     text = re.sub(
         r"^(mass = )([0-9.]+)(\s*#?.*)$",
-        lambda m: f"{m.group(1)}{float(m.group(2)) * 1.15:.6g}{m.group(3)}",
+        lambda m: f"{m.group(1)}{float(m.group(2)) * mass_factor:.6g}{m.group(3)}",
         text,
         flags=re.M,
     )
-    text = re.sub(r"^length = 2\.3", "length = 2.6", text, flags=re.M)
+    text = re.sub(r"^length = 2\.3", f"length = {outrigger_length:g}", text, flags=re.M)
     text = re.sub(
         r"^(pivot = \[)([^,]+), ([^,]+), ([^\]]+)\]",
-        lambda m: f"{m.group(1)}{m.group(2)}, {float(m.group(3)) * 1.2:.6g}, {m.group(4)}]",
+        lambda m: (
+            f"{m.group(1)}{m.group(2)}, "
+            f"{float(m.group(3)) * pivot_y_factor * track_factor:.6g}, {m.group(4)}]"
+        ),
         text,
         flags=re.M,
     )
     text = re.sub(
         r"^(preload = )([0-9.]+)",
-        lambda m: f"{m.group(1)}{float(m.group(2)) * 1.2:.6g}",
+        lambda m: f"{m.group(1)}{float(m.group(2)) * preload_factor:.6g}",
         text,
         flags=re.M,
     )
     text = text.replace("point = [0.3, -1.0, -0.9]", "point = [0.45, -1.05, -0.9]")
     text = text.replace("point = [0.3, 1.0, -0.9]", "point = [0.45, 1.05, -0.9]")
+    if track_factor != 1.0:
+        text = re.sub(
+            r"^(point = \[)([^,]+), ([^,]+), ([^\]]+)\]",
+            lambda m: (
+                f"{m.group(1)}{m.group(2)}, {float(m.group(3)) * track_factor:.6g}, {m.group(4)}]"
+            ),
+            text,
+            flags=re.M,
+        )
     text = re.sub(r"^kL = [0-9.e+]+", "kL = 2.4e7", text, flags=re.M)
     text = re.sub(r"^kWR = [0-9.e+]+", "kWR = 1.3e6", text, flags=re.M)
     text = re.sub(r"^kWF = [0-9.e+]+", "kWF = 4.6e6", text, flags=re.M)
