@@ -118,6 +118,15 @@ def smooth_projection(x: np.ndarray, k: int) -> tuple[float, float]:
     return q, float(chi2_dist.sf(q, k))
 
 
+def _collapse_ties(x: np.ndarray) -> np.ndarray:
+    """x without the repeats of a value held over consecutive samples."""
+    if len(x) < 2:
+        return x
+    keep = np.ones(len(x), dtype=bool)
+    keep[1:] = np.abs(np.diff(x)) > 1e-9 * max(float(np.max(np.abs(x))), 1.0)
+    return x[keep]
+
+
 def channel_stats(
     r_map: np.ndarray, data: RecordingData, dof_share: float = 0.0
 ) -> list[ChannelStats]:
@@ -132,9 +141,13 @@ def channel_stats(
         x = r_map[have, i]
         c2 = float(x @ x)
         dof = max(n - dof_share * n, 1.0)
-        lags = int(max(1, min(20, n // 10)))
-        q, p = ljung_box(x, lags)
-        xc = x - x.mean()
+        # A stretch of identical residuals (a reading frozen on one quantisation step while the
+        # model is constant too, e.g. a lifted plate) is one observation, not many: the
+        # whiteness statistics see it once.
+        xw = _collapse_ties(x)
+        lags = int(max(1, min(20, len(xw) // 10)))
+        q, p = ljung_box(xw, lags)
+        xc = xw - xw.mean()
         den = float(xc @ xc)
         rho1 = float(xc[:-1] @ xc[1:]) / den if den > 0 else 0.0
         ks = int(max(4, min(40, n // 8)))
