@@ -74,7 +74,7 @@ class Context:
         ne = max(s.stop for s in layout.values())
         jlayout = joint_layout()
         nj = max((s.stop for s in jlayout.values()), default=0)
-        return cls(
+        ctx = cls(
             vehicle=vehicle,
             datas=datas,
             layout=layout,
@@ -84,6 +84,10 @@ class Context:
             jlayout=jlayout,
             nj=nj,
         )
+        ctx.dbeta, ctx.dz_tyre = _deflections(vehicle, datas)
+        return ctx
+
+    dz_tyre: float = 5.0e-3  # largest tyre deflection |dz_W| of the test (m)
 
     def has(self, ext_field: str) -> bool:
         return ext_field in self.layout or ext_field in self.jlayout
@@ -111,6 +115,38 @@ class Context:
     @property
     def quasi_static(self) -> bool:
         return all(d.quasi_static for d in self.datas)
+
+
+def _deflections(vehicle: sim.Vehicle, datas: list[RecordingData]) -> tuple[float, float]:
+    """The largest joint deflection |dbeta| of the nominal model along the tests' poses, and the
+    largest tyre deflection |dz_W| the tyre readings show ((reading - preload) / kW): the
+    scales on which a cubic stiffening term is physically bounded."""
+    dbeta, dz = 1.0e-3, 5.0e-3
+    try:
+        poses = np.vstack([d.poses[:: max(1, len(d.poses) // 200)] for d in datas])
+        q = np.asarray(sim.simulate_static(vehicle, poses, vehicle.nominal_p).q)
+        dbeta = max(float(np.max(np.abs(q[:, :4]))), 1.0e-5)
+    except (RuntimeError, ValueError):
+        pass
+    try:
+        import tomllib
+
+        with open(vehicle.path, "rb") as fh:
+            wheels = tomllib.load(fh)["wheel"]
+        p = vehicle.nominal_p
+        k_w = [float(p[8] if w.get("axle") == "rear" else p[9]) for w in wheels]
+        pre = [float(w["preload"]) for w in wheels]
+        best = 0.0
+        for d in datas:
+            for j in range(4):
+                col = d.meas[:, 4 + j][d.mask[:, 4 + j]]
+                if len(col):
+                    best = max(best, float(np.max(np.abs(col - pre[j]))) / k_w[j])
+        if best > 0:
+            dz = max(best, 1.0e-4)
+    except (OSError, KeyError, TypeError, ValueError, IndexError):
+        pass
+    return dbeta, dz
 
 
 Location = Any  # str, tuple of channel names, or None
@@ -417,6 +453,13 @@ class JointStiffening(Candidate):
     def _idx(self, loc):
         return [0, 1, 2, 3] if loc == "all" else [CORNERS.index(loc)]
 
+    def bounds(self, loc, ctx):
+        # the joint keeps a positive tangent stiffness at the test's largest deflection
+        # (softening), and the cubic stays below 1e4 x the linear torque there (stiffening):
+        # guards against absurd linearised steps (a softening of -3e17 stalls the integrator)
+        k_l = float(ctx.vehicle.nominal_p[0]) / ctx.dbeta**2
+        return np.array([-0.3 * k_l]), np.array([1.0e4 * k_l])
+
     def apply(self, eff, loc, theta, ctx):
         eff.ext["joint_k3"][self._idx(loc)] += theta[0]
 
@@ -437,6 +480,11 @@ class TyreProgressive(Candidate):
 
     def _idx(self, loc):
         return self._AXLES.get(loc, [CORNERS.index(loc)] if loc in CORNERS else [])
+
+    def bounds(self, loc, ctx):
+        # as for the joints: positive tangent stiffness, cubic below 1e4 x the linear force
+        k_w = float(min(ctx.vehicle.nominal_p[8], ctx.vehicle.nominal_p[9])) / ctx.dz_tyre**2
+        return np.array([-0.3 * k_w]), np.array([1.0e4 * k_w])
 
     def apply(self, eff, loc, theta, ctx):
         eff.ext["tyre_k3"][self._idx(loc)] += theta[0]
