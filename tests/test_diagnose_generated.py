@@ -5,8 +5,15 @@ benches/diagnose_confusion.py."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
-from effects_injector import has_extension, make_liftoff, make_sweep, variant_vehicle
+from effects_injector import (
+    has_extension,
+    make_impulse,
+    make_liftoff,
+    make_sweep,
+    variant_vehicle,
+)
 from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
 
@@ -110,3 +117,47 @@ def test_generated_joint_play_sweep(alpha):
     effects = [{"effect": "joint_play", "location": "RL", "play": 4e-4}]
     rec = make_sweep(alpha, effects, seed=28)
     _check(diagnose(rec, alpha), effects)
+
+
+# Regressions found by benches/diagnose_random.py (a random campaign over trucks, tests and
+# effects). The stiffness of the truth is off nominal as the campaign draws it.
+_P_WIDE = [1.0911, 1.0, 1.0379, 1.1990, 1.0471, 0.9189, 0.8684, 0.9655, 1.1110, 0.8587]
+_P_BETA = [0.8575, 1.0, 0.9644, 0.8976, 0.8988, 1.1282, 1.1857, 1.0321, 0.9842, 1.0285]
+
+
+@pytest.fixture(scope="module")
+def wide_track(shared_dir, tmp_path_factory):
+    path = variant_vehicle(
+        shared_dir / "vehicles" / "alpha.toml",
+        tmp_path_factory.mktemp("veh"),
+        "wide_track",
+        length_factor=1.0,
+        mass_factor=1.05,
+        outrigger_length=2.4,
+        pivot_y_factor=1.0,
+        track_factor=1.15,
+        preload_factor=1.1,
+        h="0.45",
+    )
+    return sim.load_vehicle(path)
+
+
+def test_clean_ramp_wide_track_no_false_alarm(wide_track):
+    """A lifted plate's reading frozen on one quantisation step (and the sawtooth of the
+    quantisation before it) once failed the whiteness test: a false alarm."""
+    p = wide_track.nominal_p * np.asarray(_P_WIDE)
+    rec = make_liftoff(wide_track, [], p=p, theta_deg=-144.0942819576124, seed=5023)
+    _check(diagnose(rec, wide_track), [])
+
+
+def test_clean_impulse_beta_fast(beta):
+    """A clean impulse test: the screening's linearised step once proposed a joint softening of
+    k3 ~ -3e17 that stalled the dynamic integrator for minutes (now bounded)."""
+    import time
+
+    p = beta.nominal_p * np.asarray(_P_BETA)
+    rec = make_impulse(beta, [], p=p, seed=5015)
+    t0 = time.perf_counter()
+    d = diagnose(rec, beta)
+    assert time.perf_counter() - t0 < 60.0
+    assert d.verdict == "clean", d.summary()
