@@ -33,6 +33,9 @@ MIN_EXCESS = 0.04
 #: ... or the slow structure (projection on the first cosines) carries this share of a
 #: noise variance per sample.
 SMOOTH_MATERIAL = 0.002
+#: A value held this many samples in a row (a reading frozen on one quantisation step while the
+#: model is constant) counts once in the whiteness statistics.
+TIE_RUN = 10
 
 
 @dataclass
@@ -118,12 +121,26 @@ def smooth_projection(x: np.ndarray, k: int) -> tuple[float, float]:
     return q, float(chi2_dist.sf(q, k))
 
 
-def _collapse_ties(x: np.ndarray) -> np.ndarray:
-    """x without the repeats of a value held over consecutive samples."""
-    if len(x) < 2:
+def _collapse_ties(x: np.ndarray, min_run: int = TIE_RUN) -> np.ndarray:
+    """x without the repeats of a value held over at least min_run consecutive samples (short
+    runs are left alone: quantised white noise repeats a value often)."""
+    n = len(x)
+    if n < min_run:
         return x
-    keep = np.ones(len(x), dtype=bool)
-    keep[1:] = np.abs(np.diff(x)) > 1e-9 * max(float(np.max(np.abs(x))), 1.0)
+    same = np.zeros(n, dtype=bool)
+    same[1:] = np.abs(np.diff(x)) <= 1e-9 * max(float(np.max(np.abs(x))), 1.0)
+    keep = np.ones(n, dtype=bool)
+    k = 1
+    while k < n:
+        if not same[k]:
+            k += 1
+            continue
+        j = k
+        while j < n and same[j]:
+            j += 1
+        if j - k + 1 >= min_run:
+            keep[k:j] = False
+        k = j
     return x[keep]
 
 
