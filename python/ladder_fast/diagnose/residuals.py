@@ -33,6 +33,9 @@ MIN_EXCESS = 0.04
 #: ... or the slow structure (projection on the first cosines) carries this share of a
 #: noise variance per sample.
 SMOOTH_MATERIAL = 0.002
+#: A value held this many samples in a row (a reading frozen on one quantisation step while the
+#: model is constant) counts once in the whiteness statistics.
+TIE_RUN = 10
 
 
 @dataclass
@@ -118,6 +121,29 @@ def smooth_projection(x: np.ndarray, k: int) -> tuple[float, float]:
     return q, float(chi2_dist.sf(q, k))
 
 
+def _collapse_ties(x: np.ndarray, min_run: int = TIE_RUN) -> np.ndarray:
+    """x without the repeats of a value held over at least min_run consecutive samples (short
+    runs are left alone: quantised white noise repeats a value often)."""
+    n = len(x)
+    if n < min_run:
+        return x
+    same = np.zeros(n, dtype=bool)
+    same[1:] = np.abs(np.diff(x)) <= 1e-9 * max(float(np.max(np.abs(x))), 1.0)
+    keep = np.ones(n, dtype=bool)
+    k = 1
+    while k < n:
+        if not same[k]:
+            k += 1
+            continue
+        j = k
+        while j < n and same[j]:
+            j += 1
+        if j - k + 1 >= min_run:
+            keep[k:j] = False
+        k = j
+    return x[keep]
+
+
 def channel_stats(
     r_map: np.ndarray, data: RecordingData, dof_share: float = 0.0
 ) -> list[ChannelStats]:
@@ -132,9 +158,13 @@ def channel_stats(
         x = r_map[have, i]
         c2 = float(x @ x)
         dof = max(n - dof_share * n, 1.0)
-        lags = int(max(1, min(20, n // 10)))
-        q, p = ljung_box(x, lags)
-        xc = x - x.mean()
+        # A stretch of identical residuals (a reading frozen on one quantisation step while the
+        # model is constant too, e.g. a lifted plate) is one observation, not many: the
+        # whiteness statistics see it once.
+        xw = _collapse_ties(x)
+        lags = int(max(1, min(20, len(xw) // 10)))
+        q, p = ljung_box(xw, lags)
+        xc = xw - xw.mean()
         den = float(xc @ xc)
         rho1 = float(xc[:-1] @ xc[1:]) / den if den > 0 else 0.0
         ks = int(max(4, min(40, n // 8)))
