@@ -44,7 +44,7 @@ use crate::events::Crossing;
 use crate::integrator::{integrate, OdeSystem, Options, State, Stats};
 use crate::load::{LadderLoad, Pose};
 use crate::model::{Contact, Model, VecQ, VecX, VecY};
-use crate::simulate::{ChassisOde, ContactEvent, DynamicOptions, LoadSource};
+use crate::simulate::{chassis_outputs, ChassisOde, ContactEvent, DynamicOptions, LoadSource};
 use crate::statics::{equilibrium, StaticOptions};
 use crate::vehicle::{Ladder, Vehicle};
 use ladder_eom::NQ;
@@ -700,11 +700,7 @@ pub fn simulate_ladder(
             },
         )?;
         add_stats(&mut stats, &summary.stats);
-        events.extend(summary.events.iter().map(|e| ContactEvent {
-            t: e.t,
-            outrigger: e.index,
-            liftoff: e.mode_before[e.index] && !e.mode_after[e.index],
-        }));
+        events.extend(summary.events.iter().map(ContactEvent::from_event));
         t = summary.last.t;
         x = summary.last.x;
         mode = summary.last.mode;
@@ -786,23 +782,11 @@ pub fn simulate_load_table(
             modes.push(m);
         },
     )?;
-    let y = xs
-        .iter()
-        .zip(&modes)
-        .map(|(xi, s)| {
-            let q: VecQ = xi.fixed_rows::<NQ>(0).into();
-            let qd: VecQ = xi.fixed_rows::<NQ>(NQ).into();
-            model.outputs(&q, &qd, s)
-        })
-        .collect();
+    let y = chassis_outputs(model, &xs, &modes);
     let events = summary
         .events
         .iter()
-        .map(|e| ContactEvent {
-            t: e.t,
-            outrigger: e.index,
-            liftoff: e.mode_before[e.index] && !e.mode_after[e.index],
-        })
+        .map(ContactEvent::from_event)
         .collect();
     let stats = summary.stats;
     Ok((

@@ -10,7 +10,7 @@
 use crate::error::{LadderError, Result};
 use crate::integrator::{solve, Options, State};
 use crate::model::{Contact, MatQ, Model, VecQ, VecX, VecY};
-use crate::simulate::{ChassisOde, ContactEvent, DynamicOptions, DynamicResult, LoadSource};
+use crate::simulate::{ChassisOde, DynamicOptions, DynamicResult, LoadSource};
 use crate::statics::{equilibrium, StaticOptions};
 use ladder_eom::NQ;
 
@@ -105,32 +105,5 @@ pub fn free_response(
         t_end,
         t_out,
     )?;
-    let y = sol
-        .x
-        .iter()
-        .zip(&sol.modes)
-        .map(|(x, s)| {
-            let q: VecQ = x.fixed_rows::<NQ>(0).into();
-            let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
-            model.outputs(&q, &qd, s)
-        })
-        .collect();
-    let events = sol
-        .events
-        .iter()
-        .map(|e| ContactEvent {
-            t: e.t,
-            outrigger: e.index,
-            liftoff: e.mode_before[e.index] && !e.mode_after[e.index],
-        })
-        .collect();
-    Ok(DynamicResult {
-        t: sol.t,
-        x: sol.x,
-        y,
-        contact: sol.modes,
-        events,
-        steps: sol.stats.steps,
-        rejected: sol.stats.rejected,
-    })
+    Ok(DynamicResult::from_solution(model, sol))
 }

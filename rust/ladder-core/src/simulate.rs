@@ -2,8 +2,8 @@
 //! integrated by the Rosenbrock integrator from the static equilibrium at the start.
 
 use crate::error::{LadderError, Result};
-use crate::events::Crossing;
-use crate::integrator::{solve, OdeSystem, Options, State, Structure};
+use crate::events::{Crossing, Event};
+use crate::integrator::{solve, OdeSystem, Options, Solution, State, Structure};
 use crate::load::{LadderLoad, PoseHistory};
 use crate::model::{Contact, Model, VecQ, VecX, VecY};
 use crate::statics::{equilibrium, StaticOptions};
@@ -224,6 +224,18 @@ pub struct ContactEvent {
     pub liftoff: bool,
 }
 
+impl ContactEvent {
+    /// The outrigger switch behind an integrator event (lift-off when its flag went from
+    /// contact to none).
+    pub fn from_event(e: &Event<Contact>) -> ContactEvent {
+        ContactEvent {
+            t: e.t,
+            outrigger: e.index,
+            liftoff: e.mode_before[e.index] && !e.mode_after[e.index],
+        }
+    }
+}
+
 /// The trajectory at the requested output times.
 #[derive(Debug, Clone)]
 pub struct DynamicResult {
@@ -286,32 +298,32 @@ pub fn simulate(
         t_end,
         t_out,
     )?;
-    let y = sol
-        .x
-        .iter()
-        .zip(&sol.modes)
+    Ok(DynamicResult::from_solution(model, sol))
+}
+
+/// The chassis outputs y at states x (26: q then qd) with contact flags s.
+pub fn chassis_outputs(model: &Model, x: &[VecX], s: &[Contact]) -> Vec<VecY> {
+    x.iter()
+        .zip(s)
         .map(|(x, s)| {
             let q: VecQ = x.fixed_rows::<NQ>(0).into();
             let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
             model.outputs(&q, &qd, s)
         })
-        .collect();
-    let events = sol
-        .events
-        .iter()
-        .map(|e| ContactEvent {
-            t: e.t,
-            outrigger: e.index,
-            liftoff: e.mode_before[e.index] && !e.mode_after[e.index],
-        })
-        .collect();
-    Ok(DynamicResult {
-        t: sol.t,
-        x: sol.x,
-        y,
-        contact: sol.modes,
-        events,
-        steps: sol.stats.steps,
-        rejected: sol.stats.rejected,
-    })
+        .collect()
+}
+
+impl DynamicResult {
+    /// Outputs, contact events and step counts of a chassis solution.
+    pub fn from_solution(model: &Model, sol: Solution<26, Contact>) -> DynamicResult {
+        DynamicResult {
+            y: chassis_outputs(model, &sol.x, &sol.modes),
+            events: sol.events.iter().map(ContactEvent::from_event).collect(),
+            t: sol.t,
+            x: sol.x,
+            contact: sol.modes,
+            steps: sol.stats.steps,
+            rejected: sol.stats.rejected,
+        }
+    }
 }
