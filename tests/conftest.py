@@ -1,4 +1,4 @@
-"""Shared fixtures: the shared data folder and its recordings."""
+"""Shared fixtures: the test data (the repository's copy of the shared folder) and its recordings."""
 
 from __future__ import annotations
 
@@ -9,28 +9,28 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+# The conformance vectors, the reference vehicle and the recordings (with KEYS.json), copied from
+# the shared folder so that the suite runs on a clone with nothing beside it;
+# tests/test_data_copy.py checks the copy byte for byte against ../shared when that is there.
+TEST_DATA = REPO_ROOT / "tests" / "data"
 
 
-def shared_path() -> Path:
-    """LADDER_SHARED, else ../shared beside the repository."""
+def upstream_shared() -> Path | None:
+    """The shared folder the copy came from: LADDER_SHARED, else ../shared; None if absent."""
     env = os.environ.get("LADDER_SHARED")
-    return Path(env) if env else REPO_ROOT.parent / "shared"
+    d = Path(env) if env else REPO_ROOT.parent / "shared"
+    return d if (d / "recordings").is_dir() else None
 
 
 def shared_recording_paths() -> list[Path]:
-    folder = shared_path() / "recordings"
-    if not folder.is_dir():
-        return []
+    folder = TEST_DATA / "recordings"
     return sorted(p for p in folder.glob("*.json") if p.name != "KEYS.json")
 
 
 @pytest.fixture(scope="session")
 def shared_dir() -> Path:
-    """The shared folder (spec, vehicles, recordings, conformance); skips the test if absent."""
-    d = shared_path()
-    if not (d / "recordings").is_dir():
-        pytest.skip(f"shared folder not found at {d} (set LADDER_SHARED)")
-    return d
+    """The test data folder (same layout as the shared folder: conformance, vehicles, recordings)."""
+    return TEST_DATA
 
 
 @pytest.fixture(scope="session")
@@ -42,10 +42,4 @@ def keys(shared_dir: Path) -> dict:
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
     if "shared_recording_path" in metafunc.fixturenames:
         paths = shared_recording_paths()
-        if paths:
-            metafunc.parametrize("shared_recording_path", paths, ids=[p.stem for p in paths])
-        else:
-            metafunc.parametrize(
-                "shared_recording_path",
-                [pytest.param(None, marks=pytest.mark.skip(reason="no shared recordings"))],
-            )
+        metafunc.parametrize("shared_recording_path", paths, ids=[p.stem for p in paths])

@@ -1,6 +1,7 @@
 //! Reproduces every vector of shared/conformance/states.json with the generated equations.
 //!
-//! The shared folder is `$LADDER_SHARED`, else `shared/` beside the clone; a missing folder fails.
+//! The vectors are the repository copy in `tests/data/conformance` (checked byte for byte against
+//! `../shared` by the Python test suite when that folder is there).
 
 use std::path::PathBuf;
 
@@ -10,22 +11,7 @@ use nalgebra::{DMatrix, DVector};
 use serde_json::Value;
 
 fn shared_dir() -> PathBuf {
-    let dir = match std::env::var_os("LADDER_SHARED") {
-        Some(d) => PathBuf::from(d),
-        None => {
-            let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-            manifest
-                .canonicalize()
-                .unwrap_or(manifest)
-                .join("../../../shared")
-        }
-    };
-    assert!(
-        dir.join("conformance").is_dir(),
-        "shared folder not found at {} (set LADDER_SHARED)",
-        dir.display()
-    );
-    dir
+    crate::test_data::dir()
 }
 
 fn vec_of(v: &Value) -> Vec<f64> {

@@ -10,16 +10,7 @@ use ladder_core::Vehicle;
 use serde_json::Value;
 
 fn shared_dir() -> PathBuf {
-    let dir = match std::env::var_os("LADDER_SHARED") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-    };
-    assert!(
-        dir.join("conformance").is_dir(),
-        "shared folder not found at {} (set LADDER_SHARED)",
-        dir.display()
-    );
-    dir
+    crate::test_data::dir()
 }
 
 fn vec_of(v: &Value) -> Vec<f64> {

@@ -13,3 +13,4 @@ mod jacobians;
 mod joints;
 mod ladder_mode;
 mod liftoff;
+mod test_data;

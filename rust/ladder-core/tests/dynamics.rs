@@ -1,7 +1,6 @@
 //! Physics of the dynamic simulation: a slow sweep agrees with the static path, energy is
 //! conserved without damping and switching, and a lift-off time is located to 1e-6 s.
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use ladder_core::integrator::{solve, OdeSystem, Options, State};
@@ -13,10 +12,7 @@ use ladder_core::Vehicle;
 use nalgebra::SMatrix;
 
 fn vehicle() -> Vehicle {
-    let shared = match std::env::var_os("LADDER_SHARED") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-    };
+    let shared = crate::test_data::dir();
     Vehicle::from_path(shared.join("vehicles/alpha.toml")).expect("alpha.toml")
 }
 

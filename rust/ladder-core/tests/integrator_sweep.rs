@@ -8,7 +8,6 @@
 //! - a timing printout (ignored: `cargo test --release -p ladder-core --test core integrator_sweep::
 //!   -- --ignored --nocapture`).
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use ladder_core::load::{LadderLoad, Pose, PoseHistory};
@@ -23,10 +22,7 @@ const SIGMA_FORCE: f64 = 35.0;
 const SIGMA_ANGLE: f64 = 2.3e-5;
 
 fn vehicle() -> Vehicle {
-    let shared = match std::env::var_os("LADDER_SHARED") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-    };
+    let shared = crate::test_data::dir();
     Vehicle::from_path(shared.join("vehicles/alpha.toml")).expect("alpha.toml")
 }
 

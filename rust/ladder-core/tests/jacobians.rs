@@ -9,22 +9,7 @@ use ladder_core::Vehicle;
 use ladder_eom::{geometry, NE, NG, NP, NQ, NU, NY};
 
 fn shared_dir() -> PathBuf {
-    let dir = match std::env::var_os("LADDER_SHARED") {
-        Some(d) => PathBuf::from(d),
-        None => {
-            let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-            manifest
-                .canonicalize()
-                .unwrap_or(manifest)
-                .join("../../../shared")
-        }
-    };
-    assert!(
-        dir.join("vehicles").is_dir(),
-        "shared folder not found at {} (set LADDER_SHARED)",
-        dir.display()
-    );
-    dir
+    crate::test_data::dir()
 }
 
 /// Deterministic uniform numbers in [-1, 1) (xorshift64*).

@@ -3,7 +3,6 @@
 //! convergence with the step size, the Newton stiffness and the path sensitivities against finite
 //! differences, and the cost of friction on a path.
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use ladder_core::batch::{static_path_batch, static_path_batch_joints};
@@ -18,10 +17,7 @@ use ladder_core::Vehicle;
 const FR: usize = 2;
 
 fn vehicle() -> Vehicle {
-    let shared = match std::env::var_os("LADDER_SHARED") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-    };
+    let shared = crate::test_data::dir();
     Vehicle::from_path(shared.join("vehicles/alpha.toml")).expect("alpha.toml")
 }
 

@@ -1,6 +1,5 @@
 //! Ladder mode: exact solution vs closed form, ODE Jacobian vs finite differences, routes, bad input.
 
-use std::path::PathBuf;
 
 use ladder_core::integrator::OdeSystem;
 use ladder_core::ladder_mode::{
@@ -14,10 +13,7 @@ use ladder_core::statics::{equilibrium, StaticOptions};
 use ladder_core::Vehicle;
 
 fn vehicle() -> Vehicle {
-    let shared = match std::env::var_os("LADDER_SHARED") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-    };
+    let shared = crate::test_data::dir();
     Vehicle::from_path(shared.join("vehicles/alpha.toml")).expect("alpha.toml")
 }
 

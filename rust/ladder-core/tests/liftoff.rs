@@ -14,16 +14,7 @@ use ladder_core::statics::{equilibrium, StaticOptions};
 use ladder_core::Vehicle;
 
 fn shared_dir() -> PathBuf {
-    let dir = match std::env::var_os("LADDER_SHARED") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-    };
-    assert!(
-        dir.join("vehicles").is_dir(),
-        "shared folder not found at {} (set LADDER_SHARED)",
-        dir.display()
-    );
-    dir
+    crate::test_data::dir()
 }
 
 /// The alpha vehicle with the p_true of the shared recordings' KEYS.json.
