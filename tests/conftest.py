@@ -1,4 +1,4 @@
-"""Shared fixtures: the test data (the repository's copy of the shared folder) and its recordings."""
+"""Shared fixtures: the test data (the repository's copy of the shared folder), its recordings."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def shared_recording_paths() -> list[Path]:
 
 @pytest.fixture(scope="session")
 def shared_dir() -> Path:
-    """The test data folder (same layout as the shared folder: conformance, vehicles, recordings)."""
+    """The test data folder (the shared folder's layout: conformance, vehicles, recordings)."""
     return TEST_DATA
 
 

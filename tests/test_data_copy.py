@@ -1,9 +1,8 @@
-"""The repository's test data is a faithful copy of the shared folder (when that folder is there)."""
+"""The repository's test data is a faithful copy of the shared folder (when that is there)."""
 
 from __future__ import annotations
 
 import pytest
-
 from conftest import TEST_DATA, upstream_shared
 
 SUBFOLDERS = ("conformance", "vehicles", "recordings")

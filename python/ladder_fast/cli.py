@@ -18,6 +18,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from .errors import InputError, NativeModuleMissing
 from .recording import SENSOR_CHANNELS, Recording, read_recording
 from .vehicles import bundled_recording, find_vehicle, list_bundled
 
@@ -43,14 +44,6 @@ EXIT_BAD_INPUT = 2
 PARAM_NAMES = ("kL", "kG", "kT1", "kT2", "kT3", "kB1", "kB2", "kB3", "kWR", "kWF")
 OUTRIGGERS = ("RR", "RL", "FR", "FL")
 PROG = "ladder-fast"
-
-
-class InputError(ValueError):
-    """Bad input found by the command line; the message names the file, option or key."""
-
-
-class NativeModuleMissing(RuntimeError):
-    """The simulator (ladder_fast.sim and the native module) cannot be imported."""
 
 
 class _Parser(argparse.ArgumentParser):

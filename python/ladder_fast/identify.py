@@ -11,6 +11,8 @@ import numpy as np
 from scipy.optimize import differential_evolution, minimize
 from scipy.stats import norm
 
+from ladder_fast.errors import InputError
+
 from . import sim
 from .preprocess import (
     DEFAULT_GRID_STEP_DEG,
@@ -55,7 +57,7 @@ _BAD_COST = 1e12
 ProgressCallback = Callable[[str, int, "int | None", float], None]
 
 
-class IdentificationError(ValueError):
+class IdentificationError(InputError):
     """Bad input for an identification (recordings, bounds, options), or an optimum pinned at a
     bound; the message names the recording, parameter or option."""
 

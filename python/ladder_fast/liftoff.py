@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ladder_fast.errors import InputError
+
 from . import _core, sim
 from .recording import OUTRIGGER_CHANNELS, Recording
 from .sensors import noise_level
@@ -38,7 +40,7 @@ STATUSES: tuple[str, ...] = tuple(_core.LIFTOFF_STATUS)
 LIFTOFF, NO_LIFTOFF, UNLOADED_AT_START, FAILED = range(4)
 
 
-class LiftoffRampError(ValueError):
+class LiftoffRampError(InputError):
     """A recording that is not a usable lift-off ramp; the message names the file and why."""
 
 

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ladder_fast.errors import InputError
+
 from . import _core
 from .sim import Q_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
 
@@ -25,7 +27,7 @@ __all__ = [
 ]
 
 
-class PoseError(ValueError):
+class PoseError(InputError):
     """A ladder pose outside the vehicle's range; the message names the vehicle file and key."""
 
 

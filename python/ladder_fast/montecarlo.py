@@ -49,6 +49,8 @@ from typing import Any
 import numpy as np
 from scipy.special import ndtr
 
+from ladder_fast.errors import InputError
+
 from . import _core, liftoff, sim
 
 __all__ = [
@@ -76,7 +78,7 @@ _N_INPUTS = len(INPUT_NAMES)
 _Z95 = 1.959963984540054
 
 
-class SpreadError(ValueError):
+class SpreadError(InputError):
     """A spread specification that cannot be used; the message names the file and the key."""
 
 

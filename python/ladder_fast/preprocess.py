@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ladder_fast.errors import InputError
+
 from .recording import (
     INCL_CHANNELS,
     OUTRIGGER_CHANNELS,
@@ -50,7 +52,7 @@ _N_SCALE = len(SCALE_CHANNELS)
 _DIRECTION_NAMES = {1: "increasing", -1: "decreasing"}
 
 
-class PreprocessError(ValueError):
+class PreprocessError(InputError):
     """A recording that cannot be approximated; the message names the recording and channel."""
 
 

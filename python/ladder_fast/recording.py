@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ladder_fast.errors import RecordingError
+
 __all__ = [
     "COLUMNS",
     "FORMAT",
@@ -89,10 +91,6 @@ _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _NAN_INF = {"nan", "inf", "infinity"}
 # Any other byte sends the body to the slow, diagnosing parser.
 _FAST_CHARS = b"0123456789eE+-.,\n"
-
-
-class RecordingError(ValueError):
-    """A malformed recording or recording path; the message names file, row, column or key."""
 
 
 @dataclass(frozen=True)

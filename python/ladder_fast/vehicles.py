@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ladder_fast.errors import InputError
+
 __all__ = [
     "DATA_DIR",
     "VehicleNotFoundError",
@@ -22,7 +24,7 @@ _VEHICLES = DATA_DIR / "vehicles"
 _RECORDINGS = DATA_DIR / "recordings"
 
 
-class VehicleNotFoundError(ValueError):
+class VehicleNotFoundError(InputError):
     """No vehicle file where one was looked for; the message lists every place searched."""
 
 
