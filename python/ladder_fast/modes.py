@@ -7,10 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ladder_fast.errors import InputError
-
 from . import _core
-from .sim import Q_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
+from .sim import Q_NAMES, PoseError, Vehicle, _e_vector, _p_vector, check_poses, pose_loads
 
 __all__ = [
     "Mode",
@@ -25,10 +23,6 @@ __all__ = [
     "mode_initial_state",
     "state_space_modes",
 ]
-
-
-class PoseError(InputError):
-    """A ladder pose outside the vehicle's range; the message names the vehicle file and key."""
 
 
 @dataclass
@@ -73,40 +67,24 @@ class ModalResult:
 
 
 def default_pose(vehicle: Vehicle) -> tuple[float, float, float, float]:
-    """The pose `ladder-fast modes` uses without --pose: theta 90 deg (ladder to the right),
-    alpha 45 deg, L midway between the vehicle's shortest and longest, no payload."""
+    """The pose `ladder-fast modes` uses without --pose, in the API's units (theta (rad), alpha
+    (rad), L (m), payload (kg)): theta pi/2 (90 deg, ladder to the right), alpha pi/4 (45 deg),
+    L midway between the vehicle's shortest and longest, no payload."""
     lad = vehicle.ladder
     return (math.pi / 2, math.pi / 4, 0.5 * (lad["length_min"] + lad["length_max"]), 0.0)
 
 
 def check_pose(vehicle: Vehicle, pose, where: str | None = None) -> None:
-    """PoseError unless alpha and L lie in the vehicle's ranges (ladder.elevation_min_deg ..
-    elevation_max_deg, ladder.length_min .. length_max) and the payload is >= 0."""
-    theta, alpha, length, payload = (float(v) for v in pose)
-    lad = vehicle.ladder
-    src = where or str(vehicle.path or vehicle.name)
-    if not all(math.isfinite(v) for v in (theta, alpha, length, payload)):
-        raise PoseError(f"{src}: pose {pose} is not finite")
-    tol = 1e-9
-    if not lad["elevation_min"] - tol <= alpha <= lad["elevation_max"] + tol:
-        raise PoseError(
-            f"{src}: elevation {math.degrees(alpha):g} deg is outside the ladder's range "
-            f"{math.degrees(lad['elevation_min']):g} .. {math.degrees(lad['elevation_max']):g} deg "
-            f"(vehicle {vehicle.name!r}, keys ladder.elevation_min_deg / elevation_max_deg)"
-        )
-    if not lad["length_min"] - tol <= length <= lad["length_max"] + tol:
-        raise PoseError(
-            f"{src}: ladder length {length:g} m is outside the ladder's range "
-            f"{lad['length_min']:g} .. {lad['length_max']:g} m (vehicle {vehicle.name!r}, keys "
-            "ladder.length_min / length_max)"
-        )
-    if payload < 0:
-        raise PoseError(f"{src}: payload {payload:g} kg must be >= 0")
+    """PoseError unless the pose (theta (rad), alpha (rad), L (m), payload (kg)) is in radians
+    and inside the vehicle's ranges: `sim.check_poses`, the one pose check, on one row."""
+    check_poses(vehicle, [tuple(pose)], where or str(vehicle.path or vehicle.name))
 
 
 def linearise(vehicle: Vehicle, pose, p=None, ext=None) -> dict:
-    """The chassis linearised at the static equilibrium of a pose (theta, alpha, L, payload):
-    {q, contact, y, M, K, D} with K = -dr/dq, D = -dr/dqd on the equilibrium's contact branch."""
+    """The chassis linearised at the static equilibrium of a pose (theta (rad), alpha (rad),
+    L (m), payload (kg); checked by `sim.check_poses`): {q (m, rad), contact, y (N, rad), M, K,
+    D} with K = -dr/dq, D = -dr/dqd on the equilibrium's contact branch (SI units per
+    coordinate: kg and kg m^2, N/m and N m/rad, N s/m and N m s/rad)."""
     u = pose_loads(vehicle, np.asarray([pose], dtype=np.float64))[0]
     d = _core.linearise(
         vehicle.core, np.ascontiguousarray(u), _p_vector(vehicle, p), _e_vector(ext)

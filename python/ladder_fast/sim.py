@@ -1,7 +1,15 @@
-"""Python face of the Rust core: vehicles, static paths and dynamic simulations of the model."""
+"""Python face of the Rust core: vehicles, static paths and dynamic simulations of the model.
+
+Units are SI throughout: lengths m, masses kg, forces N, moments N m, time s, stiffness N/m or
+N m/rad. Every angle is in radians (the command line takes degrees, the Python API does not):
+a pose is (theta (rad), alpha (rad), L (m), payload (kg)[, alpha_rate_cmd (rad/s)]). Every
+function that takes poses checks them with `check_poses` (angles that look like degrees, and
+poses outside the vehicle's ranges, raise PoseError).
+"""
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -9,15 +17,33 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
+from .errors import InputError
+from .recording import ALPHA_LIMIT, THETA_LIMIT
 
 PARAM_NAMES: list[str] = list(_core.PARAM_NAMES)
 Q_NAMES: list[str] = list(_core.Q_NAMES)
 Y_NAMES: list[str] = list(_core.Y_NAMES)
 CORNERS = ("RR", "RL", "FR", "FL")
 
+#: Slack at the ends of a vehicle's ranges: recordings log alpha to 1e-6 rad and L to 1e-4 m,
+#: so a pose logged at a range end may read a rounding step beyond it.
+ALPHA_TOL = 1e-5  # rad
+LENGTH_TOL = 1e-3  # m
+
+
+class PoseError(InputError):
+    """A pose that cannot be simulated: angles in degrees where radians are expected, or a ladder
+    elevation, length or payload outside the vehicle's ranges; the message names the pose row,
+    the value and the range with the vehicle file's keys."""
+
 
 class Vehicle:
-    """A parsed, validated vehicle file (MODEL.md sec. 1), ready for the core."""
+    """A parsed, validated vehicle file (MODEL.md sec. 1), ready for the core.
+
+    nominal_p: the 10 stiffnesses in PARAM_NAMES order (kL, kT, kB in N m/rad; kG, kWR, kWF in
+    N/m); ladder, sensors, damping: the vehicle file's tables in SI units with angles in rad
+    (keys ending _deg in the file are converted and lose the suffix: elevation_min, ... in rad;
+    length_min, length_max in m; masses in kg)."""
 
     def __init__(self, core: _core.Vehicle, path: Path | None = None):
         self.core = core
@@ -30,7 +56,7 @@ class Vehicle:
         self.damping: dict = dict(core.damping)
 
     def contact_points(self) -> np.ndarray:
-        """(8, 3) contact points at q = 0: outrigger feet RR RL FR FL, then the four tyres."""
+        """(8, 3) contact points (m) at q = 0: outrigger feet RR RL FR FL, then the four tyres."""
         return np.asarray(self.core.contact_points())
 
     def __repr__(self) -> str:
@@ -38,7 +64,8 @@ class Vehicle:
 
 
 def load_vehicle(path: str | os.PathLike) -> Vehicle:
-    """Read and validate a vehicle TOML file; errors name the file and the key."""
+    """Read and validate a vehicle TOML file (SI units, angles in deg where the key ends in _deg);
+    raises VehicleError naming the file and the key."""
     p = Path(path)
     return Vehicle(_core.Vehicle.from_path(str(p)), p)
 
@@ -68,6 +95,8 @@ class Extensions:
     play: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
     def vector(self) -> np.ndarray:
+        """(20,) core vector e: ground_outrigger (m) x4, ground_wheel (m) x4, kG_factor x4,
+        joint_k3 (N m/rad^3) x4, tyre_k3 (N/m^3) x4."""
         e = np.concatenate(
             [
                 self.ground_outrigger,
@@ -78,7 +107,7 @@ class Extensions:
             ]
         ).astype(np.float64)
         if e.shape != (_core.NE,):
-            raise ValueError(f"extensions must give 4 values per field, got {e.shape[0]} in all")
+            raise InputError(f"extensions must give 4 values per field, got {e.shape[0]} in all")
         return e
 
     def joint_vector(self) -> np.ndarray:
@@ -91,7 +120,7 @@ class Extensions:
             ]
         )
         if j.shape != (_core.NJ,):
-            raise ValueError("friction_torque and play must give 4 values each")
+            raise InputError("friction_torque and play must give 4 values each")
         return j
 
     def has_joint_effects(self) -> bool:
@@ -108,12 +137,12 @@ def _p_vector(vehicle: Vehicle, p) -> np.ndarray:
         out = vehicle.nominal_p.copy()
         for k, v in p.items():
             if k not in PARAM_NAMES:
-                raise ValueError(f"unknown parameter {k!r} (expected one of {PARAM_NAMES})")
+                raise InputError(f"unknown parameter {k!r} (expected one of {PARAM_NAMES})")
             out[PARAM_NAMES.index(k)] = float(v)
         return out
     out = np.ascontiguousarray(p, dtype=np.float64)
     if out.shape != (10,):
-        raise ValueError(f"p must have shape (10,), got {out.shape}")
+        raise InputError(f"p must have shape (10,), got {out.shape}")
     return out
 
 
@@ -133,21 +162,96 @@ def _j_vector(ext) -> np.ndarray | None:
 
 
 def poses_from_recording(rec) -> np.ndarray:
-    """(n, 5) pose history of a recording: theta, alpha, L, payload, alpha_rate_cmd."""
+    """(n, 5) pose history of a recording: theta (rad), alpha (rad), L (m), payload (kg),
+    alpha_rate_cmd (rad/s)."""
     return np.column_stack([rec.theta, rec.alpha, rec.L, rec.payload, rec.alpha_rate_cmd]).astype(
         np.float64
     )
 
 
+def _vehicle_file(vehicle: Vehicle) -> str:
+    return Path(vehicle.path).name if vehicle.path is not None else f"vehicle {vehicle.name!r}"
+
+
+def _span(lo: float, hi: float) -> str:
+    return f"{lo:g}-{hi:g}" if lo >= 0 else f"{lo:g} to {hi:g}"
+
+
+def check_poses(vehicle: Vehicle, poses, where: str | None = None) -> np.ndarray:
+    """The one pose check of the package: poses (n, >= 4) as (theta (rad), alpha (rad), L (m),
+    payload (kg), ...) must be finite, in radians, and inside the vehicle's ranges (alpha within
+    [ladder] elevation_min_deg .. elevation_max_deg, L within length_min .. length_max, payload
+    >= 0; ALPHA_TOL, LENGTH_TOL of slack at the ends). Angles in degrees are recognised by the
+    recording reader's rule (|theta| > THETA_LIMIT or |alpha| > ALPHA_LIMIT, ladder_fast.recording).
+    Returns the first four columns as a contiguous float64 (n, 4) array; raises PoseError naming
+    the row (when n > 1), the value and the range. `where` prefixes the message (a file, an
+    option)."""
+    pre = f"{where}: " if where else ""
+    try:
+        arr = np.asarray(poses, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PoseError(f"{pre}poses must be numbers (theta, alpha, L, payload)") from None
+    if arr.ndim != 2 or arr.shape[1] < 4:
+        raise PoseError(
+            f"{pre}poses must be an (n, >= 4) array of rows (theta rad, alpha rad, L m, "
+            f"payload kg), got shape {arr.shape}"
+        )
+    arr = np.ascontiguousarray(arr[:, :4])
+    if arr.size == 0:
+        return arr
+
+    def row(r: int) -> str:
+        return f"{pre}pose row {r}: " if len(arr) > 1 else pre
+
+    bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+    if bad.size:
+        r = int(bad[0])
+        raise PoseError(f"{row(r)}{arr[r].tolist()} is not finite")
+    for col, limit, name in ((0, THETA_LIMIT, "theta"), (1, ALPHA_LIMIT, "alpha")):
+        bad = np.flatnonzero(np.abs(arr[:, col]) > limit)
+        if bad.size:
+            r = int(bad[0])
+            raise PoseError(
+                f"{row(r)}{name} = {arr[r, col]:g} is beyond +-{limit:.3g} rad: the angles look "
+                "like degrees; the Python API takes radians (convert with np.radians)"
+            )
+    lad = vehicle.ladder
+    src = _vehicle_file(vehicle)
+    a_lo, a_hi = float(lad["elevation_min"]), float(lad["elevation_max"])
+    bad = np.flatnonzero((arr[:, 1] < a_lo - ALPHA_TOL) | (arr[:, 1] > a_hi + ALPHA_TOL))
+    if bad.size:
+        r = int(bad[0])
+        raise PoseError(
+            f"{row(r)}alpha = {math.degrees(arr[r, 1]):g} deg ({arr[r, 1]:g} rad) outside the "
+            f"vehicle's range {_span(math.degrees(a_lo), math.degrees(a_hi))} deg ({src} [ladder] "
+            "elevation_min_deg/elevation_max_deg)"
+        )
+    l_lo, l_hi = float(lad["length_min"]), float(lad["length_max"])
+    bad = np.flatnonzero((arr[:, 2] < l_lo - LENGTH_TOL) | (arr[:, 2] > l_hi + LENGTH_TOL))
+    if bad.size:
+        r = int(bad[0])
+        raise PoseError(
+            f"{row(r)}L = {arr[r, 2]:g} m outside the vehicle's range {_span(l_lo, l_hi)} m "
+            f"({src} [ladder] length_min/length_max)"
+        )
+    bad = np.flatnonzero(arr[:, 3] < 0)
+    if bad.size:
+        r = int(bad[0])
+        raise PoseError(f"{row(r)}payload = {arr[r, 3]:g} kg must be >= 0")
+    return arr
+
+
 def pose_loads(vehicle: Vehicle, poses: np.ndarray) -> np.ndarray:
-    """Loads u = [Fz, Mx, My] (n, 3) of poses (n, >=4) by the load model of MODEL.md sec. 6."""
-    poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64)[:, :4])
-    return np.asarray(_core.pose_loads(vehicle.core, poses))
+    """Loads u = [Fz (N), Mx (N m), My (N m)] (n, 3) of poses (n, >= 4: theta (rad), alpha
+    (rad), L (m), payload (kg)) by the load model of MODEL.md sec. 6; poses are checked by
+    `check_poses`."""
+    return np.asarray(_core.pose_loads(vehicle.core, check_poses(vehicle, poses)))
 
 
 @dataclass
 class StaticResult:
-    """Static equilibria along a path: q (n, 13), y (n, 16), contact (n, 4) bool; slip (n, 4)
+    """Static equilibria along a path: q (n, 13) (m and rad, Q_NAMES), y (n, 16) (forces FO_*,
+    FW_* in N, inclinations phi*, psi* in rad; Y_NAMES), contact (n, 4) bool; slip (n, 4)
     (rad) of the joint friction elements after each pose and friction_torque (n, 4) (N m, the
     torque T each friction element carries, |T| <= Tf, acting as -T on dbeta; 0 without)."""
 
@@ -159,9 +263,13 @@ class StaticResult:
 
 
 def simulate_static(vehicle: Vehicle, poses: np.ndarray, p=None, ext=None) -> StaticResult:
-    """Static equilibrium at every pose (n, >=4), warm-started along the path; joint friction
-    (Extensions.friction_torque) carries its slip from one pose to the next (path order
-    matters: poses are a history, starting with unstressed joints)."""
+    """Static equilibrium at every pose (n, >= 4: theta (rad), alpha (rad), L (m), payload
+    (kg)), warm-started along the path; joint friction (Extensions.friction_torque) carries its
+    slip from one pose to the next (path order matters: poses are a history, starting with
+    unstressed joints). p: 10 stiffnesses (N m/rad for kL, kT*, kB*; N/m for kG, kWR, kWF) as an
+    array in PARAM_NAMES order or {name: value} over the nominal ones (default the vehicle
+    file's); ext: Extensions. Poses are checked by `check_poses` (PoseError for degrees or
+    values outside the vehicle's ranges)."""
     loads = pose_loads(vehicle, poses)
     q, y, c, z, t = _core.static_path_joints(
         vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), _j_vector(ext)
@@ -177,10 +285,12 @@ def static_outputs_batch(
     workers: int | None = None,
     j_sets: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Outputs y (k, n, 16) of the static path for k stiffness sets, in parallel on `workers`
-    cores (default all). e_sets (k, 20): extensions per set; j_sets (k, 9): joint friction and
-    play per set (rows of Extensions.joint_vector()). Returns y (NaN where a set failed), ok
-    (k,), messages (k,)."""
+    """Outputs y (k, n, 16) (N, rad) of the static path through poses (n, >= 4: theta (rad),
+    alpha (rad), L (m), payload (kg); checked by `check_poses`) for k stiffness sets p_sets
+    (k, 10) (N m/rad, N/m), in parallel on `workers` cores (default all). e_sets (k, 20):
+    extensions per set (Extensions.vector order: m, factor, N m/rad^3, N/m^3); j_sets (k, 9):
+    joint friction (N m), stick stiffness (N m/rad) and play (rad) per set (rows of
+    Extensions.joint_vector()). Returns y (NaN where a set failed), ok (k,), messages (k,)."""
     loads = pose_loads(vehicle, poses)
     p_sets = np.ascontiguousarray(p_sets, dtype=np.float64)
     if e_sets is not None:
@@ -195,7 +305,8 @@ def static_outputs_batch(
 
 @dataclass
 class StaticSensitivity:
-    """Static path with total output derivatives: y (n, 16), dy_dp (n, 16, 10),
+    """Static path with total output derivatives (in the units of y, N or rad, per unit of p,
+    e, j): y (n, 16), dy_dp (n, 16, 10),
     dy_de (n, 16, 20) (e in the order of Extensions.vector), contact (n, 4); dy_dj
     (n, 16, 9) w.r.t. the joint array (Extensions.joint_vector order) when requested or when
     ext has joint effects, else None."""
@@ -210,7 +321,9 @@ class StaticSensitivity:
 def static_sensitivity(
     vehicle: Vehicle, poses: np.ndarray, p=None, ext=None, joint_derivatives: bool = False
 ) -> StaticSensitivity:
-    """Static path and dy/dp, dy/de by the implicit-function theorem (flags held). With joint
+    """Static path through poses (n, >= 4: theta (rad), alpha (rad), L (m), payload (kg);
+    checked by `check_poses`) and dy/dp, dy/de by the implicit-function theorem (flags held);
+    p, ext as in `simulate_static`. With joint
     effects in ext, or joint_derivatives=True, also dy/dj, differentiated through the slip
     history of the friction (analytic; at zero friction or play the one-sided derivative, so a
     refit can start from zero)."""
@@ -231,8 +344,9 @@ def static_sensitivity(
 
 @dataclass
 class DynamicResult:
-    """A dynamic simulation at the output times: t (m,), x (m, 26), q (m, 13), y (m, 16),
-    contact (m, 4), events (list of {"t", "outrigger", "kind"}), stats (integrator counters)."""
+    """A dynamic simulation at the output times: t (m,) (s), x (m, 26) (q in m and rad, then
+    qdot in m/s and rad/s), q (m, 13), y (m, 16) (N, rad), contact (m, 4), events (list of
+    {"t" (s), "outrigger", "kind"}), stats (integrator counters)."""
 
     t: np.ndarray
     x: np.ndarray
@@ -243,6 +357,7 @@ class DynamicResult:
 
     @property
     def q(self) -> np.ndarray:
+        """(m, 13) coordinates (m and rad, Q_NAMES order)."""
         return self.x[:, :13]
 
 
@@ -258,13 +373,16 @@ def simulate_dynamic(
     h_max: float = 1.0,
     load: np.ndarray | None = None,
 ) -> DynamicResult:
-    """Integrate the equations of motion along a logged pose history (t (n,), poses (n, >=4)),
+    """Integrate the equations of motion along a logged pose history (t (n,) in s, poses
+    (n, >= 4): theta (rad), alpha (rad), L (m), payload (kg); checked by `check_poses`),
     starting from the static equilibrium at rest at t[0], with every outrigger lift-off and
     touch-down located as an event. `load` (n, 3) replaces the static load model by a
-    tabulated u(t) (e.g. with the ladder mode). Outputs at t_out (default: t). Joint friction
-    and play are static-only: an ext with them raises InputError."""
+    tabulated u(t) = [Fz (N), Mx (N m), My (N m)] (e.g. with the ladder mode). Outputs at t_out
+    (s, default: t); rtol, atol: integrator tolerances, h_max (s): largest step; p, ext as in
+    `simulate_static`. Joint friction and play are static-only: an ext with them raises
+    InputError."""
     t = np.ascontiguousarray(t, dtype=np.float64)
-    poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64)[:, :4])
+    poses = check_poses(vehicle, poses)
     t_out = t.copy() if t_out is None else np.ascontiguousarray(t_out, dtype=np.float64)
     if load is not None:
         load = np.ascontiguousarray(load, dtype=np.float64)
