@@ -266,7 +266,7 @@ def _run_identify(ctx: Context) -> dict:
             vehicle,
             method=args.method,
             bounds=bounds,
-            seed=args.seed if args.seed is not None else ctx.rng,
+            seed=args.seed,  # None: identify's default seed (recorded in the result)
             workers=ctx.workers,
             progress=bars,
             refine=not args.no_refine,
@@ -300,7 +300,10 @@ def _run_identify(ctx: Context) -> dict:
             plots.append(plot_approximations(args.plots, rec, approx, y_grid))
 
     names = ", ".join(f"{r.name} ({r.test}, {len(r)} rows)" for r in recs)
-    ctx.say(f"identify: {names} on vehicle {vehicle.name} ({vehicle_path}), method {args.method}")
+    ctx.say(
+        f"identify: {names} on vehicle {vehicle.name} ({vehicle_path}), method {args.method}, "
+        f"seed {result.seed}"
+    )
     ctx.say(result.table(vehicle.nominal_p))
     ctx.say(f"intervals: 95 % {result.interval} (z = {result.z_interval:.3f})")
     ctx.say("fit per channel (MAE of readings vs simulation at the samples' poses):")

@@ -26,6 +26,7 @@ from .sensors import noise_levels
 __all__ = [
     "ALL_AT_ONCE_PARAMS",
     "DEFAULT_BOUND_FACTORS",
+    "DEFAULT_SEED",
     "METHODS",
     "RUN1_PARAMS",
     "RUN2_PARAMS",
@@ -47,6 +48,8 @@ ALL_AT_ONCE_PARAMS = tuple(n for n in PARAM_NAMES if n != "kG")
 METHODS = ("two-run", "all-at-once")
 #: Default search range around the vehicle file's nominal value: 0.2x .. 5x.
 DEFAULT_BOUND_FACTORS = (0.2, 5.0)
+#: The seed of differential evolution when none is given: runs are reproducible by default.
+DEFAULT_SEED = 0
 #: A parameter closer than this to a bound (share of its log-range) is pinned there.
 PIN_TOLERANCE = 2e-3
 _Z95 = 1.959963984540054
@@ -332,6 +335,9 @@ class IdentificationResult:
     the order of `identified`; chi2_reduced: mean squared residual of the samples in noise units
     (about 1 when the model fits to the noise; much larger means the intervals are too narrow);
     offsets: the estimated inclinometer offsets (rad) per recording, when asked for.
+    seed: the seed differential evolution ran with (the same seed gives the same numbers).
+    Stiffnesses (p, ci95, bounds, runs' params) in N m/rad (kL, kT*, kB*) and N/m (kG, kWR,
+    kWF); mae in N (forces) and rad (inclinations); wall_s in s.
     """
 
     p: dict[str, float]
@@ -356,6 +362,7 @@ class IdentificationResult:
     bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
     simulated: list[np.ndarray] = field(default_factory=list, repr=False)
     approximations: list[SweepApproximation] = field(default_factory=list, repr=False)
+    seed: int = DEFAULT_SEED
 
     @property
     def p_vector(self) -> np.ndarray:
@@ -365,6 +372,7 @@ class IdentificationResult:
         """The keys of INTERFACE.md (p, ci95, fixed, mae, cost, runs) and a few more."""
         return {
             "method": self.method,
+            "seed": self.seed,
             "p": dict(self.p),
             "ci95": {k: [lo, hi] for k, (lo, hi) in self.ci95.items()},
             "ci95_marginal": {k: [lo, hi] for k, (lo, hi) in self.ci95_marginal.items()},
@@ -665,13 +673,27 @@ def _check_pinned(space: _Space, p: np.ndarray, stage: str) -> list[str]:
 # Entry point
 
 
+def _resolve_seed(seed: int | np.random.Generator | None) -> int:
+    """The int seed a run uses and records: `seed` itself, DEFAULT_SEED for None, or one drawn
+    from a Generator (so that the recorded seed reproduces the run)."""
+    if seed is None:
+        return DEFAULT_SEED
+    if isinstance(seed, np.random.Generator):
+        return int(seed.integers(2**32))
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise IdentificationError(f"seed must be a non-negative integer, got {seed!r}")
+    if not 0 <= int(seed) < 2**63:
+        raise IdentificationError(f"seed must be a non-negative integer below 2**63, got {seed}")
+    return int(seed)
+
+
 def identify(
     recordings: Recording | Sequence[Recording],
     vehicle: sim.Vehicle,
     *,
     method: str = "two-run",
     bounds: Mapping[str, Sequence[float]] | None = None,
-    seed: int | np.random.Generator | None = 0,
+    seed: int | np.random.Generator | None = DEFAULT_SEED,
     workers: int | None = None,
     progress: ProgressCallback | None = None,
     refine: bool = True,
@@ -707,16 +729,22 @@ def identify(
     for all parameters at once with >= 95 %. Marginal intervals (z = 1.96, each parameter on
     its own) are in `ci95_marginal`; with 9 parameters all nine cover the truth together only
     about 0.95^9 = 63 % of the time (measured on synthetic sweeps: 10 of 16).
-    bounds: {name: [low, high]} (default 0.2x..5x nominal); an optimum pinned at a bound
-    raises IdentificationError (on_bound="warn": a warning in the result instead).
-    fixed: values for parameters held fixed (default: the vehicle file's).
+    bounds: {name: [low, high]} (N m/rad or N/m, default 0.2x..5x nominal); an optimum pinned
+    at a bound raises IdentificationError (on_bound="warn": a warning in the result instead).
+    fixed: values (N m/rad or N/m) for parameters held fixed (default: the vehicle file's).
     estimate_offsets: a constant offset per inclinometer channel and recording is estimated
     with p (off by default so that real sensor offsets stay visible to the diagnosis).
-    seed: differential evolution's seed (reproducible). progress(run, iteration, total, cost)
+    seed: differential evolution's seed, a non-negative int (default DEFAULT_SEED = 0; None
+    means the default too, so that every run is reproducible); a numpy Generator draws the int
+    seed from itself. The seed used is recorded in the result (`seed`, and its JSON).
+    progress(run, iteration, total, cost)
     is called per generation / iteration. popsize, maxiter (default 60 for two-run, 150 for
-    all-at-once), de_tol, nm_maxfev: optimiser settings.
+    all-at-once), de_tol, nm_maxfev: optimiser settings. order: Fourier order of the sweep
+    approximations (default chosen per recording); grid_step_deg (deg): spacing of their grid
+    in the swing angle theta; workers: cores for the batched simulations (default all).
     """
     started = time.perf_counter()
+    seed = _resolve_seed(seed)
     if isinstance(recordings, Recording):
         recordings = [recordings]
     if method not in METHODS:
@@ -872,4 +900,5 @@ def identify(
         bounds=box,
         simulated=refined.ys,
         approximations=problem.approximations,
+        seed=seed,
     )

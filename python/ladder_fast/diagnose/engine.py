@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 
 from .. import sim
+from ..errors import InputError
 from ..recording import Recording, read_recording
 from .candidates import Candidate, Context, library
 from .data import CHANNELS, RecordingData
 from .model import Plant
 from .refit import Component, ExtendedModel, FitResult, bic, lm_fit, screen
-from .residuals import Mismatch, NoiseTest, locate, noise_test
+from .residuals import MIN_READINGS, Mismatch, NoiseTest, locate, noise_test
 
 __all__ = ["DELTA_BIC_MIN", "Diagnosis", "Finding", "diagnose"]
 
@@ -152,8 +153,24 @@ def _as_recordings(recordings) -> list[Recording]:
     for r in recordings:
         out.append(r if isinstance(r, Recording) else read_recording(r))
     if not out:
-        raise ValueError("diagnose needs at least one recording")
+        raise InputError("diagnose needs at least one recording")
     return out
+
+
+def _check_readings(datas: list[RecordingData]) -> None:
+    """InputError for a recording with too few readings for the noise test, which needs at
+    least MIN_READINGS readings of a channel (a verdict "clean" over no readings would be
+    empty)."""
+    for d in datas:
+        counts = d.mask.sum(axis=0)
+        best = int(counts.max()) if counts.size else 0
+        if best < MIN_READINGS:
+            where = d.rec.path if d.rec.path is not None else f"recording {d.name!r}"
+            raise InputError(
+                f"{where}: {d.n_cells} readings ({best} in its best channel): too few to test "
+                f"the residual against the sensor noise, which needs at least {MIN_READINGS} "
+                "readings of one channel"
+            )
 
 
 def _as_vehicle(vehicle, recs: list[Recording]) -> sim.Vehicle:
@@ -266,8 +283,12 @@ def diagnose(
     recordings: Recording objects or paths (a sweep is identified first; lift-off and impulse
     recordings use `params` or the vehicle's nominal stiffness and refit what they determine).
     vehicle: sim.Vehicle, a path or name (default: the sidecar's vehicle). params: stiffness
-    ({name: value}, {"p": {...}} as identify writes it, or 10 values).
-    The effects are searched as common to all the recordings given.
+    ({name: value}, {"p": {...}} as identify writes it, or 10 values; N m/rad for kL, kT*, kB*,
+    N/m for kG, kWR, kWF). The effects are searched as common to all the recordings given.
+    seed: the seed of the identification of a sweep (default 0: reproducible). A recording
+    with fewer than residuals.MIN_READINGS readings in every channel raises InputError (the
+    noise test cannot judge it). Findings report their parameters in the units of the
+    catalogue (m, rad, N, N m, kg, s, Hz; see Finding).
     """
     started = time.perf_counter()
     timings: dict[str, float] = {}
@@ -280,6 +301,7 @@ def diagnose(
     recs = _as_recordings(recordings)
     veh = _as_vehicle(vehicle, recs)
     datas = [RecordingData.build(r, veh.sensors) for r in recs]
+    _check_readings(datas)
     ctx = Context.build(veh, datas)
     plants = [Plant(veh, d, workers) for d in datas]
     lib = list(candidates) if candidates is not None else library()

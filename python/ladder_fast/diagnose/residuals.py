@@ -13,6 +13,7 @@ from scipy.stats import chi2 as chi2_dist
 from .data import CHANNELS, N_CH, RecordingData
 
 __all__ = [
+    "MIN_READINGS",
     "ChannelStats",
     "Mismatch",
     "NoiseTest",
@@ -33,6 +34,8 @@ MIN_EXCESS = 0.04
 #: ... or the slow structure (projection on the first cosines) carries this share of a
 #: noise variance per sample.
 SMOOTH_MATERIAL = 0.002
+#: A channel needs at least this many readings to be tested at all (fewer: no statistics).
+MIN_READINGS = 5
 #: A value held this many samples in a row (a reading frozen on one quantisation step while the
 #: model is constant) counts once in the whiteness statistics.
 TIE_RUN = 10
@@ -153,7 +156,7 @@ def channel_stats(
     for i in range(N_CH):
         have = data.mask[:, i]
         n = int(have.sum())
-        if n < 5:
+        if n < MIN_READINGS:
             continue
         x = r_map[have, i]
         c2 = float(x @ x)
