@@ -9,6 +9,7 @@ import inspect
 import json
 import os
 import pickle
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -277,3 +278,30 @@ def test_diagnose_refuses_too_few_readings(tmp_path, capsys, keep):
     code = cli.main(["diagnose", str(path), "--vehicle", "alpha", "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and f"at least {MIN_READINGS}" in err and "clean" not in err
+
+
+# ---------------------------------------------------------------------------------------------
+# The README's tour is written against the public API and runs as written
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _readme_tour() -> str:
+    text = README.read_text()
+    section = text[text.index("## Python API, a quick tour") :]
+    return re.findall(r"```python\n(.*?)```", section, flags=re.S)[0]
+
+
+def test_readme_tour_uses_the_public_names():
+    code = _readme_tour()
+    assert "import ladder_fast as lf" in code and "from ladder_fast" not in code
+    used = set(re.findall(r"\blf\.([A-Za-z_]+)", code))
+    assert used and used <= set(lf.__all__), used - set(lf.__all__)
+
+
+def test_readme_tour_runs(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    exec(compile(_readme_tour(), str(README), "exec"), {"__name__": "readme_tour"})
+    out = capsys.readouterr().out
+    assert "explained [('setup_offset', 'FL'" in out
+    assert out.splitlines()[1].startswith("0 {'kL'")  # the seed the identification used
