@@ -80,7 +80,7 @@ def test_the_issue_example_names_the_fix(vehicle):
 def test_row_named_in_a_path(vehicle):
     poses = np.tile([0.0, 0.5, 20.0, 0.0], (5, 1))
     poses[3, 2] = 40.0
-    with pytest.raises(lf.PoseError, match=r"^pose row 3: L = 40 m"):
+    with pytest.raises(lf.PoseError, match=r"^poses\[3\]: L = 40 m"):
         lf.simulate_static(vehicle, poses)
 
 

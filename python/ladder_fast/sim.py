@@ -33,8 +33,8 @@ LENGTH_TOL = 1e-3  # m
 
 class PoseError(InputError):
     """A pose that cannot be simulated: angles in degrees where radians are expected, or a ladder
-    elevation, length or payload outside the vehicle's ranges; the message names the pose row,
-    the value and the range with the vehicle file's keys."""
+    elevation, length or payload outside the vehicle's ranges; the message names the pose row
+    (poses[r]), the value and the range with the vehicle file's keys."""
 
 
 class Vehicle:
@@ -184,8 +184,8 @@ def check_poses(vehicle: Vehicle, poses, where: str | None = None) -> np.ndarray
     >= 0; ALPHA_TOL, LENGTH_TOL of slack at the ends). Angles in degrees are recognised by the
     recording reader's rule (|theta| > THETA_LIMIT or |alpha| > ALPHA_LIMIT, ladder_fast.recording).
     Returns the first four columns as a contiguous float64 (n, 4) array; raises PoseError naming
-    the row (when n > 1), the value and the range. `where` prefixes the message (a file, an
-    option)."""
+    the row (poses[r], when n > 1), the value and the range. `where` prefixes the message (a
+    file, an option)."""
     pre = f"{where}: " if where else ""
     try:
         arr = np.asarray(poses, dtype=np.float64)
@@ -201,7 +201,7 @@ def check_poses(vehicle: Vehicle, poses, where: str | None = None) -> np.ndarray
         return arr
 
     def row(r: int) -> str:
-        return f"{pre}pose row {r}: " if len(arr) > 1 else pre
+        return f"{pre}poses[{r}]: " if len(arr) > 1 else pre
 
     bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
     if bad.size:
