@@ -162,3 +162,28 @@ def test_pose_taking_docstrings_state_the_units(name):
     doc = inspect.getdoc(getattr(lf, name)) or ""
     for word in UNIT_WORDS:
         assert word in doc, (name, word)
+
+
+@pytest.mark.parametrize("case", ["degrees", "alpha_degrees", "alpha_high", "payload_negative"])
+def test_liftoff_and_ladder_mode_use_the_one_pose_check(vehicle, case):
+    from ladder_fast.ladder_mode import LadderPose, simulate_ladder_mode
+
+    (theta, alpha, length, payload), phrases = BAD_POSES[case]
+    calls = {
+        "critical_load": lambda: lf.critical_load(vehicle, theta, alpha, payload),
+        "ladder_mode": lambda: simulate_ladder_mode(
+            vehicle,
+            LadderPose(theta, 24.0, payload),
+            np.array([0.0, 1.0]),
+            np.array([0.0, 0.0]),
+            alpha,
+            np.linspace(0.0, 1.0, 11),
+        ),
+    }
+    for where, call in calls.items():
+        with pytest.raises(lf.PoseError) as info:
+            call()
+        msg = str(info.value)
+        assert msg.startswith(where.replace("_", " ") if where == "ladder_mode" else where), msg
+        for phrase in phrases:
+            assert phrase in msg, msg

@@ -8,7 +8,7 @@ import numpy as np
 
 from . import _core
 from .recording import Recording, RecordingError
-from .sim import CORNERS, Vehicle, _e_vector, _p_vector
+from .sim import CORNERS, Vehicle, _e_vector, _p_vector, check_poses
 
 __all__ = [
     "COUPLINGS",
@@ -232,6 +232,8 @@ def simulate_ladder_mode(
     if t_out.ndim != 1 or len(t_out) == 0:
         raise ValueError(f"t_out must be a non-empty 1-d array, got shape {t_out.shape}")
     t0 = float(t_out[0]) if t0 is None else float(t0)
+    # the package's one pose check (radians, the vehicle's ranges) on the start pose
+    check_poses(vehicle, [[pose.theta, alpha0, pose.length, pose.payload]], where="ladder mode")
     pv = _p_vector(vehicle, p)
     ev = _e_vector(ext)
     f_file = mode_frequency_hz(vehicle, pose.length)

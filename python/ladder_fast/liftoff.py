@@ -114,8 +114,10 @@ def critical_load(
     or the vector e), searched over `length_range` (m; default the vehicle's length_min..max).
     Never raises for a stable pose: the status says so."""
     rng = _range(vehicle, length_range)
+    # the package's one pose check (radians, the vehicle's ranges), at the search's first length
+    sim.check_poses(vehicle, [[theta, alpha, rng[0], payload]], where="critical_load")
     if isinstance(ext, sim.Extensions) and getattr(ext, "has_joint_effects", lambda: False)():
-        raise ValueError(
+        raise InputError(
             "critical_load: joint friction or play (Extensions.friction_torque / play) is not "
             "supported by the lift-off search; it assumes the elastic model"
         )
@@ -170,12 +172,15 @@ def critical_load_batch(
     def c(a):
         return None if a is None else np.ascontiguousarray(a, dtype=np.float64)
 
+    # no pose check that raises here: a bad sample is a status of its row (the core's contract)
+    poses = c(poses)
+    rng = _range(vehicle, length_range)
     status, outrigger, length, moment, failures = _core.critical_load_batch(
         vehicle.core,
-        c(poses),
+        poses,
         c(p_sets),
         c(e_sets),
-        _range(vehicle, length_range),
+        rng,
         workers,
     )
     return CriticalLoadBatch(
