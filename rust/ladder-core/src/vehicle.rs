@@ -689,20 +689,12 @@ fn parse_sensors(cx: &Cx, n: &Node) -> Result<Sensors> {
 mod tests {
     use super::*;
 
+    /// The reference vehicle of the repository's test data (`tests/data`, a copy of the shared
+    /// folder), so that the tests need nothing beside the clone.
     fn alpha_text() -> String {
-        let dir = match std::env::var_os("LADDER_SHARED") {
-            Some(d) => std::path::PathBuf::from(d),
-            None => {
-                let manifest = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-                manifest
-                    .canonicalize()
-                    .unwrap_or(manifest)
-                    .join("../../../shared")
-            }
-        };
-        let path = dir.join("vehicles/alpha.toml");
-        std::fs::read_to_string(&path)
-            .unwrap_or_else(|e| panic!("{}: {e} (set LADDER_SHARED)", path.display()))
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../tests/data/vehicles/alpha.toml");
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
     }
 
     /// Replace the first `from` after the `k`-th occurrence of `header` (k = 0 the first).
