@@ -17,12 +17,13 @@ import statistics
 import time
 from pathlib import Path
 
+import common as cm  # the benches folder is the script's own
 from ladder_fast import sim
 from ladder_fast.diagnose import diagnose, library
 from ladder_fast.recording import read_recording
 
 BENCH = Path(__file__).resolve().parent
-SHARED = Path(os.environ.get("LADDER_SHARED", BENCH.parent.parent / "shared"))
+SHARED = cm.SHARED  # LADDER_SHARED, ../shared, else tests/data
 TARGET_S = 60.0
 
 

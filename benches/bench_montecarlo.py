@@ -13,10 +13,11 @@ import sys
 import time
 from pathlib import Path
 
+import common as cm  # the benches folder is the script's own
 import numpy as np
 
 BENCH_DIR = Path(__file__).resolve().parent
-SHARED = Path(os.environ.get("LADDER_SHARED", BENCH_DIR.parent.parent / "shared"))
+SHARED = cm.SHARED  # LADDER_SHARED, ../shared, else tests/data
 VEHICLE_PATH = Path(os.environ.get("LADDER_BENCH_VEHICLE", SHARED / "vehicles" / "alpha.toml"))
 #: The study of the throughput and memory runs: the ramps' pose (alpha 45 deg, 270 kg) around the
 #: rear of the vehicle, default spread (5 % stiffness, 10 kg, 1 mm ground, 0.5 deg).

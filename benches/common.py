@@ -19,7 +19,13 @@ import numpy as np
 
 BENCH_DIR = Path(__file__).resolve().parent
 REPO = BENCH_DIR.parent
-SHARED = Path(os.environ.get("LADDER_SHARED", REPO.parent / "shared"))
+# LADDER_SHARED, else ../shared beside the clone, else the repository's copy in tests/data
+SHARED = Path(
+    os.environ.get(
+        "LADDER_SHARED",
+        REPO.parent / "shared" if (REPO.parent / "shared").is_dir() else REPO / "tests" / "data",
+    )
+)
 VEHICLE_PATH = Path(os.environ.get("LADDER_BENCH_VEHICLE", SHARED / "vehicles" / "alpha.toml"))
 GENERATOR = REPO / "rust" / "ladder-eom" / "generator"
 RESULTS = BENCH_DIR / "results"

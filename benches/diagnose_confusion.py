@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 import time
@@ -29,12 +28,13 @@ import numpy as np
 BENCH = Path(__file__).resolve().parent
 REPO = BENCH.parent
 sys.path.insert(0, str(REPO / "tests"))
-SHARED = Path(os.environ.get("LADDER_SHARED", REPO.parent / "shared"))
 
+import common as cm  # noqa: E402  (the benches folder is the script's own)
 import effects_injector as inj  # noqa: E402
 from ladder_fast import sim  # noqa: E402
 from ladder_fast.diagnose import diagnose  # noqa: E402
 
+SHARED = cm.SHARED  # LADDER_SHARED, ../shared, else tests/data
 ALPHA_TOML = SHARED / "vehicles" / "alpha.toml"
 
 
