@@ -326,7 +326,8 @@ def test_simulate_pose(tmp_path, capsys, monkeypatch):
     code, result, _, _ = _simulate(tmp_path, "--vehicle", "alpha", "--pose", "90,45,28,180")
     assert code == 0 and result["mode"] == "static" and result["rows"] == 1
     assert result["rms_residual"] is None and result["noise"] is None
-    assert Path(result["outputs_csv"]) == tmp_path / "pose_simulated.csv"
+    # No CSV unless --out names one: never into the current folder unasked.
+    assert result["outputs_csv"] is None and list(tmp_path.iterdir()) == [tmp_path / "result.json"]
     code, result, _, _ = _simulate(
         tmp_path, "--vehicle", str(bundled_vehicle("alpha")), "--pose", "-90,45,28,180",
         "--dynamic", "--duration", "1", "--dt", "0.1",
@@ -363,7 +364,7 @@ def test_replay_clean_sweep_with_true_stiffness_is_within_noise(tmp_path, shared
     params = Inputs(tmp_path).params({"p": truth})
     rec = shared_dir / "recordings" / "alpha_sweep_clean.json"
     proc = run_cli(
-        "simulate", str(rec), mode, "--params", params, "--json", "r.json", "--quiet",
+        "simulate", str(rec), mode, "--params", params, "--json", "r.json", "--out", "o.csv", "--quiet",
         cwd=tmp_path,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import math
 import os
@@ -19,7 +20,8 @@ from typing import Any, TextIO
 import numpy as np
 
 from .errors import InputError, NativeModuleMissing
-from .recording import SENSOR_CHANNELS, Recording, read_recording
+from .io_safe import atomic_write, check_not_input, clip, guard_inputs, protect, read_json
+from .recording import SENSOR_CHANNELS, Recording, read_recording, recording_paths
 from .vehicles import bundled_recording, find_vehicle, list_bundled
 
 __all__ = [
@@ -170,10 +172,34 @@ def _common_options() -> argparse.ArgumentParser:
     g.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR (created if needed)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.add_argument(
-        "--seed", type=int, metavar="N", help="seed for every random choice (reproducible runs)"
+        "--seed",
+        type=_seed,
+        metavar="N",
+        help="seed for every random choice (reproducible runs), an integer 0 .. 2**64-1",
     )
-    g.add_argument("--workers", type=int, metavar="N", help="number of cores to use (default: all)")
+    g.add_argument(
+        "--workers", type=int, metavar="N", help=f"number of cores to use (default: all; at most "
+        f"{MAX_WORKERS})",
+    )  # fmt: skip
     return common
+
+
+#: Largest --workers (threads of the Rust pool; more than this is a typo, not a machine).
+MAX_WORKERS = 1024
+_MAX_SEED = 2**64 - 1
+# Integer options beyond 64 bits cannot reach numpy or the core: refused naming the option.
+_MAX_INT_OPTION = 2**63 - 1
+
+
+def _seed(text: str) -> int:
+    """--seed: an integer 0 .. 2**64-1 (what numpy's generators and the core take)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {clip(text, 40)!r}") from None
+    if not 0 <= value <= _MAX_SEED:
+        raise argparse.ArgumentTypeError(f"{clip(text, 40)}: must be within 0 .. 2**64-1")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -185,7 +211,10 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=(
             "Run 'ladder-fast COMMAND --help' for a command's options and examples.\n"
             "Exit codes: 0 success, 2 bad input (one line on stderr naming file, row, column or "
-            "key), 1 internal error.\n"
+            "key), 1 internal error. A closed stdout (e.g. '| head -1') is no error: every file\n"
+            "is written before the summary goes to stdout, and the exit code stays 0.\n"
+            "Outputs never go into the current folder unasked: only to the paths given (--out, "
+            "--json, --plots),\nor beside the input recording; no output may replace an input.\n"
             f"Bundled recordings (give the name instead of a path): {', '.join(list_bundled())}"
         ),
     )
@@ -256,13 +285,13 @@ def main(argv: list[str] | None = None) -> int:
         if _is_bad_input(exc):
             return _fail(exc, EXIT_BAD_INPUT)
         if _is_simulation_failure(exc):
-            print(f"{PROG}: simulation failed: {_one_line(str(exc))}", file=sys.stderr)
+            print(clip(f"{PROG}: simulation failed: {_one_line(str(exc))}"), file=sys.stderr)
             return EXIT_INTERNAL
         if os.environ.get("LADDER_FAST_DEBUG"):
             traceback.print_exc()
         print(
-            f"{PROG}: internal error: {type(exc).__name__}: {_one_line(str(exc))} "
-            "(a bug: please report it; LADDER_FAST_DEBUG=1 shows the traceback)",
+            clip(f"{PROG}: internal error: {type(exc).__name__}: {_one_line(str(exc))}", 220)
+            + " (a bug: please report it; LADDER_FAST_DEBUG=1 shows the traceback)",
             file=sys.stderr,
         )
         return EXIT_INTERNAL
@@ -307,44 +336,100 @@ def _fail(exc: BaseException, code: int) -> int:
     message = _one_line(str(exc)) or type(exc).__name__
     prefix = f"{PROG}: " if not message.startswith(PROG) else ""
     kind = "error" if code == EXIT_BAD_INPUT else "internal error"
-    print(f"{prefix}{kind}: {message}" if prefix else message, file=sys.stderr)
+    print(clip(f"{prefix}{kind}: {message}" if prefix else message), file=sys.stderr)
     return code
 
 
+def _check_numbers(args: argparse.Namespace) -> None:
+    """Every numeric option finite and within 64 bits (a float option given 1e400 reads as inf,
+    an integer one 10**400 reaches numpy as an OverflowError)."""
+    for dest, value in vars(args).items():
+        option = "--" + dest.replace("_", "-")
+        if isinstance(value, bool):
+            continue
+        if isinstance(value, float) and not math.isfinite(value):
+            raise InputError(f"{option} {value}: must be a finite number")
+        if isinstance(value, int) and abs(value) > _MAX_INT_OPTION and dest != "seed":
+            raise InputError(f"{option} {clip(str(value), 30)}: too large (at most 2**63-1)")
+
+
+#: Options (argparse dests) that name input files of a command.
+_INPUT_OPTIONS = ("recording", "recordings", "params", "bounds", "spread", "vehicle")
+
+
+def _input_paths(args: argparse.Namespace) -> list[Path]:
+    """The existing input files named on the command line: recordings (with the CSV and the
+    sidecar of each, whichever was given), --params, --bounds, --spread, --vehicle."""
+    out: list[Path] = []
+    for dest in _INPUT_OPTIONS:
+        value = getattr(args, dest, None)
+        for arg in value if isinstance(value, list) else [value]:
+            if not isinstance(arg, str) or not arg or arg == "-":
+                continue
+            if dest in ("recording", "recordings"):
+                out += recording_family(resolve_recording_arg(arg))
+            elif Path(arg).is_file():
+                out.append(Path(arg))
+    return out
+
+
+def recording_family(path: Path) -> list[Path]:
+    """The files of the recording `path` names that exist: NAME.csv, NAME.csv.gz, NAME.json."""
+    try:
+        csv_path, json_path = recording_paths(path)
+    except InputError:
+        return [path] if path.is_file() else []
+    stem = json_path.with_suffix("")
+    siblings = (csv_path, json_path, stem.with_name(stem.name + ".csv"))
+    siblings += (stem.with_name(stem.name + ".csv.gz"),)
+    return [p for p in dict.fromkeys(siblings) if p.is_file()]
+
+
 def _run(args: argparse.Namespace, started: float) -> int:
+    _check_numbers(args)
     if args.workers is not None:
-        if args.workers < 1:
-            raise InputError(f"--workers {args.workers}: must be at least 1")
+        if not 1 <= args.workers <= MAX_WORKERS:
+            raise InputError(f"--workers {args.workers}: must be within 1 .. {MAX_WORKERS}")
         # Read by the Rust thread pool (rayon) when it starts, so set before the core loads.
         os.environ["RAYON_NUM_THREADS"] = str(args.workers)
+    inputs = _input_paths(args)
     json_to_stdout = args.json == "-"
     if args.json and not json_to_stdout:
         _check_writable_file(Path(args.json), "--json")
+        check_not_input(args.json, "--json", inputs)
+    if getattr(args, "out", None):
+        check_not_input(args.out, "--out", inputs)
     if args.plots:
         _make_dir(Path(args.plots), "--plots")
+    # The human summary is collected and printed last: files first, so that a reader of stdout
+    # that goes away (`| head -1`) cannot cost the JSON; bad input leaves stdout empty.
+    summary = io.StringIO()
     ctx = Context(
         command=args.command,
         args=args,
         rng=np.random.default_rng(args.seed),
         workers=args.workers or os.cpu_count() or 1,
-        summary=sys.stderr if json_to_stdout else sys.stdout,
+        summary=summary,
         started=started,
     )
-    result = COMMANDS[args.command].run(ctx)
-    head = {
-        "command": args.command,
-        "version": package_version(),
-        "vehicle": result.pop("vehicle", None),
-        "wall_s": round(time.perf_counter() - started, 6),
-    }
-    result = {**head, **result}
-    if args.json:
-        text = json.dumps(_jsonable(result), indent=2, allow_nan=False) + "\n"
-        if json_to_stdout:
-            sys.stdout.write(text)
-            sys.stdout.flush()
-        else:
+    with guard_inputs(inputs):
+        result = COMMANDS[args.command].run(ctx)
+        head = {
+            "command": args.command,
+            "version": package_version(),
+            "vehicle": result.pop("vehicle", None),
+            "wall_s": round(time.perf_counter() - started, 6),
+        }
+        result = {**head, **result}
+        text = json.dumps(_jsonable(result), indent=2, allow_nan=False) + "\n" if args.json else ""
+        if args.json and not json_to_stdout:
             _write_text(Path(args.json), text, "--json")
+    if json_to_stdout:
+        sys.stderr.write(summary.getvalue())
+        sys.stdout.write(text)
+    else:
+        sys.stdout.write(summary.getvalue())
+    sys.stdout.flush()
     return EXIT_OK
 
 
@@ -389,10 +474,13 @@ def _make_dir(p: Path, option: str) -> None:
 
 
 def _write_text(p: Path, text: str, option: str) -> None:
-    try:
-        p.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{option} {p}: cannot write ({exc.strerror or exc})") from None
+    """Write a file atomically (temporary name beside it, then a rename); never over an input."""
+    atomic_write(p, text, option)
+
+
+def is_bundled_arg(arg: str) -> bool:
+    """Whether a recording argument names a bundled recording (no file of that name here)."""
+    return resolve_recording_arg(arg) != Path(arg)
 
 
 def resolve_recording_arg(arg: str) -> Path:
@@ -413,6 +501,8 @@ def load_recording_arg(arg: str) -> Recording:
             f"{p}: no such recording (give NAME.csv, NAME.csv.gz or NAME.json, or a bundled "
             f"name: {', '.join(list_bundled())})"
         )
+    for f in recording_family(p):
+        protect(f)
     return read_recording(p)
 
 
@@ -446,18 +536,7 @@ def load_params_file(path: str | os.PathLike) -> dict[str, float]:
     or a flat {name: value}. A subset is allowed (the rest keeps the vehicle's nominal values).
     Raises InputError naming the file and key."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such file" if not p.exists() else f"{p}: not a file")
-    try:
-        obj = json.loads(p.read_text(encoding="utf-8-sig"))
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not UTF-8 text") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(
-            f"{p}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
-        ) from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    obj = read_json(p)
     expected = ", ".join(PARAM_NAMES)
     if not isinstance(obj, dict):
         raise InputError(f"{p}: expected a JSON object with key 'p' (as written by identify)")
@@ -487,7 +566,7 @@ def load_params_file(path: str | os.PathLike) -> dict[str, float]:
         if name not in PARAM_NAMES:
             raise InputError(f"{p}: key '{key}': unknown parameter (expected one of {expected})")
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise InputError(f"{p}: key '{key}': expected a number, got {value!r}")
+            raise InputError(f"{p}: key '{key}': expected a number, got {clip(repr(value), 40)}")
         if not math.isfinite(value) or value <= 0:
             raise InputError(f"{p}: key '{key}': a stiffness must be finite and > 0, got {value!r}")
         out[name] = float(value)
@@ -510,6 +589,7 @@ def import_sim():
 
 def load_vehicle(sim, path: Path):
     """sim.load_vehicle, with any complaint about the file reported as bad input naming it."""
+    protect(path)
     try:
         return sim.load_vehicle(path)
     except (ValueError, OSError, KeyError, TypeError) as exc:
@@ -562,8 +642,12 @@ examples:
   ladder-fast simulate --vehicle alpha --pose -90,45,28,180 --dynamic --duration 5
 
 output CSV: t (s), then FO_RR FO_RL FO_FR FO_FL FW_RR FW_RL FW_FR FW_FL (N, model forces
-without plate weight), phi1..phi4, psi1..psi4 (rad). Default --out: NAME_simulated.csv in the
-current folder (NAME = recording name, or 'pose').
+without plate weight), phi1..phi4, psi1..psi4 (rad). --out OUT.csv names the file;
+--out FOLDER/ writes NAME_simulated.csv into that folder (NAME = recording name, or 'pose').
+Default: NAME_simulated.csv beside the recording; for a bundled recording or --pose no CSV is
+written unless --out is given (never into the current folder unasked). No output may replace an
+input (exit 2).
+--pose --dynamic: --duration at most 3600 s and at most 1000000 output rows (--duration/--dt).
 JSON keys: command, version, vehicle, wall_s, mode, recording, outputs_csv, events (list of
 {t, outrigger, kind: liftoff|touchdown}; static mode: the first row showing the new contact
 state), rms_residual and noise (per channel, null without a recording), params, rows, plots.
@@ -592,21 +676,62 @@ def _add_simulate_arguments(p: argparse.ArgumentParser) -> None:
         "--dynamic", dest="mode", action="store_const", const="dynamic", help="time integration"
     )
     p.add_argument("--params", metavar="P.json", help="stiffness parameters (default: nominal)")
-    p.add_argument("--out", metavar="OUT.csv", help="outputs CSV (default: NAME_simulated.csv)")
+    p.add_argument(
+        "--out",
+        metavar="OUT.csv",
+        help="outputs CSV, or a folder for NAME_simulated.csv (default: beside the recording; "
+        "none for a bundled recording or --pose)",
+    )
     p.add_argument(
         "--duration",
         type=float,
         default=10.0,
         metavar="S",
-        help="with --pose --dynamic: how long to hold the pose (s, default 10)",
+        help=f"with --pose --dynamic: how long to hold the pose (s, default 10, at most "
+        f"{MAX_DURATION_S:g})",
     )
     p.add_argument(
         "--dt",
         type=float,
         default=0.01,
         metavar="S",
-        help="with --pose --dynamic: output step (s, default 0.01)",
+        help=f"with --pose --dynamic: output step (s, default 0.01; at most {MAX_SAMPLES} rows)",
     )
+
+
+#: simulate --pose --dynamic: longest --duration (s) and most output rows (--duration / --dt),
+#: checked before anything is allocated (the 16 outputs of a million rows are 128 MB).
+MAX_DURATION_S = 3600.0
+MAX_SAMPLES = 1_000_000
+
+
+def _simulate_out_path(args: argparse.Namespace, name: str, rec: Recording | None) -> Path | None:
+    """Where simulate writes its CSV: --out (a file, or a folder for NAME_simulated.csv), else
+    beside a recording of the user's; None for a bundled recording or --pose without --out."""
+    filename = f"{name}_simulated.csv"
+    if args.out:
+        out = Path(args.out)
+        if out.is_dir() or args.out.endswith(("/", os.sep)):
+            _make_dir(out, "--out")
+            out = out / filename
+        _check_writable_file(out, "--out")
+        return out
+    if rec is None or rec.path is None or is_bundled_arg(args.recording):
+        return None
+    return Path(rec.path).parent / filename
+
+
+def _check_pose_time_axis(duration: float, dt: float) -> None:
+    if not (math.isfinite(duration) and 0 < duration <= MAX_DURATION_S):
+        raise InputError(f"--duration {duration:g}: must be > 0 s and at most {MAX_DURATION_S:g} s")
+    if not (math.isfinite(dt) and 0 < dt <= duration):
+        raise InputError(f"--dt {dt:g}: must be > 0 s and at most --duration ({duration:g} s)")
+    rows = math.floor(duration / dt + 0.5) + 1
+    if rows > MAX_SAMPLES:
+        raise InputError(
+            f"--dt {dt:g}: {duration:g} s / {dt:g} s gives {rows} output rows, more than "
+            f"{MAX_SAMPLES}; give a larger --dt"
+        )
 
 
 def _events_from_contact(t: np.ndarray, contact: np.ndarray) -> list[dict]:
@@ -667,12 +792,10 @@ def _run_simulate(ctx: Context) -> dict:
     overrides = load_params_file(args.params) if args.params else {}
     mode = args.mode or ("dynamic" if rec is not None and rec.test == "impulse" else "static")
     if args.pose and mode == "dynamic":
-        if not (args.duration > 0 and math.isfinite(args.duration)):
-            raise InputError(f"--duration {args.duration}: must be > 0 s")
-        if not (0 < args.dt <= args.duration):
-            raise InputError(f"--dt {args.dt}: must be > 0 s and at most --duration")
-    out_path = Path(args.out) if args.out else Path.cwd() / f"{name}_simulated.csv"
-    _check_writable_file(out_path, "--out")
+        _check_pose_time_axis(args.duration, args.dt)
+    out_path = _simulate_out_path(args, name, rec)
+    if out_path is not None:
+        check_not_input(out_path, "--out")
 
     with ctx.progress(total=4, desc=f"simulate {name}", unit="step") as bar:
         bar.stage("loading the vehicle")
@@ -703,7 +826,8 @@ def _run_simulate(ctx: Context) -> dict:
             events = _normalise_events(result.events)
         bar.update()
         bar.stage("writing outputs")
-        write_outputs_csv(out_path, t, y)
+        if out_path is not None:
+            write_outputs_csv(out_path, t, y)
         rms = noise = None
         if rec is not None:
             sensors = rec.sensors.with_vehicle_noise(vehicle.sensors, where=str(vehicle_path))
@@ -739,7 +863,10 @@ def _run_simulate(ctx: Context) -> dict:
         + f" on vehicle {vehicle.name} ({vehicle_path}), {mode}, "
         + (f"params from {args.params}" if args.params else "nominal stiffness")
     )
-    ctx.say(f"outputs: {out_path} ({len(t)} rows)")
+    if out_path is not None:
+        ctx.say(f"outputs: {out_path} ({len(t)} rows)")
+    else:
+        ctx.say(f"outputs: {len(t)} rows, no CSV written (give --out FILE.csv or --out FOLDER/)")
     if rec is None and len(t) == 1:
         for key, value in zip(SENSOR_CHANNELS, y[0] + 0.0, strict=True):  # + 0.0: no "-0"
             if key.startswith("F"):
@@ -769,7 +896,7 @@ def _run_simulate(ctx: Context) -> dict:
         "mode": mode,
         "recording": rec.name if rec is not None else None,
         "vehicle_file": str(vehicle_path),
-        "outputs_csv": str(out_path),
+        "outputs_csv": None if out_path is None else str(out_path),
         "rows": len(t),
         "events": events,
         "rms_residual": rms,

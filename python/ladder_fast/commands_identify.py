@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from .cli import (
     params_vector,
     register,
 )
+from .io_safe import read_json, save_figure
 from .recording import SENSOR_CHANNELS, Recording
 from .vehicles import find_vehicle
 
@@ -29,16 +29,7 @@ __all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file", "plot_approximations"]
 def load_bounds_file(path: str) -> dict:
     """--bounds B.json: {name: [low, high]} (N/m or N m/rad); errors name the file."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"--bounds {p}: no such file" if not p.exists() else f"{p}: not a file")
-    try:
-        obj = json.loads(p.read_text(encoding="utf-8-sig"))
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not UTF-8 text") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(
-            f"{p}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
-        ) from None
+    obj = read_json(p, "--bounds")
     if isinstance(obj, dict) and set(obj) == {"bounds"}:
         obj = obj["bounds"]
     if not isinstance(obj, dict) or not obj:
@@ -135,7 +126,7 @@ def plot_approximations(outdir: str | Path, rec: Recording, approx, y_grid: np.n
     axes[0].legend(fontsize="x-small", loc="best")
     fig.suptitle(f"{rec.name}: periodic approximations (order {approx.order}) and the model")
     path = outdir / f"{rec.name}_approximations.png"
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return path
 
 

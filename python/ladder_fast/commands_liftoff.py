@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from .cli import (
     params_vector,
     register,
 )
+from .io_safe import read_json
 from .recording import Recording
 from .vehicles import find_vehicle
 
@@ -276,6 +276,31 @@ def _spread_for(args, vehicle, params_obj):
     return spread
 
 
+def _check_payload_holds(sim, vehicle, vehicle_path, thetas, alpha_deg, payload, p) -> None:
+    """--payload within what the vehicle can carry: with nominal inputs the chassis must have a
+    static equilibrium at the shortest ladder length at every angle (else it tips over and no
+    critical length exists). The vehicle file gives no payload limit; this is the physical one."""
+    length_min = float(vehicle.ladder["length_min"])
+    poses = np.array(
+        [[math.radians(th), math.radians(alpha_deg), length_min, payload, 0.0] for th in thetas]
+    )
+    try:
+        sim.simulate_static(vehicle, poses, p=p)
+    except (RuntimeError, ValueError):
+        pass
+    else:
+        return
+    for th, pose in zip(thetas, poses, strict=True):  # name the first angle that fails
+        try:
+            sim.simulate_static(vehicle, pose[None, :], p=p)
+        except (RuntimeError, ValueError):
+            raise InputError(
+                f"--payload {payload:g} kg: more than vehicle {vehicle.name} ({vehicle_path}) "
+                f"carries: no static equilibrium (it tips over) at theta {th:g} deg, alpha "
+                f"{alpha_deg:g} deg, even at the shortest ladder length {length_min:g} m"
+            ) from None
+
+
 def _run_montecarlo(ctx: Context) -> dict:
     from .montecarlo import plot_outreach, run_montecarlo
 
@@ -295,10 +320,9 @@ def _run_montecarlo(ctx: Context) -> dict:
     sim = import_sim()
     vehicle = load_vehicle(sim, vehicle_path)
     overrides = load_params_file(args.params) if args.params else {}
-    params_obj = (
-        json.loads(Path(args.params).read_text(encoding="utf-8-sig")) if args.params else None
-    )
+    params_obj = read_json(args.params) if args.params else None
     p = params_vector(vehicle, overrides)
+    _check_payload_holds(sim, vehicle, vehicle_path, thetas, args.alpha_deg, args.payload, p)
     spread = _spread_for(args, vehicle, params_obj)
     lengths = parse_length_list(args.lengths) if args.lengths else None
     block = 1024
@@ -310,7 +334,8 @@ def _run_montecarlo(ctx: Context) -> dict:
             from distributed import Client
         except ImportError:
             raise InputError(
-                "--scheduler needs dask.distributed: pip install 'ladder_fast[dask]'"
+                f"--scheduler {args.scheduler}: needs dask[distributed], which is not installed: "
+                "pip install 'dask[distributed]' (or 'ladder_fast[dask]')"
             ) from None
         try:
             client = Client(args.scheduler, timeout=f"{max(args.scheduler_timeout, 0.1)}s")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .io_safe import save_figure
 from .ladder_mode import (
     LadderRun,
     command_changes,
@@ -401,7 +402,7 @@ def plot_impulse(
     np.atleast_1d(axes)[-1].set_xlabel("t (s)")
     fig.suptitle(f"{rec.name}: impulse test, measured vs simulated")
     path = outdir / f"{rec.name}_impulse.png"
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     written.append(path)
 
     ch = channels[0]
@@ -432,6 +433,6 @@ def plot_impulse(
         ax.legend(loc="best", fontsize="x-small")
     fig.suptitle(f"{rec.name}: residual measured - simulated of {ch}")
     path = outdir / f"{rec.name}_impulse_residual.png"
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     written.append(path)
     return written

@@ -12,6 +12,7 @@ import numpy as np
 from ladder_fast.errors import InputError
 
 from . import _core, sim
+from .io_safe import save_figure
 from .recording import OUTRIGGER_CHANNELS, Recording
 from .sensors import noise_level
 
@@ -542,5 +543,5 @@ def plot_liftoff(
         ax.set_visible(False)
     axes[0].legend(fontsize="x-small", loc="upper right")
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path

@@ -52,6 +52,7 @@ from scipy.special import ndtr
 from ladder_fast.errors import InputError
 
 from . import _core, liftoff, sim
+from .io_safe import read_json, save_figure
 
 __all__ = [
     "DEFAULT_SPREAD",
@@ -347,17 +348,7 @@ def parse_spread(obj: Any, source: str, base: Spread = DEFAULT_SPREAD) -> tuple[
 
 def load_spread_file(path: str | os.PathLike) -> Any:
     """The JSON object of --spread SPEC.json; errors name the file."""
-    p = Path(path)
-    if not p.is_file():
-        raise SpreadError(f"--spread {p}: no such file" if not p.exists() else f"{p}: not a file")
-    try:
-        return json.loads(p.read_text(encoding="utf-8-sig"))
-    except UnicodeDecodeError:
-        raise SpreadError(f"{p}: not UTF-8 text") from None
-    except json.JSONDecodeError as exc:
-        raise SpreadError(
-            f"{p}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
-        ) from None
+    return read_json(path, "--spread", error=SpreadError)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -656,10 +647,15 @@ class MonteCarloResult:
             lines.append(
                 f"{r['theta_deg']:7.1f} {f(qs['0.05']):>10} {f(qs['0.5'])} {f(qs['0.95'])} "
                 f"{f(r['L_crit_nominal'])} "
-                + " ".join(f"{r['p_liftoff'][k]:11.4f}" for k in lengths)
+                + " ".join(_prob(r["p_liftoff"][k]) for k in lengths)
                 + f"  {share or 'none'}"
             )
         return "\n".join(lines)
+
+
+def _prob(v: float | None) -> str:
+    """A probability column; None (every sample failed) shows as n/a."""
+    return f"{'n/a':>11}" if v is None else f"{v:11.4f}"
 
 
 ProgressCallback = Callable[[int, int], None]
@@ -900,5 +896,5 @@ def plot_outreach(result: MonteCarloResult, path: str | Path) -> Path:
     )
     ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize="small")
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path

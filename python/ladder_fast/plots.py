@@ -8,6 +8,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .io_safe import save_figure
 from .recording import INCL_CHANNELS, OUTRIGGER_CHANNELS, SENSOR_CHANNELS, TYRE_CHANNELS
 
 __all__ = ["CHANNEL_GROUPS", "plot_channels"]
@@ -64,6 +65,6 @@ def plot_channels(
         axes[0].legend(loc="best", fontsize="small")
         fig.suptitle(f"{title or name}: {group_title}")
         path = outdir / f"{name}_{suffix}.png"
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
         written.append(path)
     return written

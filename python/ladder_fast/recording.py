@@ -18,12 +18,16 @@ from typing import Any
 import numpy as np
 
 from ladder_fast.errors import RecordingError
+from ladder_fast.io_safe import atomic_write, clip, read_json
 
 __all__ = [
     "COLUMNS",
     "FORMAT",
     "G",
     "INCL_CHANNELS",
+    "MAX_CSV_BYTES",
+    "MAX_DURATION_S",
+    "MAX_ROWS",
     "POSE_COLUMNS",
     "SCALE_CHANNELS",
     "SENSOR_CHANNELS",
@@ -70,6 +74,18 @@ DEFAULT_UNITS = {
 #: A recording needs at least this many data rows (one row has no history to replay).
 MIN_ROWS = 2
 
+# Size limits, checked before anything is parsed, so that a small .csv.gz that inflates to
+# gigabytes (or a file of billions of rows) is refused in seconds instead of exhausting memory.
+# A real recording is far below them: the bundled 6-minute sweep is 3601 rows, 0.5 MB.
+#: Most bytes of CSV text (after gzip decompression) a recording may have: 512 MiB.
+MAX_CSV_BYTES = 512 * 2**20
+#: Most data rows a recording may have (a day at about 100 Hz).
+MAX_ROWS = 10_000_000
+#: Longest time span t[-1] - t[0] of a recording (s): one day.
+MAX_DURATION_S = 86_400.0
+# Longest echo of a file's cell or value in a message (characters).
+_ECHO = 40
+
 # Plausibility limits that catch degrees where radians are required. A sweep runs theta over
 # [0, 2 pi] (and a lift-off test may log -120 deg as -2.09 rad); elevation stays within
 # +-90 deg; chassis angles are milliradians, so 0.2 rad (11 deg) is far beyond any real reading;
@@ -78,6 +94,22 @@ THETA_LIMIT = 2.0 * math.pi + 0.1
 ALPHA_LIMIT = 0.5 * math.pi
 INCL_LIMIT = 0.2
 ALPHA_RATE_LIMIT = 1.0
+
+# Upper limits of the sensor settings (sidecar `sensors`, vehicle `[sensors]`), far beyond any
+# real sensor; they keep the noise arithmetic (resolution^2 / 12) finite.
+_SENSOR_LIMITS = {
+    "period": 3600.0,  # s
+    "resolution_kg": 1.0e4,  # kg
+    "plate_weight": 1.0e5,  # N
+    "resolution": INCL_LIMIT,  # rad
+    "scale_period": 3600.0,
+    "scale_resolution_kg": 1.0e4,
+    "incl_period": 3600.0,
+    "incl_resolution": INCL_LIMIT,
+    "scale_noise": 1.0e5,  # N
+    "incl_noise": INCL_LIMIT,  # rad
+    "strain_noise": 1.0e6,  # um/m
+}
 
 # Number formats of the shared recordings, per column.
 _FORMATS = (
@@ -136,7 +168,9 @@ class SensorSettings:
                 raise RecordingError(f"{where}: key 'sensors.{group}' is missing or not an object")
             if key not in block:
                 raise RecordingError(f"{where}: key '{dotted}' is missing")
-            values[attr] = _positive(block[key], f"{where}: key '{dotted}'", allow_zero)
+            values[attr] = _positive(
+                block[key], f"{where}: key '{dotted}'", allow_zero, _SENSOR_LIMITS[key]
+            )
         return cls(**values)
 
     @classmethod
@@ -185,13 +219,23 @@ class SensorSettings:
         return out
 
 
-def _positive(value: Any, what: str, allow_zero: bool = False) -> float:
+def _echo(value: Any) -> str:
+    """repr of a value from a file, cut to a readable length."""
+    return clip(repr(value), _ECHO)
+
+
+def _positive(value: Any, what: str, allow_zero: bool = False, upper: float = math.inf) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise RecordingError(f"{what} must be a number, got {value!r}")
-    v = float(value)
+        raise RecordingError(f"{what} must be a number, got {_echo(value)}")
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
-        raise RecordingError(f"{what} must be finite and {bound}, got {value!r}")
+        raise RecordingError(f"{what} must be finite and {bound}, got {_echo(value)}")
+    if v > upper:
+        raise RecordingError(f"{what} = {v:g} is beyond the plausible limit {upper:g}")
     return v
 
 
@@ -202,7 +246,9 @@ def _getter(table: Any, where: str):
     def get(key: str, allow_zero: bool = False) -> float:
         if key not in table:
             raise RecordingError(f"{where}: key 'sensors.{key}' is missing")
-        return _positive(table[key], f"{where}: key 'sensors.{key}'", allow_zero)
+        return _positive(
+            table[key], f"{where}: key 'sensors.{key}'", allow_zero, _SENSOR_LIMITS[key]
+        )
 
     return get
 
@@ -210,7 +256,9 @@ def _getter(table: Any, where: str):
 def _optional(table: dict, key: str, where: str) -> float | None:
     if key not in table:
         return None
-    return _positive(table[key], f"{where}: key 'sensors.{key}'", allow_zero=True)
+    return _positive(
+        table[key], f"{where}: key 'sensors.{key}'", allow_zero=True, upper=_SENSOR_LIMITS[key]
+    )
 
 
 @dataclass(eq=False)
@@ -424,38 +472,36 @@ def read_recording(path: str | os.PathLike) -> Recording:
     )
 
 
-def _read_bytes(p: Path) -> bytes:
+def _read_bytes(p: Path, limit: int = MAX_CSV_BYTES) -> bytes:
     try:
+        size = p.stat().st_size
+        if size > limit:
+            raise RecordingError(
+                f"{p}: {size} bytes, more than the {limit} bytes (MAX_CSV_BYTES) a recording "
+                "may have"
+            )
         return p.read_bytes()
     except OSError as exc:
         raise RecordingError(f"{p}: cannot read ({exc.strerror or exc})") from None
 
 
 def _read_sidecar(p: Path) -> dict:
-    raw = _read_bytes(p)
-    if not raw.strip():
-        raise RecordingError(f"{p}: file is empty (expected the JSON sidecar)")
-    try:
-        sidecar = json.loads(raw.decode("utf-8-sig"))
-    except UnicodeDecodeError as exc:
-        raise RecordingError(f"{p}: not UTF-8 text (byte {exc.start})") from None
-    except json.JSONDecodeError as exc:
-        raise RecordingError(
-            f"{p}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
-        ) from None
+    sidecar = read_json(p, error=RecordingError)
     if not isinstance(sidecar, dict):
         raise RecordingError(f"{p}: the sidecar must be a JSON object")
     for key in ("format", "name", "vehicle", "test", "columns", "sensors"):
         if key not in sidecar:
             raise RecordingError(f"{p}: key '{key}' is missing")
     if sidecar["format"] != FORMAT:
-        raise RecordingError(f"{p}: key 'format' is {sidecar['format']!r}, expected {FORMAT!r}")
+        raise RecordingError(
+            f"{p}: key 'format' is {_echo(sidecar['format'])}, expected {FORMAT!r}"
+        )
     for key in ("name", "vehicle"):
         if not isinstance(sidecar[key], str) or not sidecar[key].strip():
             raise RecordingError(f"{p}: key '{key}' must be a non-empty string")
     if sidecar["test"] not in TEST_KINDS:
         raise RecordingError(
-            f"{p}: key 'test' is {sidecar['test']!r}, expected one of {', '.join(TEST_KINDS)}"
+            f"{p}: key 'test' is {_echo(sidecar['test'])}, expected one of {', '.join(TEST_KINDS)}"
         )
     cols = sidecar["columns"]
     if not isinstance(cols, list) or not all(isinstance(c, str) for c in cols):
@@ -472,12 +518,7 @@ def _read_csv_bytes(p: Path) -> bytes:
     if not raw:
         raise RecordingError(f"{p}: file is empty (expected a header row and data rows)")
     if raw[:2] == b"\x1f\x8b":
-        try:
-            raw = gzip.decompress(raw)
-        except EOFError:
-            raise RecordingError(f"{p}: truncated gzip file (the stream ends early)") from None
-        except (OSError, zlib.error) as exc:
-            raise RecordingError(f"{p}: corrupt gzip file ({exc})") from None
+        raw = _gunzip_bounded(raw, p, MAX_CSV_BYTES)
     elif p.name.endswith(".gz"):
         raise RecordingError(f"{p}: not a gzip file (name ends .gz but the content is not gzip)")
     if not raw.strip():
@@ -486,7 +527,42 @@ def _read_csv_bytes(p: Path) -> bytes:
         raw = raw[3:]
     if b"\r" in raw:
         raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    rows = raw.count(b"\n") - (1 if raw.endswith(b"\n") else 0)  # lines below the header
+    if rows > MAX_ROWS:
+        raise RecordingError(
+            f"{p}: {rows} data rows, more than the {MAX_ROWS} (MAX_ROWS) a recording may have"
+        )
     return raw
+
+
+def _gunzip_bounded(raw: bytes, p: Path, limit: int) -> bytes:
+    """gzip.decompress that stops as soon as the output exceeds `limit` bytes (a small file can
+    inflate to gigabytes); every member of a multi-member file is read."""
+    out: list[bytes] = []
+    total = 0
+    data = raw
+    try:
+        while data:
+            d = zlib.decompressobj(wbits=16 + zlib.MAX_WBITS)
+            buf = data
+            while not d.eof:
+                chunk = d.decompress(buf, limit - total + 1)
+                total += len(chunk)
+                if total > limit:
+                    raise RecordingError(
+                        f"{p}: inflates to more than {limit} bytes (MAX_CSV_BYTES), the most a "
+                        "recording may have; refused before parsing"
+                    )
+                out.append(chunk)
+                buf = d.unconsumed_tail
+                if not chunk and not buf and not d.eof:
+                    raise RecordingError(f"{p}: truncated gzip file (the stream ends early)")
+            data = d.unused_data.lstrip(b"\x00")  # gzip allows zero padding between members
+            if data and data[:2] != b"\x1f\x8b":
+                raise RecordingError(f"{p}: corrupt gzip file (data after the end of the stream)")
+    except zlib.error as exc:
+        raise RecordingError(f"{p}: corrupt gzip file ({exc})") from None
+    return b"".join(out)
 
 
 def _decode(raw: bytes, p: Path, first_line: int) -> str:
@@ -517,12 +593,12 @@ def _check_header(header: list[str], where: Path) -> None:
     seen: set[str] = set()
     for i, name in enumerate(header):
         if name in seen:
-            raise RecordingError(f"{where}: header, col {i + 1}: duplicate column '{name}'")
+            raise RecordingError(f"{where}: header, col {i + 1}: duplicate column {_echo(name)}")
         seen.add(name)
     for i, name in enumerate(header):
         if name not in _COL_INDEX:
             raise RecordingError(
-                f"{where}: header, col {i + 1}: unknown column '{name}' "
+                f"{where}: header, col {i + 1}: unknown column {_echo(name)} "
                 f"(expected {','.join(COLUMNS)})"
             )
     for name in expected:
@@ -531,7 +607,7 @@ def _check_header(header: list[str], where: Path) -> None:
     for i, (got, want) in enumerate(zip(header, expected, strict=True)):
         if got != want:
             raise RecordingError(
-                f"{where}: header, col {i + 1}: columns out of order: '{got}' where '{want}' "
+                f"{where}: header, col {i + 1}: columns out of order: {_echo(got)} where '{want}' "
                 f"belongs (expected {','.join(COLUMNS)})"
             )
 
@@ -547,7 +623,7 @@ def _parse_csv(raw: bytes, where: Path, sidecar_columns: list[str], json_path: P
             if got != want:
                 raise RecordingError(
                     f"{json_path}: key 'columns' disagrees with the header of {where.name}: "
-                    f"col {i + 1} is {want!r} in the sidecar but {got!r} in the CSV"
+                    f"col {i + 1} is {_echo(want)} in the sidecar but {_echo(got)} in the CSV"
                 )
     body = body.rstrip(b"\n")
     n = 0 if body == b"" else body.count(b"\n") + 1
@@ -604,15 +680,15 @@ def _slow_parse(body: str, where: Path) -> np.ndarray:
             elif _NUMBER.fullmatch(s):
                 v = float(s)
                 if not math.isfinite(v):
-                    raise RecordingError(f"{_loc(where, r, c)}: {s!r} is out of range")
+                    raise RecordingError(f"{_loc(where, r, c)}: {_echo(s)} is out of range")
                 values.append(v)
             elif s.lower().lstrip("+-") in _NAN_INF:
                 raise RecordingError(
-                    f"{_loc(where, r, c)}: {s!r} is not allowed "
+                    f"{_loc(where, r, c)}: {_echo(s)} is not allowed "
                     "(leave the cell empty where a sensor has no sample)"
                 )
             else:
-                raise RecordingError(f"{_loc(where, r, c)}: not a number: {s!r}")
+                raise RecordingError(f"{_loc(where, r, c)}: not a number: {_echo(s)}")
         rows.append(values)
     return np.array(rows, dtype=np.float64)
 
@@ -651,6 +727,14 @@ def _check_values(data: np.ndarray, where: Path | str) -> None:
         raise RecordingError(
             f"{_loc(where, r, 0)}: t = {_num(t[r])} s is not greater than the previous row's "
             f"t = {_num(t[r - 1])} s (t must strictly increase)"
+        )
+    late = np.flatnonzero(t - t[0] > MAX_DURATION_S)
+    if late.size:
+        r = int(late[0])
+        raise RecordingError(
+            f"{_loc(where, r, 0)}: t = {_num(t[r])} s is more than {MAX_DURATION_S:g} s "
+            f"(MAX_DURATION_S) after the first row's t = {_num(t[0])} s: a recording spans at "
+            "most a day"
         )
     checks = (
         (1, THETA_LIMIT, "theta"),
@@ -753,18 +837,6 @@ def write_recording(rec: Recording, path: str | os.PathLike) -> tuple[Path, Path
     if p.name.endswith(".gz"):
         text = gzip.compress(text, compresslevel=6, mtime=0)
     sidecar = _make_sidecar(stem.name, rec.vehicle, rec.test, rec.sensors, base=rec.sidecar)
-    _atomic_write(p, text)
-    _atomic_write(json_path, (json.dumps(sidecar, indent=2) + "\n").encode("utf-8"))
+    atomic_write(p, text, error=RecordingError)
+    atomic_write(json_path, json.dumps(sidecar, indent=2) + "\n", error=RecordingError)
     return p, json_path
-
-
-def _atomic_write(p: Path, content: bytes) -> None:
-    """Write through a temporary file beside `p`, so a failed write leaves no half file."""
-    tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(content)
-        os.replace(tmp, p)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise RecordingError(f"{p}: cannot write ({exc.strerror or exc})") from None

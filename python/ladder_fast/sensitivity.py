@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import sim
+from .io_safe import save_figure
 from .recording import SENSOR_CHANNELS, Recording
 
 __all__ = [
@@ -242,5 +243,5 @@ def plot_eigenvalues(result: SensitivityResult, path: str | Path, title: str = "
         "parameter = largest eigenvector entry, weight in brackets)",
         fontsize="medium",
     )
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path

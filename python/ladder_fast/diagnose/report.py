@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io_safe import save_figure
 from .data import CHANNELS, N_CH
 
 __all__ = ["plain", "plot_diagnosis", "text_report"]
@@ -184,7 +185,7 @@ def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
             f"{data.name}: measured vs nominal vs extended model ({labels}); verdict {d.verdict}"
         )
         path = outdir / f"{data.name}_diagnose_fit.png"
-        fig.savefig(path, dpi=90)
+        save_figure(fig, path, dpi=90)
         written.append(path)
         # 2. residual before / after in noise units
         fig = Figure(figsize=(16, 3.0 * nrow))
@@ -213,6 +214,6 @@ def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
         axes[0].legend(fontsize="x-small", loc="best")
         fig.suptitle(f"{data.name}: residual in noise units (sensor model), before and after")
         path = outdir / f"{data.name}_diagnose_residual.png"
-        fig.savefig(path, dpi=90)
+        save_figure(fig, path, dpi=90)
         written.append(path)
     return written
