@@ -13,6 +13,7 @@ from pathlib import Path
 import ladder_fast.cli as cli
 import numpy as np
 import pytest
+from ladder_fast.io_safe import MAX_MESSAGE
 from ladder_fast.recording import SENSOR_CHANNELS, read_recording, write_recording
 from ladder_fast.sensors import noise_by_channel, synthesize_recording
 from ladder_fast.vehicles import bundled_recording, bundled_vehicle
@@ -51,15 +52,36 @@ class Inputs:
     def params(self, obj) -> str:
         return self.file("params.json", obj if isinstance(obj, str) else json.dumps(obj))
 
-    def recording(self, name: str = "rec", vehicle: str = "alpha", edit=None) -> str:
+    def recording(
+        self,
+        name: str = "rec",
+        vehicle: str = "alpha",
+        edit=None,
+        sidecar_edit=None,
+        sidecar_text: str | None = None,
+        give: str = "json",
+    ) -> str:
+        """A 29-row piece of the bundled sweep as NAME.csv + NAME.json; returns the path of the
+        file named by `give` ("json" or "csv")."""
         src = bundled_recording("alpha_sweep_clean")
         lines = gzip.decompress(src.read_bytes()).decode().splitlines()[:30]
         if edit:
             edit(lines)
         sidecar = json.loads(src.with_name("alpha_sweep_clean.json").read_text())
         sidecar["vehicle"] = vehicle
-        (self.folder / f"{name}.csv").write_text("\n".join(lines) + "\n")
-        return self.file(f"{name}.json", json.dumps(sidecar))
+        text = json.dumps(sidecar)
+        if sidecar_edit:
+            text = sidecar_edit(sidecar, text)
+        if sidecar_text is not None:
+            text = sidecar_text
+        csv = self.file(f"{name}.csv", "\n".join(lines) + "\n")
+        sidecar_path = self.file(f"{name}.json", text)
+        return csv if give == "csv" else sidecar_path
+
+    def link(self, name: str, target: str, hard: bool = False) -> str:
+        p = self.folder / name
+        (os.link if hard else os.symlink)(target, p)
+        return str(p)
 
 
 def _t_backwards(lines: list[str]) -> None:
@@ -68,7 +90,30 @@ def _t_backwards(lines: list[str]) -> None:
     lines[12] = ",".join(cells)
 
 
+def _last_t_huge(lines: list[str]) -> None:
+    cells = lines[-1].split(",")
+    cells[0] = "1e300"
+    lines[-1] = ",".join(cells)
+
+
+def _set_sensor(group: str, key: str, raw: str):
+    """A sidecar edit writing `raw` (JSON text, e.g. 400 digits) as sensors.GROUP.KEY."""
+
+    def edit(sidecar: dict, text: str) -> str:
+        sidecar["sensors"][group][key] = "@@"
+        return json.dumps(sidecar).replace('"@@"', raw)
+
+    return edit
+
+
+def _long_header_cell(lines: list[str]) -> None:
+    lines[0] = "x" * 100_000 + lines[0][1:]
+
+
 REC = "alpha_sweep_clean"  # a bundled recording, given by name
+POSE = ["simulate", "--vehicle", "alpha", "--pose", "0,45,20,0", "--dynamic"]
+MC = ["montecarlo", "--vehicle", "alpha", "--samples", "10", "--theta-deg", "120"]
+BIG = "1" + "0" * 400  # 10**400 as JSON or option text
 Case = tuple[str, Callable[[Inputs], list[str]], list[str]]
 BAD_INPUT: list[Case] = [
     ("missing_csv", lambda w: ["simulate", "missing.csv"], ["missing.csv", "no such"]),
@@ -187,6 +232,101 @@ BAD_INPUT: list[Case] = [
         lambda w: ["simulate", REC, "--plots", w.file("figs", "x")],
         ["--plots", "not a folder"],
     ),
+    # issue 10: bad input that used to be exit 1 "internal error", a MemoryError or a Rust abort
+    (
+        "sidecar_nested_100000_deep",
+        lambda w: ["simulate", w.recording(sidecar_text="[" * 100_000 + "]" * 100_000)],
+        ["rec.json", "nested too deeply"],
+    ),
+    (
+        "sidecar_resolution_1e300",
+        lambda w: [
+            "simulate",
+            w.recording(sidecar_edit=_set_sensor("scales", "resolution_kg", "1e300")),
+        ],
+        ["rec.json", "key 'sensors.scales.resolution_kg'"],
+    ),
+    (
+        "sidecar_integer_10_400",
+        lambda w: [
+            "simulate",
+            w.recording(sidecar_edit=_set_sensor("inclinometers", "period", BIG)),
+        ],
+        ["rec.json", "key 'sensors.inclinometers.period'"],
+    ),
+    (
+        "params_integer_10_400",
+        lambda w: ["simulate", REC, "--params", w.params('{"p": {"kL": ' + BIG + "}}")],
+        ["params.json", "key 'p.kL'", "finite"],
+    ),
+    ("seed_negative", lambda w: ["simulate", REC, "--seed", "-1"], ["--seed", "-1", "2**64-1"]),
+    (
+        "seed_beyond_64_bits",
+        lambda w: ["simulate", REC, "--seed", str(2**64)],
+        ["--seed", "2**64-1"],
+    ),
+    ("seed_montecarlo_negative", lambda w: [*MC, "--seed", "-1"], ["--seed", "-1"]),
+    ("montecarlo_payload_1e7", lambda w: [*MC, "--payload", "1e7"], ["--payload 1e+07 kg", "tips"]),
+    ("montecarlo_samples_10_400", lambda w: [*MC[:4], BIG, *MC[5:]], ["--samples", "too large"]),
+    ("workers_10_400", lambda w: ["simulate", REC, "--workers", BIG], ["--workers", "too large"]),
+    ("workers_million", lambda w: ["simulate", REC, "--workers", "1000000"], ["--workers", "1024"]),
+    ("duration_1e9", lambda w: [*POSE, "--duration", "1e9"], ["--duration 1e+09", "3600"]),
+    ("duration_1e5", lambda w: [*POSE, "--duration", "1e5"], ["--duration 100000", "3600"]),
+    ("duration_inf", lambda w: [*POSE, "--duration", "1e400"], ["--duration inf", "finite"]),
+    ("dt_1e-12", lambda w: [*POSE, "--dt", "1e-12"], ["--dt 1e-12", "1000000"]),
+    (
+        "recording_last_t_1e300",
+        lambda w: ["simulate", w.recording(edit=_last_t_huge), "--dynamic"],
+        ["rec.csv", "data row 29", "column 't'", "86400"],
+    ),
+    (
+        "header_cell_of_100000_characters",
+        lambda w: ["simulate", w.recording(edit=_long_header_cell)],
+        ["rec.csv", "header, col 1", "unknown column"],
+    ),
+    # an output never replaces an input of the same command (nothing is run, nothing written)
+    (
+        "out_is_the_input_csv",
+        lambda w: ["simulate", w.recording(give="csv"), "--out", "rec.csv"],
+        ["--out rec.csv", "would replace the input", "rec.csv"],
+    ),
+    (
+        "out_is_the_csv_of_a_json_input",
+        lambda w: ["simulate", w.recording(), "--out", "./rec.csv"],
+        ["--out rec.csv", "would replace the input", "rec.csv"],
+    ),
+    (
+        "json_is_the_sidecar_of_a_csv_input",
+        lambda w: ["simulate", w.recording(give="csv"), "--json", "rec.json"],
+        ["--json rec.json", "would replace the input", "rec.json"],
+    ),
+    (
+        "json_is_the_params_file",
+        lambda w: [
+            "simulate",
+            REC,
+            "--params",
+            w.params({"p": {"kL": 2e7}}),
+            "--json",
+            "params.json",
+        ],
+        ["--json params.json", "would replace the input", "params.json"],
+    ),
+    (
+        "out_is_a_symlink_to_the_input",
+        lambda w: ["simulate", w.recording(), "--out", w.link("l.csv", "rec.csv")],
+        ["--out", "l.csv", "would replace the input", "rec.csv"],
+    ),
+    (
+        "json_is_a_hard_link_to_the_sidecar",
+        lambda w: [
+            "simulate",
+            w.recording(give="csv"),
+            "--json",
+            w.link("h.json", w.folder / "rec.json", hard=True),
+        ],
+        ["--json", "h.json", "would replace the input", "rec.json"],
+    ),
 ]
 
 
@@ -200,6 +340,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, build, expected):
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr
     assert len(err.splitlines()) == 1, err
+    assert len(err) <= MAX_MESSAGE, len(err)  # cut to a readable length
     assert err.startswith("ladder-fast")
     for part in expected:
         assert part in err, f"{part!r} not in {err!r}"
@@ -364,8 +505,8 @@ def test_replay_clean_sweep_with_true_stiffness_is_within_noise(tmp_path, shared
     params = Inputs(tmp_path).params({"p": truth})
     rec = shared_dir / "recordings" / "alpha_sweep_clean.json"
     proc = run_cli(
-        "simulate", str(rec), mode, "--params", params, "--json", "r.json", "--out", "o.csv", "--quiet",
-        cwd=tmp_path,
+        "simulate", str(rec), mode, "--params", params, "--json", "r.json", "--out", "o.csv",
+        "--quiet", cwd=tmp_path,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "r.json").read_text())
@@ -413,3 +554,15 @@ def test_progress_bar_only_on_a_terminal_and_not_quiet(tmp_path, quiet):
     os.close(master)
     shown = "demo:" in out.decode(errors="replace")
     assert shown == (not quiet), out
+
+
+def test_scheduler_without_dask_is_bad_input(monkeypatch, capsys):
+    """Without dask installed, --scheduler is exit 2 naming what to install."""
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    code = cli.main(
+        ["montecarlo", "--vehicle", "alpha", "--samples", "10", "--theta-deg", "120",
+         "--scheduler", "tcp://127.0.0.1:9"]
+    )  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "--scheduler tcp://127.0.0.1:9" in err and "pip install 'dask[distributed]'" in err

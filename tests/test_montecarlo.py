@@ -234,7 +234,8 @@ def test_cli_montecarlo_json_and_polar_plot(tmp_path, capsys):
         (["--samples", "0"], "--samples 0"),
         (
             ["--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "1"],
-            "--scheduler tcp://127.0.0.1:9: cannot connect",
+            # "cannot connect" with dask, "needs dask[distributed]" without (both exit 2)
+            "--scheduler tcp://127.0.0.1:9: ",
         ),
     ],
 )

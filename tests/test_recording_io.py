@@ -226,6 +226,49 @@ CASES: list[tuple[str, Callable[[Files], None], list[str]]] = [
         lambda f: cell(f, 5, "alpha_rate_cmd", "3.000000"),
         ["data row 5", "'alpha_rate_cmd'", "degrees"],
     ),
+    (
+        "t_last_1e300",
+        lambda f: cell(f, N_ROWS, "t", "1e300"),
+        [f"data row {N_ROWS}", "column 't'", "MAX_DURATION_S"],
+    ),
+    (
+        "t_span_beyond_a_day",
+        lambda f: cell(f, N_ROWS, "t", "86400.5"),
+        [f"data row {N_ROWS}", "column 't'", "86400"],
+    ),
+    (
+        "sidecar_resolution_1e300",
+        _set("sensors.scales.resolution_kg", 1e300),
+        ["{json}", "key 'sensors.scales.resolution_kg'", "limit"],
+    ),
+    (
+        "sidecar_incl_resolution_huge",
+        _set("sensors.inclinometers.resolution", 3.0),
+        ["{json}", "key 'sensors.inclinometers.resolution'", "limit"],
+    ),
+    (
+        "sidecar_integer_10_400",
+        lambda f: setattr(
+            f,
+            "json_text",
+            json.dumps(f.sidecar).replace('"period": 1.2', '"period": 1' + "0" * 400),
+        ),
+        ["{json}", "key 'sensors.scales.period'", "finite"],
+    ),
+    (
+        "sidecar_integer_5000_digits",
+        lambda f: setattr(
+            f,
+            "json_text",
+            json.dumps(f.sidecar).replace('"period": 1.2', '"period": 1' + "0" * 5000),
+        ),
+        ["{json}", "key 'sensors.scales.period'", "finite"],
+    ),
+    (
+        "sidecar_nested_100000_deep",
+        lambda f: setattr(f, "json_text", "[" * 100_000 + "]" * 100_000),
+        ["{json}", "nested too deeply"],
+    ),
     ("L_zero", lambda f: cell(f, 4, "L", "0.0000"), ["data row 4", "column 'L'", "> 0"]),
     ("payload_negative", lambda f: cell(f, 4, "payload", "-10.0"), ["data row 4", "'payload'"]),
     # sidecar
@@ -546,3 +589,89 @@ def test_bundled_files_equal_the_shared_ones(shared_dir):
     for name in list_bundled():
         path = bundled_recording(name)
         assert path.read_bytes() == (shared_dir / "recordings" / path.name).read_bytes()
+
+
+# ---------------------------------------------------------------------------------------------
+# Limits before parsing: inflated size, rows; echoed cells cut to a readable length
+
+
+def _write_pair(folder: Path, source, body: bytes, gz: bool = True) -> Path:
+    lines, sidecar = source
+    csv_path = folder / ("big.csv.gz" if gz else "big.csv")
+    csv_path.write_bytes(gzip.compress(body, compresslevel=9) if gz else body)
+    (folder / "big.json").write_text(json.dumps(sidecar))
+    return csv_path
+
+
+def test_gzip_that_inflates_beyond_the_cap_is_refused_before_parsing(source, tmp_path, monkeypatch):
+    import ladder_fast.recording as recording
+
+    lines, _ = source
+    body = ("\n".join(lines[:1] + lines[1:2] * 200_000) + "\n").encode()  # about 30 MB
+    assert len(body) > 20 * 2**20
+    monkeypatch.setattr(recording, "MAX_CSV_BYTES", 4 * 2**20)
+    path = _write_pair(tmp_path, source, body)
+    assert path.stat().st_size < 2**20  # a small file that inflates 30 times over the cap
+    started = time.perf_counter()
+    with pytest.raises(RecordingError) as info:
+        read_recording(path)
+    assert time.perf_counter() - started < 2.0  # stopped at the cap, not after inflating it all
+    message = str(info.value)
+    assert "big.csv.gz" in message and str(4 * 2**20) in message and "MAX_CSV_BYTES" in message
+
+
+def test_plain_csv_beyond_the_cap_and_too_many_rows(source, tmp_path, monkeypatch):
+    import ladder_fast.recording as recording
+
+    lines, _ = source
+    body = ("\n".join(lines) + "\n").encode()
+    monkeypatch.setattr(recording, "MAX_CSV_BYTES", 1000)
+    with pytest.raises(RecordingError, match=r"big\.csv: \d+ bytes, more than the 1000 bytes"):
+        read_recording(_write_pair(tmp_path, source, body, gz=False))
+    monkeypatch.setattr(recording, "MAX_CSV_BYTES", 2**20)
+    monkeypatch.setattr(recording, "MAX_ROWS", N_ROWS - 1)
+    with pytest.raises(RecordingError, match=rf"{N_ROWS} data rows, more than the {N_ROWS - 1}"):
+        read_recording(_write_pair(tmp_path, source, body))
+    monkeypatch.setattr(recording, "MAX_ROWS", N_ROWS)
+    assert len(read_recording(_write_pair(tmp_path, source, body))) == N_ROWS
+
+
+def test_bounded_gunzip_reads_like_gzip(source, tmp_path):
+    """Several gzip members (as `cat a.gz b.gz` makes) read as one file; a cut stream and
+    trailing garbage are named."""
+    lines, sidecar = source
+    half = len(lines) // 2
+    first = ("\n".join(lines[:half]) + "\n").encode()
+    second = ("\n".join(lines[half:]) + "\n").encode()
+    path = _write_pair(tmp_path, source, b"")
+    path.write_bytes(gzip.compress(first) + gzip.compress(second))
+    assert len(read_recording(path)) == N_ROWS
+    whole = gzip.compress(first + second)
+    path.write_bytes(whole[:-12])
+    with pytest.raises(RecordingError, match="truncated gzip"):
+        read_recording(path)
+    path.write_bytes(whole + b"garbage")
+    with pytest.raises(RecordingError, match="corrupt gzip"):
+        read_recording(path)
+
+
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda f: header(f, ["x" * 100_000, *COLUMNS[1:]]),
+        lambda f: cell(f, 7, "FO_RR", "y" * 100_000),
+        lambda f: cell(f, 7, "FO_RR", "nan" + "0" * 100_000),
+        _set("format", "z" * 100_000),
+        _set("sensors.scales.period", ["w"] * 100_000),
+    ],
+    ids=["header_cell", "data_cell", "nan_cell", "sidecar_format", "sidecar_value"],
+)
+def test_echoed_cells_are_cut(source, tmp_path, mutate):
+    lines, sidecar = source
+    f = Files(lines=list(lines), sidecar=copy.deepcopy(sidecar), gz=False)
+    mutate(f)
+    with pytest.raises(RecordingError) as info:
+        read_recording(f.materialise(tmp_path))
+    message = str(info.value)
+    assert len(message) < 250 + len(str(tmp_path)), message  # the path, the place and 40 chars
+    assert "..." in message

@@ -184,12 +184,13 @@ def read_json(
     path: str | os.PathLike,
     label: str = "",
     error: type[Exception] = InputError,
-    max_bytes: int = MAX_JSON_BYTES,
+    max_bytes: int | None = None,
 ) -> Any:
     """Parse a JSON file; every problem (missing, too big, not UTF-8, invalid, nested too deep)
     raises `error` with one line naming the file. Integers beyond float range come back as inf."""
     p = Path(path)
     what = f"{label} {p}" if label else str(p)
+    max_bytes = MAX_JSON_BYTES if max_bytes is None else max_bytes
     if not p.exists():
         raise error(f"{what}: no such file")
     if not p.is_file():

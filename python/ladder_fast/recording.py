@@ -472,7 +472,8 @@ def read_recording(path: str | os.PathLike) -> Recording:
     )
 
 
-def _read_bytes(p: Path, limit: int = MAX_CSV_BYTES) -> bytes:
+def _read_bytes(p: Path) -> bytes:
+    limit = MAX_CSV_BYTES  # read at call time (tests lower it)
     try:
         size = p.stat().st_size
         if size > limit:
