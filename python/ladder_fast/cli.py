@@ -76,7 +76,8 @@ class Context:
     started: float
 
     def say(self, text: str = "") -> None:
-        """A line of the human summary (stdout; stderr when --json - takes stdout)."""
+        """A line of the human summary: collected, and printed when the command has written
+        its files (stdout; stderr when --json - takes stdout)."""
         print(text, file=self.summary)
 
     def progress(self, total: int | None = None, desc: str = "", unit: str = "it") -> _Progress:
