@@ -658,7 +658,7 @@ def test_bounded_gunzip_reads_like_gzip(source, tmp_path):
 @pytest.mark.parametrize(
     "mutate",
     [
-        lambda f: header(f, ["x" * 100_000, *COLUMNS[1:]]),
+        lambda f: header(f, ["x" * 50_000, *COLUMNS[1:]]),
         lambda f: cell(f, 7, "FO_RR", "y" * 100_000),
         lambda f: cell(f, 7, "FO_RR", "nan" + "0" * 100_000),
         _set("format", "z" * 100_000),
@@ -675,3 +675,21 @@ def test_echoed_cells_are_cut(source, tmp_path, mutate):
     message = str(info.value)
     assert len(message) < 250 + len(str(tmp_path)), message  # the path, the place and 40 chars
     assert "..." in message
+
+
+def test_header_that_never_ends_is_refused_at_once(source, tmp_path):
+    """The issue's 9.4 MB .csv.gz: one header cell of gigabytes. Refused after the first piece
+    inflates, with a line of readable length (the cell is not echoed)."""
+    import zlib
+
+    c = zlib.compressobj(9, zlib.DEFLATED, 31)
+    piece = b"x" * 2**24
+    data = b"".join(c.compress(piece) for _ in range(16)) + c.compress(b"\n") + c.flush()
+    path = _write_pair(tmp_path, source, b"")
+    path.write_bytes(data)  # 256 MiB inflated, a few hundred kB on disk
+    started = time.perf_counter()
+    with pytest.raises(RecordingError) as info:
+        read_recording(path)
+    assert time.perf_counter() - started < 1.0
+    message = str(info.value)
+    assert "line 1" in message and "MAX_HEADER_BYTES" in message and len(message) < 400

@@ -83,8 +83,13 @@ MAX_CSV_BYTES = 512 * 2**20
 MAX_ROWS = 10_000_000
 #: Longest time span t[-1] - t[0] of a recording (s): one day.
 MAX_DURATION_S = 86_400.0
+#: Longest header line (bytes): 23 column names need about 200; checked while inflating, so a
+#: file whose first line never ends is refused at once.
+MAX_HEADER_BYTES = 65_536
 # Longest echo of a file's cell or value in a message (characters).
 _ECHO = 40
+# Inflate in pieces of this size (bytes), checking the limits between pieces.
+_INFLATE_PIECE = 4 * 2**20
 
 # Plausibility limits that catch degrees where radians are required. A sweep runs theta over
 # [0, 2 pi] (and a lift-off test may log -120 deg as -2.09 rad); elevation stays within
@@ -547,8 +552,10 @@ def _gunzip_bounded(raw: bytes, p: Path, limit: int) -> bytes:
             d = zlib.decompressobj(wbits=16 + zlib.MAX_WBITS)
             buf = data
             while not d.eof:
-                chunk = d.decompress(buf, limit - total + 1)
+                chunk = d.decompress(buf, min(_INFLATE_PIECE, limit - total + 1))
                 total += len(chunk)
+                if not out and b"\n" not in chunk[:MAX_HEADER_BYTES]:
+                    _check_header_length(chunk, p)
                 if total > limit:
                     raise RecordingError(
                         f"{p}: inflates to more than {limit} bytes (MAX_CSV_BYTES), the most a "
@@ -564,6 +571,14 @@ def _gunzip_bounded(raw: bytes, p: Path, limit: int) -> bytes:
     except zlib.error as exc:
         raise RecordingError(f"{p}: corrupt gzip file ({exc})") from None
     return b"".join(out)
+
+
+def _check_header_length(raw: bytes, p: Path) -> None:
+    if len(raw) > MAX_HEADER_BYTES and b"\n" not in raw[:MAX_HEADER_BYTES]:
+        raise RecordingError(
+            f"{p}: line 1: the header row is longer than {MAX_HEADER_BYTES} bytes "
+            f"(MAX_HEADER_BYTES; expected {','.join(COLUMNS)})"
+        )
 
 
 def _decode(raw: bytes, p: Path, first_line: int) -> str:
@@ -614,6 +629,7 @@ def _check_header(header: list[str], where: Path) -> None:
 
 
 def _parse_csv(raw: bytes, where: Path, sidecar_columns: list[str], json_path: Path) -> np.ndarray:
+    _check_header_length(raw, where)
     header_line, _, body = raw.partition(b"\n")
     header = [h.strip() for h in _decode(header_line, where, 1).split(",")]
     _check_header(header, where)
