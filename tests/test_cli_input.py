@@ -106,8 +106,11 @@ def _set_sensor(group: str, key: str, raw: str):
     return edit
 
 
-def _long_header_cell(lines: list[str]) -> None:
-    lines[0] = "x" * 100_000 + lines[0][1:]
+def _long_header_cell(size: int):
+    def edit(lines: list[str]) -> None:
+        lines[0] = "x" * size + lines[0][1:]
+
+    return edit
 
 
 REC = "alpha_sweep_clean"  # a bundled recording, given by name
@@ -280,9 +283,14 @@ BAD_INPUT: list[Case] = [
         ["rec.csv", "data row 29", "column 't'", "86400"],
     ),
     (
-        "header_cell_of_100000_characters",
-        lambda w: ["simulate", w.recording(edit=_long_header_cell)],
-        ["rec.csv", "header, col 1", "unknown column"],
+        "header_cell_of_50000_characters",
+        lambda w: ["simulate", w.recording(edit=_long_header_cell(50_000))],
+        ["rec.csv", "header, col 1", "unknown column 'xxx"],
+    ),
+    (
+        "header_row_beyond_64_kib",
+        lambda w: ["simulate", w.recording(edit=_long_header_cell(100_000))],
+        ["rec.csv", "line 1", "MAX_HEADER_BYTES"],
     ),
     # an output never replaces an input of the same command (nothing is run, nothing written)
     (
