@@ -271,6 +271,8 @@ BAD_INPUT: list[Case] = [
     ("seed_montecarlo_negative", lambda w: [*MC, "--seed", "-1"], ["--seed", "-1"]),
     ("montecarlo_payload_1e7", lambda w: [*MC, "--payload", "1e7"], ["--payload 1e+07 kg", "tips"]),
     ("montecarlo_samples_10_400", lambda w: [*MC[:4], BIG, *MC[5:]], ["--samples", "too large"]),
+    ("montecarlo_theta_grid_1e12", lambda w: [*MC[:6], "0:1e12:1"], ["--theta-deg", "721"]),
+    ("identify_popsize_1e8", lambda w: ["identify", REC, "--popsize", "100000000"], ["--popsize"]),
     ("workers_10_400", lambda w: ["simulate", REC, "--workers", BIG], ["--workers", "too large"]),
     ("workers_million", lambda w: ["simulate", REC, "--workers", "1000000"], ["--workers", "1024"]),
     ("duration_1e9", lambda w: [*POSE, "--duration", "1e9"], ["--duration 1e+09", "3600"]),

@@ -226,9 +226,16 @@ def _add_identify_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _positive_int(value: int | None, option: str) -> None:
+#: Largest --popsize and --maxiter: beyond them differential evolution runs for days.
+MAX_POPSIZE = 1000
+MAX_MAXITER = 100_000
+
+
+def _positive_int(value: int | None, option: str, upper: int | None = None) -> None:
     if value is not None and value < 1:
         raise InputError(f"{option} {value}: must be at least 1")
+    if value is not None and upper is not None and value > upper:
+        raise InputError(f"{option} {value}: must be at most {upper}")
 
 
 def _run_identify(ctx: Context) -> dict:
@@ -237,8 +244,8 @@ def _run_identify(ctx: Context) -> dict:
 
     args = ctx.args
     _positive_int(args.order, "--order")
-    _positive_int(args.popsize, "--popsize")
-    _positive_int(args.maxiter, "--maxiter")
+    _positive_int(args.popsize, "--popsize", MAX_POPSIZE)
+    _positive_int(args.maxiter, "--maxiter", MAX_MAXITER)
     if not (math.isfinite(args.grid_step) and 0 < args.grid_step <= 45):
         raise InputError(f"--grid-step {args.grid_step}: must be within (0, 45] deg")
     assert args.method in METHODS

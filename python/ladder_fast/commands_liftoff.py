@@ -20,7 +20,7 @@ from .cli import (
     params_vector,
     register,
 )
-from .io_safe import read_json
+from .io_safe import clip, read_json
 from .recording import Recording
 from .vehicles import find_vehicle
 
@@ -185,15 +185,18 @@ length_range, chunks, block_size, sensitivity_method, quantile_method, failures,
 """
 
 
+_MAX_ANGLES = 721  # a half-degree grid over a full turn
+
+
 def parse_angle_list(text: str, option: str = "--theta-deg") -> list[float]:
     """'90,120,150' or 'START:STOP:STEP' (STOP excluded) -> degrees."""
     text = text.strip()
+    parts: list[float] = []
     try:
         if ":" in text:
             parts = [float(x) for x in text.split(":")]
             if len(parts) != 3 or not parts[2] > 0 or not parts[1] > parts[0]:
                 raise ValueError
-            values = list(np.arange(parts[0], parts[1] - 1e-9, parts[2]))
         else:
             values = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
@@ -201,10 +204,16 @@ def parse_angle_list(text: str, option: str = "--theta-deg") -> list[float]:
             f"{option} {text!r}: expected a list of degrees (90,120,150) or START:STOP:STEP "
             "with STOP > START and STEP > 0"
         ) from None
+    if parts:
+        count = (parts[1] - parts[0]) / parts[2]  # before allocating: 0:1e12:1 is no list
+        if not count <= _MAX_ANGLES:
+            raise InputError(f"{option} {clip(text, 40)!r}: about {count:.3g} angles; at most "
+                             f"{_MAX_ANGLES}")  # fmt: skip
+        values = list(np.arange(parts[0], parts[1] - 1e-9, parts[2]))
     if not values or not all(math.isfinite(v) for v in values):
         raise InputError(f"{option} {text!r}: give at least one finite angle")
-    if len(values) > 721:
-        raise InputError(f"{option} {text!r}: {len(values)} angles; at most 721")
+    if len(values) > _MAX_ANGLES:
+        raise InputError(f"{option} {text!r}: {len(values)} angles; at most {_MAX_ANGLES}")
     return [float(v) for v in values]
 
 
