@@ -381,8 +381,8 @@ def recording_family(path: Path) -> list[Path]:
     except InputError:
         return [path] if path.is_file() else []
     stem = json_path.with_suffix("")
-    siblings = (csv_path, json_path, stem.with_name(stem.name + ".csv"))
-    siblings += (stem.with_name(stem.name + ".csv.gz"),)
+    siblings = [csv_path, json_path]
+    siblings += [stem.with_name(stem.name + ext) for ext in (".csv", ".csv.gz")]
     return [p for p in dict.fromkeys(siblings) if p.is_file()]
 
 
