@@ -19,6 +19,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from . import recording
 from .errors import InputError, NativeModuleMissing
 from .io_safe import atomic_write, check_not_input, clip, guard_inputs, protect, read_json
 from .recording import SENSOR_CHANNELS, Recording, read_recording, recording_paths
@@ -212,10 +213,12 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=(
             "Run 'ladder-fast COMMAND --help' for a command's options and examples.\n"
             "Exit codes: 0 success, 2 bad input (one line on stderr naming file, row, column or "
-            "key), 1 internal error. A closed stdout (e.g. '| head -1') is no error: every file\n"
-            "is written before the summary goes to stdout, and the exit code stays 0.\n"
+            "key), 1 internal error.\nA closed stdout (e.g. '| head -1') is no error: every file "
+            "is written before the summary goes to stdout,\nand the exit code stays 0.\n"
             "Outputs never go into the current folder unasked: only to the paths given (--out, "
             "--json, --plots),\nor beside the input recording; no output may replace an input.\n"
+            f"Recordings: at most {recording.MAX_CSV_BYTES // 2**20} MiB of CSV text (after gzip), "
+            f"{recording.MAX_ROWS:,} rows and a span of {recording.MAX_DURATION_S:g} s.\n"
             f"Bundled recordings (give the name instead of a path): {', '.join(list_bundled())}"
         ),
     )
