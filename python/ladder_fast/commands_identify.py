@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from .cli import (
     params_vector,
     register,
 )
+from .io_safe import read_json, save_figure
 from .recording import SENSOR_CHANNELS, Recording
 from .vehicles import find_vehicle
 
@@ -29,16 +29,7 @@ __all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file", "plot_approximations"]
 def load_bounds_file(path: str) -> dict:
     """--bounds B.json: {name: [low, high]} (N/m or N m/rad); errors name the file."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"--bounds {p}: no such file" if not p.exists() else f"{p}: not a file")
-    try:
-        obj = json.loads(p.read_text(encoding="utf-8-sig"))
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not UTF-8 text") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(
-            f"{p}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
-        ) from None
+    obj = read_json(p, "--bounds")
     if isinstance(obj, dict) and set(obj) == {"bounds"}:
         obj = obj["bounds"]
     if not isinstance(obj, dict) or not obj:
@@ -135,7 +126,7 @@ def plot_approximations(outdir: str | Path, rec: Recording, approx, y_grid: np.n
     axes[0].legend(fontsize="x-small", loc="best")
     fig.suptitle(f"{rec.name}: periodic approximations (order {approx.order}) and the model")
     path = outdir / f"{rec.name}_approximations.png"
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return path
 
 
@@ -235,9 +226,16 @@ def _add_identify_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _positive_int(value: int | None, option: str) -> None:
+#: Largest --popsize and --maxiter: beyond them differential evolution runs for days.
+MAX_POPSIZE = 1000
+MAX_MAXITER = 100_000
+
+
+def _positive_int(value: int | None, option: str, upper: int | None = None) -> None:
     if value is not None and value < 1:
         raise InputError(f"{option} {value}: must be at least 1")
+    if value is not None and upper is not None and value > upper:
+        raise InputError(f"{option} {value}: must be at most {upper}")
 
 
 def _run_identify(ctx: Context) -> dict:
@@ -246,8 +244,8 @@ def _run_identify(ctx: Context) -> dict:
 
     args = ctx.args
     _positive_int(args.order, "--order")
-    _positive_int(args.popsize, "--popsize")
-    _positive_int(args.maxiter, "--maxiter")
+    _positive_int(args.popsize, "--popsize", MAX_POPSIZE)
+    _positive_int(args.maxiter, "--maxiter", MAX_MAXITER)
     if not (math.isfinite(args.grid_step) and 0 < args.grid_step <= 45):
         raise InputError(f"--grid-step {args.grid_step}: must be within (0, 45] deg")
     assert args.method in METHODS

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from .cli import (
     params_vector,
     register,
 )
+from .io_safe import clip, read_json
 from .recording import Recording
 from .vehicles import find_vehicle
 
@@ -185,15 +185,18 @@ length_range, chunks, block_size, sensitivity_method, quantile_method, failures,
 """
 
 
+_MAX_ANGLES = 721  # a half-degree grid over a full turn
+
+
 def parse_angle_list(text: str, option: str = "--theta-deg") -> list[float]:
     """'90,120,150' or 'START:STOP:STEP' (STOP excluded) -> degrees."""
     text = text.strip()
+    parts: list[float] = []
     try:
         if ":" in text:
             parts = [float(x) for x in text.split(":")]
             if len(parts) != 3 or not parts[2] > 0 or not parts[1] > parts[0]:
                 raise ValueError
-            values = list(np.arange(parts[0], parts[1] - 1e-9, parts[2]))
         else:
             values = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
@@ -201,10 +204,16 @@ def parse_angle_list(text: str, option: str = "--theta-deg") -> list[float]:
             f"{option} {text!r}: expected a list of degrees (90,120,150) or START:STOP:STEP "
             "with STOP > START and STEP > 0"
         ) from None
+    if parts:
+        count = (parts[1] - parts[0]) / parts[2]  # before allocating: 0:1e12:1 is no list
+        if not count <= _MAX_ANGLES:
+            raise InputError(f"{option} {clip(text, 40)!r}: about {count:.3g} angles; at most "
+                             f"{_MAX_ANGLES}")  # fmt: skip
+        values = list(np.arange(parts[0], parts[1] - 1e-9, parts[2]))
     if not values or not all(math.isfinite(v) for v in values):
         raise InputError(f"{option} {text!r}: give at least one finite angle")
-    if len(values) > 721:
-        raise InputError(f"{option} {text!r}: {len(values)} angles; at most 721")
+    if len(values) > _MAX_ANGLES:
+        raise InputError(f"{option} {text!r}: {len(values)} angles; at most {_MAX_ANGLES}")
     return [float(v) for v in values]
 
 
@@ -276,6 +285,31 @@ def _spread_for(args, vehicle, params_obj):
     return spread
 
 
+def _check_payload_holds(sim, vehicle, vehicle_path, thetas, alpha_deg, payload, p) -> None:
+    """--payload within what the vehicle can carry: with nominal inputs the chassis must have a
+    static equilibrium at the shortest ladder length at every angle (else it tips over and no
+    critical length exists). The vehicle file gives no payload limit; this is the physical one."""
+    length_min = float(vehicle.ladder["length_min"])
+    poses = np.array(
+        [[math.radians(th), math.radians(alpha_deg), length_min, payload, 0.0] for th in thetas]
+    )
+    try:
+        sim.simulate_static(vehicle, poses, p=p)
+    except (RuntimeError, ValueError):
+        pass
+    else:
+        return
+    for th, pose in zip(thetas, poses, strict=True):  # name the first angle that fails
+        try:
+            sim.simulate_static(vehicle, pose[None, :], p=p)
+        except (RuntimeError, ValueError):
+            raise InputError(
+                f"--payload {payload:g} kg: more than vehicle {vehicle.name} ({vehicle_path}) "
+                f"carries: no static equilibrium (it tips over) at theta {th:g} deg, alpha "
+                f"{alpha_deg:g} deg, even at the shortest ladder length {length_min:g} m"
+            ) from None
+
+
 def _run_montecarlo(ctx: Context) -> dict:
     from .montecarlo import plot_outreach, run_montecarlo
 
@@ -295,10 +329,9 @@ def _run_montecarlo(ctx: Context) -> dict:
     sim = import_sim()
     vehicle = load_vehicle(sim, vehicle_path)
     overrides = load_params_file(args.params) if args.params else {}
-    params_obj = (
-        json.loads(Path(args.params).read_text(encoding="utf-8-sig")) if args.params else None
-    )
+    params_obj = read_json(args.params) if args.params else None
     p = params_vector(vehicle, overrides)
+    _check_payload_holds(sim, vehicle, vehicle_path, thetas, args.alpha_deg, args.payload, p)
     spread = _spread_for(args, vehicle, params_obj)
     lengths = parse_length_list(args.lengths) if args.lengths else None
     block = 1024
@@ -310,7 +343,8 @@ def _run_montecarlo(ctx: Context) -> dict:
             from distributed import Client
         except ImportError:
             raise InputError(
-                "--scheduler needs dask.distributed: pip install 'ladder_fast[dask]'"
+                f"--scheduler {args.scheduler}: needs dask[distributed], which is not installed: "
+                "pip install 'dask[distributed]' (or 'ladder_fast[dask]')"
             ) from None
         try:
             client = Client(args.scheduler, timeout=f"{max(args.scheduler_timeout, 0.1)}s")
