@@ -484,3 +484,120 @@ def make_impulse(
         rng=rng,
         notes=f"synthesised by tests/effects_injector.py: {effects}",
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# Logger faults (INTERFACE.md: sensor_stuck, sensor_sign, channel_swap, clock_offset): what the
+# logger wrote of the sensors' readings. The clock offset shifts the sensors' signals in time
+# before they are sampled (the readings are taken delay s before the row they are written in);
+# the others act on the logged table itself, noise and rounding included.
+
+LOGGER_EFFECTS = {"sensor_stuck", "sensor_sign", "channel_swap", "clock_offset"}
+
+
+def _logged_late(y: np.ndarray, t: np.ndarray, effects: list[dict]) -> np.ndarray:
+    """Model outputs y (m, 16) at times t as the logger writes them: each clock_offset's
+    channels take the value of delay s earlier (held at the first value before the start)."""
+    y = y.copy()
+    for e in effects:
+        if e["effect"] != "clock_offset":
+            continue
+        for name in e["channels"]:
+            c = SENSOR_CHANNELS.index(name)
+            y[:, c] = np.interp(t - float(e["delay"]), t, y[:, c])
+    return y
+
+
+def _logger_table(rec: Recording, effects: list[dict]) -> Recording:
+    """The faults of the logged table, applied to rec.data in the order given."""
+    from ladder_fast.recording import COLUMNS
+
+    data = rec.data
+    t = data[:, COLUMNS.index("t")]
+    for e in effects:
+        kind = e["effect"]
+        if kind == "sensor_stuck":
+            j = COLUMNS.index(e["channel"])
+            have = np.flatnonzero(~np.isnan(data[:, j]))
+            before = have[t[have] < e["from_t"]]
+            held = data[before[-1], j]
+            frozen = have[t[have] >= e["from_t"]]
+            data[frozen, j] = held  # the logger keeps writing the last value it had
+        elif kind == "sensor_sign":
+            j = COLUMNS.index(e["channel"])
+            data[:, j] = -data[:, j]
+        elif kind == "channel_swap":
+            a, b = (COLUMNS.index(c) for c in e["channels"])
+            data[:, [a, b]] = data[:, [b, a]]
+    return rec
+
+
+def make_faulty(
+    vehicle: sim.Vehicle,
+    test: str,
+    effects: list[dict] | None = None,
+    *,
+    p: np.ndarray | None = None,
+    seed: int = 0,
+    name: str | None = None,
+    **opts,
+) -> Recording:
+    """A sweep (test="sweep", options of make_sweep) or a lift-off ramp ("liftoff", options of
+    make_liftoff) carrying catalogue effects and logger faults."""
+    effects = list(effects or [])
+    others = [e for e in effects if e["effect"] not in LOGGER_EFFECTS]
+    faults = [e for e in effects if e["effect"] in LOGGER_EFFECTS]
+    p = vehicle.nominal_p.copy() if p is None else np.asarray(p, dtype=np.float64)
+    if test == "sweep":
+        alpha = math.radians(opts.get("alpha_deg", 55.0))
+        length, payload = opts.get("length", 29.0), opts.get("payload", 180.0)
+        t_log = np.round(np.arange(0.0, 360.0 + 1e-9, 0.1), 6)
+        t_fine = np.round(np.arange(0.0, 360.0 + 1e-9, 0.02), 6)
+        poses_log = sweep_poses(t_log, alpha, length, payload)
+        poses_fine = sweep_poses(t_fine, alpha, length, payload)
+    else:
+        theta = math.radians(opts.get("theta_deg", 150.0))
+        alpha = math.radians(opts.get("alpha_deg", 45.0))
+        l0, l1 = opts.get("l_start", 16.0), opts.get("l_end", 28.0)
+        payload = opts.get("payload", 270.0)
+
+        def poses_at(tt):
+            n = len(tt)
+            return np.column_stack(
+                [
+                    np.full(n, theta),
+                    np.full(n, alpha),
+                    l0 + 0.1 * tt,
+                    np.full(n, payload),
+                    np.zeros(n),
+                ]
+            )
+
+        duration = (l1 - l0) / 0.1
+        t_log = np.round(np.arange(0.0, duration + 1e-9, 0.1), 6)
+        t_fine = np.round(np.arange(0.0, duration + 1e-9, 0.02), 6)
+        poses_log, poses_fine = poses_at(t_log), poses_at(t_fine)
+    payload_extra = sum(e["value"] for e in others if e["effect"] == "payload_error")
+    plant_poses = poses_fine.copy()
+    plant_poses[:, 3] += payload_extra
+    ext = _extensions(vehicle, [e for e in others if e["effect"] in PLANT_EFFECTS])
+    y = np.asarray(sim.simulate_static(vehicle, plant_poses, p, ext).y)
+    sensors = sensors_for(vehicle, 0.1)
+    y = _sensor_effects(y, t_fine, others, sensors.plate_weight)
+    y = _logged_late(y, t_fine, faults)
+    rng = np.random.default_rng(seed)
+    rec = synthesize_recording(
+        name or f"generated_{test}",
+        t_log,
+        poses_log,
+        y,
+        sensors,
+        vehicle=vehicle.name,
+        test=test,
+        t_y=t_fine,
+        scale_phase=float(rng.uniform(0.0, sensors.scale_period)),
+        incl_sample_period=float(vehicle.sensors["incl_period"]),
+        rng=rng,
+        notes=f"synthesised by tests/effects_injector.py: {effects}",
+    )
+    return _logger_table(rec, faults)

@@ -50,6 +50,9 @@ class Column:
     h: float = 0.0
     fn: Callable[[RecordingData, np.ndarray, Effects], np.ndarray] | None = None
     central: bool = False
+    #: fn's column is already what the logger wrote (a logger fault's own parameter): the
+    #: logger faults' transforms are not applied to it again
+    after_logger: bool = False
 
 
 @dataclass
@@ -753,8 +756,10 @@ def residual_peak_hz(r_maps: list[np.ndarray], datas: list[RecordingData]) -> fl
 
 def library() -> list[Candidate]:
     """Every candidate of the catalogue that is implemented here (the modes are in
-    modes.py and join through `CATALOGUE`)."""
-    return [
+    modes.py and join through `CATALOGUE`); the logger faults of logger_faults.py first."""
+    from .logger_faults import logger_library
+
+    return logger_library() + [
         SensorOffset(),
         SensorGain(),
         SensorDrift(),

@@ -17,6 +17,7 @@ from ..errors import InputError
 from ..recording import Recording, read_recording
 from .candidates import Candidate, Context, library
 from .data import CHANNELS, RecordingData
+from .logger_faults import is_logger, removes_structure, screen_logger
 from .model import Plant
 from .refit import Component, ExtendedModel, FitResult, bic, lm_fit, screen
 from .residuals import MIN_READINGS, Mismatch, NoiseTest, locate, noise_test
@@ -31,6 +32,8 @@ DELTA_BIC_MIN = 10.0
 TOP_K = 6
 #: ... and of each effect at most this many locations.
 PER_EFFECT = 2
+#: Refit at most this many of the best screened logger faults per round (before the physics).
+LOGGER_TOP_K = 3
 #: ... and only those whose linearised chi^2 drop is at least this share of the best one's.
 MIN_SHARE_OF_BEST = 0.02
 #: ... and not those whose linearised BIC change is below -HOPELESS_MARGIN.
@@ -371,7 +374,11 @@ def diagnose(
         say(f"screening round {round_ + 1}", 0.2 + 0.3 * round_)
         t_s = time.perf_counter()
         active = {c.label for c in current.components}
-        todo = [c for c in pairs if c.label not in active and _linearisable(c)]
+        todo = [
+            c
+            for c in pairs
+            if c.label not in active and _linearisable(c) and not is_logger(c.candidate)
+        ]
         rows = screen(current.model, current.fit, todo)
         rows.sort(key=lambda r: -r.delta_chi2)
         timings[f"screen_{round_ + 1}"] = time.perf_counter() - t_s
@@ -396,6 +403,14 @@ def diagnose(
         # go first: on a dynamic test the oscillation is usually the bulk of the residual
         chosen = (
             _extra_starts(current, ctx, pairs, active, plants, p_start, free, delta_bic_min)
+            + chosen
+        )
+        # logger faults first: they act on the readings, not the plant (no re-simulation)
+        logger_pairs = [c for c in pairs if c.label not in active and is_logger(c.candidate)]
+        chosen = (
+            screen_logger(current, ctx, plants, p_start, free, logger_pairs, delta_bic_min)[
+                :LOGGER_TOP_K
+            ]
             + chosen
         )
         t_r = time.perf_counter()
@@ -429,6 +444,13 @@ def diagnose(
                 fit = lm_fit(model, z0, z_fallback=model.z0(neutral, p_cur, dl))
             except (RuntimeError, ValueError) as exc:
                 notes.append(f"refit of {row.component.label} failed: {exc}")
+                continue
+            if is_logger(row.component.candidate) and not removes_structure(
+                row.component, noise_test(model.residual_maps(fit.z), datas, model.nz)
+            ):
+                notes.append(
+                    f"{row.component.label} tried: it leaves structure in its own channels"
+                )
                 continue
             trials.append((row, _Trial(comps, model, fit)))
             if (

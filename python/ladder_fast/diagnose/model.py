@@ -103,6 +103,9 @@ class Effects:
     #: per recording (by name): how long before its logger tick a scale took its sample (s);
     #: a nuisance of the sensor model (the sampling phase differs between recordings)
     delay: dict[str, float] = field(default_factory=dict)
+    #: logger faults (logger_faults.py): transforms of the logged table after the sensor chain,
+    #: each with view(v, data) and jacobian(dv, data); immutable, applied in order
+    logger: tuple = ()
 
     def copy(self) -> Effects:
         return Effects(
@@ -115,6 +118,7 @@ class Effects:
             ladder_mode=self.ladder_mode,
             mode=self.mode,
             delay=dict(self.delay),
+            logger=self.logger,
         )
 
     def extensions(self) -> sim.Extensions:
@@ -222,6 +226,8 @@ def sensor_view(y: np.ndarray, eff: Effects, data: RecordingData) -> np.ndarray:
         + eff.drift[None, :] * (data.t - data.t[0])[:, None]
     )
     v[:, :_N_SCALE] = np.maximum(v[:, :_N_SCALE], 0.0)
+    for fault in eff.logger:  # what the logger wrote of the sensors' readings
+        v = fault.view(v, data)
     return v
 
 

@@ -250,9 +250,16 @@ def column_block(
         else:
             sub = np.array(plant_idx)
             dv[sub] = sensor_jacobian(dv[sub], eff, d)
+    after = [k for k, c in enumerate(cols) if isinstance(c, Column) and c.after_logger]
     for k, c in enumerate(cols):
-        if isinstance(c, Column) and c.kind == "sensor":
+        if isinstance(c, Column) and c.kind == "sensor" and not c.after_logger:
             dv[k] = c.fn(d, y, eff).T
+    if eff.logger:
+        before = np.array([k for k in range(k_all) if k not in after], dtype=int)
+        for fault in eff.logger:
+            dv[before] = fault.jacobian(dv[before], d)
+    for k in after:
+        dv[k] = cols[k].fn(d, y, eff).T
     v = sensor_view(y, eff, d)
     cells = d.cells
     res = ((d.meas - v) / d.sigma[None, :]).T.reshape(-1)[cells]
