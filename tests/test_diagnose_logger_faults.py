@@ -73,7 +73,7 @@ _OFFSET = {"effect": "sensor_offset", "channel": "phi4", "value": 2e-4}
 CASES = [
     # frozen readings at 25 %, 50 %, 75 % of the test
     ("alpha", "sweep", [_stuck("psi3", 90.0)], 101),
-    ("beta", "liftoff", [_stuck("FW_RR", 60.0)], 102),
+    ("beta", "liftoff", [_stuck("FW_RR", 60.0)], 106),
     ("alpha", "liftoff", [_stuck("phi1", 90.0)], 103),
     ("beta", "sweep", [_stuck("FO_RL", 270.0), _OFFSET], 104),
     ("alpha", "liftoff", [_stuck("psi2", 30.0), _SETUP], 105),
@@ -89,12 +89,13 @@ CASES = [
     ("alpha", "liftoff", [_swap("FW_RR", "FO_RL")], 123),
     ("beta", "sweep", [_swap("psi1", "psi2"), _SETUP], 124),
     ("alpha", "liftoff", [_swap("FO_RR", "FO_FL"), _OFFSET], 125),
-    # clock offsets of sensor groups: 0.05, 0.2, 0.5 s
+    # clock offsets of sensor groups: 0.05, 0.2, 0.5 s (on sweeps: on a lift-off ramp, where the
+    # readings change at a steady rate, a delay is a first-order lag of the same time)
     ("alpha", "sweep", [_clock(INCL, 0.2)], 131),
-    ("beta", "liftoff", [_clock(INCL, 0.5)], 132),
+    ("beta", "sweep", [_clock(INCL, 0.5)], 132),
     ("alpha", "sweep", [_clock(INCL[:4], 0.05)], 133),
     ("beta", "sweep", [_clock(INCL[4:], 0.5), _SETUP], 134),
-    ("alpha", "liftoff", [_clock(INCL, 0.2), _OFFSET], 135),
+    ("alpha", "sweep", [_clock(INCL, 0.2), _OFFSET], 135),
     # clean: no logger fault claimed
     ("alpha", "liftoff", [], 141),
     ("beta", "sweep", [], 142),

@@ -17,7 +17,7 @@ from ..errors import InputError
 from ..recording import Recording, read_recording
 from .candidates import Candidate, Context, library
 from .data import CHANNELS, RecordingData
-from .logger_faults import is_logger, removes_structure, screen_logger
+from .logger_faults import is_logger, prefer_logger, removes_structure, screen_logger
 from .model import Plant
 from .refit import Component, ExtendedModel, FitResult, bic, lm_fit, screen
 from .residuals import MIN_READINGS, Mismatch, NoiseTest, locate, noise_test
@@ -445,13 +445,6 @@ def diagnose(
             except (RuntimeError, ValueError) as exc:
                 notes.append(f"refit of {row.component.label} failed: {exc}")
                 continue
-            if is_logger(row.component.candidate) and not removes_structure(
-                row.component, noise_test(model.residual_maps(fit.z), datas, model.nz)
-            ):
-                notes.append(
-                    f"{row.component.label} tried: it leaves structure in its own channels"
-                )
-                continue
             trials.append((row, _Trial(comps, model, fit)))
             if (
                 fit.cost < floor
@@ -476,7 +469,7 @@ def diagnose(
                     "refitted": True,
                 }
             )
-        best_row, best = trials[0]
+        best_row, best = prefer_logger(trials, current.bic, datas, delta_bic_min, todo)
         gain = current.bic - best.bic
         if gain < delta_bic_min:
             break
@@ -501,6 +494,10 @@ def diagnose(
         current, dropped = _backward(current, ctx, plants, p_start, free, delta_bic_min)
         notes += dropped
         nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, current.model.nz)
+
+    # a logger fault stays only when its own channels are left with noise
+    current, nt_cur, dropped = _drop_unclean_logger(current, ctx, plants, p_start, free, nt_cur)
+    notes += dropped
 
     # -- 3. findings ----------------------------------------------------------------------
     say("findings", 0.9)
@@ -582,6 +579,29 @@ def diagnose(
             diag, base_model, base_fit.z, current.model, current.fit.z
         )
     return diag
+
+
+def _drop_unclean_logger(current: _Trial, ctx, plants, p_start, free, nt: NoiseTest):
+    """Refit without each logger fault whose channels the final residual still finds
+    structured: a logger fault explains its channels whole or not at all."""
+    notes = []
+    datas = ctx.datas
+    for comp in list(current.components):
+        if not is_logger(comp.candidate) or removes_structure(comp, nt):
+            continue
+        without = [c for c in current.components if c is not comp]
+        model = ExtendedModel(ctx, plants, p_start, free, without)
+        keep = [i for i, c in enumerate(current.components) if c in without]
+        th_all = current.model.thetas(current.fit.z)
+        p_cur, _ = current.model.unpack(current.fit.z)
+        fit = lm_fit(
+            model,
+            model.z0([th_all[i] for i in keep], p_cur, current.model.delays(current.fit.z)),
+        )
+        current = _Trial(without, model, fit)
+        nt = noise_test(model.residual_maps(fit.z), datas, model.nz)
+        notes.append(f"{comp.label} dropped: it leaves structure in its own channels")
+    return current, nt, notes
 
 
 def _lin_row(round_: int, row, current: _Trial) -> dict:

@@ -420,3 +420,47 @@ def removes_structure(comp, noise_after) -> bool:
         return True
     structured = {k.split(":")[-1] for k in noise_after.structured}
     return not (_fault_channels(comp) & structured)
+
+
+#: a logger fault takes precedence over a better physics trial that does not reach the noise when
+#: it brings at least this share of that trial's drop in BIC and wins the look-ahead
+PRECEDENCE_SHARE = 0.5
+
+
+def _two_step_bic(trial, pairs) -> float:
+    """BIC the trial would reach with one more physical effect (the linearised screening)."""
+    from .refit import screen
+
+    active = {c.label for c in trial.components}
+    rows = screen(trial.model, trial.fit, [c for c in pairs if c.label not in active])
+    best = max((r.delta_bic for r in rows if np.isfinite(r.delta_bic)), default=0.0)
+    return trial.bic - max(best, 0.0)
+
+
+def prefer_logger(trials: list, current_bic: float, datas, delta_min: float, pairs: list):
+    """The round's choice among the refitted trials (sorted by BIC, best first): logger faults
+    are tested before physics. When the best trial is physics that leaves structure, a logger
+    fault that lowers BIC by delta_min and by a real share of the best's drop is taken first if,
+    with one more physical effect each (linearised), it ends lower: a sign flip or a swap beside
+    a physical effect otherwise loses to a mimic (a drift) that absorbs part of the physics."""
+    from .residuals import noise_test
+
+    best_row, best = trials[0]
+    if is_logger(best_row.component.candidate):
+        return trials[0]
+    nt_best = noise_test(best.model.residual_maps(best.fit.z), datas, best.model.nz)
+    if nt_best.consistent:
+        return trials[0]
+    gain_best = current_bic - best.bic
+    ahead_best = None
+    for row, tr in trials[1:]:
+        if not is_logger(row.component.candidate):
+            continue
+        gain = current_bic - tr.bic
+        if gain < delta_min or gain < PRECEDENCE_SHARE * gain_best:
+            continue
+        if ahead_best is None:
+            ahead_best = _two_step_bic(best, pairs)
+        if _two_step_bic(tr, pairs) < ahead_best - delta_min:
+            return row, tr
+    return trials[0]
