@@ -22,6 +22,11 @@ How it works (`diagnose`):
    differences; the sensor chain (offset, gain, drift, first-order lag) analytically. One
    Gauss-Newton step from the nominal fit, with the stiffnesses free too (the candidate's
    columns orthogonalised against the nominal Jacobian), scores all pairs at once.
+   Logger faults (`logger_faults`: a frozen reading, a sign flip, two channels of one unit
+   swapped, a clock offset of a sensor group) act on the model's view of the readings, not on
+   the plant: they are scored on the cached plant outputs without re-simulating, refitted
+   first, and taken before a physical mimic when they end lower with one more effect; a logger
+   fault stays only when its own channels are left with noise.
 4. Refit and select (`refit.lm_fit`, `engine`). The best few are refitted nonlinearly with the
    stiffnesses; BIC = chi^2 + k ln n ranks them (chi^2 in units of the known sensor noise, so
    -2 ln L = chi^2; BIC rather than AIC because with ~30 000 readings AIC's 2 per parameter

@@ -406,6 +406,7 @@ def diagnose(
             + chosen
         )
         # logger faults first: they act on the readings, not the plant (no re-simulation)
+        t_l = time.perf_counter()
         logger_pairs = [c for c in pairs if c.label not in active and is_logger(c.candidate)]
         chosen = (
             screen_logger(current, ctx, plants, p_start, free, logger_pairs, delta_bic_min)[
@@ -413,6 +414,7 @@ def diagnose(
             ]
             + chosen
         )
+        timings[f"screen_logger_{round_ + 1}"] = time.perf_counter() - t_l
         t_r = time.perf_counter()
         trials = []
         dof = current.model.n_cells
