@@ -114,3 +114,58 @@ def test_logger_fault(case, trucks):
     opts = {"theta_deg": -150.0 if seed % 2 else 150.0} if test == "liftoff" else {}
     rec = make_faulty(veh, test, effects, seed=seed, **opts)
     check(diagnose(rec, veh), effects)
+
+
+@pytest.mark.parametrize(
+    "effect, location, theta",
+    [
+        ("clock_offset", ("phi1", "phi2", "phi3", "phi4"), [0.23]),
+        ("channel_swap", ("FO_RR", "FW_FL"), []),
+        ("sensor_sign", "psi2", []),
+    ],
+)
+def test_logger_fault_jacobian_is_the_residual_derivative(trucks, effect, location, theta):
+    """The Jacobian with a logger fault on (stiffness, sampling delay and the fault's own
+    parameter) matches central differences of the residual."""
+    import numpy as np
+    from ladder_fast.diagnose.candidates import CATALOGUE, Context
+    from ladder_fast.diagnose.data import RecordingData
+    from ladder_fast.diagnose.model import Plant
+    from ladder_fast.diagnose.refit import Component, ExtendedModel
+
+    veh = trucks["alpha"]
+    rec = make_faulty(veh, "liftoff", [], seed=7, l_start=20.0, l_end=23.0)
+    data = RecordingData.build(rec, veh.sensors)
+    ctx = Context.build(veh, [data])
+    comp = Component(CATALOGUE[effect](), location)
+    model = ExtendedModel(ctx, [Plant(veh, data)], veh.nominal_p, ["kL", "kWR"], [comp])
+    z = model.z0([np.asarray(theta, dtype=float)])
+    _, jac = model.jacobian(z)
+    for k in range(model.nz):
+        # the delay's column is the central difference over half a logger row each way (the
+        # readings are linear between rows: an exact derivative would jump at each row)
+        h = 1e-4 if k < model.n_p else (1e-3 if k < model.k0 else 0.05)
+        dz = np.zeros(model.nz)
+        dz[k] = h
+        fd = (model.residual(z + dz) - model.residual(z - dz)) / (2 * h)
+        scale = max(float(np.max(np.abs(fd))), 1e-12)
+        assert np.max(np.abs(jac[:, k] - fd)) < 0.05 * scale, k
+
+
+def test_frozen_run_starts_where_the_readings_stop_changing(trucks):
+    """sensor_stuck's location: the channel and the first row of the identical readings that end
+    the recording; none on a recording without a frozen channel's run."""
+    from ladder_fast.diagnose.candidates import Context
+    from ladder_fast.diagnose.data import RecordingData
+    from ladder_fast.diagnose.logger_faults import SensorStuck
+
+    veh = trucks["alpha"]
+    rec = make_faulty(veh, "liftoff", [_stuck("phi2", 10.0)], seed=8, l_start=20.0, l_end=23.0)
+    ctx = Context.build(veh, [RecordingData.build(rec, veh.sensors)])
+    # the scales of lifted plates hold one quantised reading too: the model predicts those
+    locs = {loc[0]: loc for loc in SensorStuck().locations(ctx) if loc[0][0] != "F"}
+    assert list(locs) == ["phi2"], locs
+    assert 9.0 <= locs["phi2"][1] <= 10.0 + 1e-9 <= locs["phi2"][4]
+    clean = make_faulty(veh, "liftoff", [], seed=8, l_start=20.0, l_end=23.0)
+    ctx = Context.build(veh, [RecordingData.build(clean, veh.sensors)])
+    assert [loc for loc in SensorStuck().locations(ctx) if loc[0][0] != "F"] == []
