@@ -34,6 +34,10 @@ INTERFACE_CATALOGUE = {
     "payload_error": ("value",),
     "ladder_mode": ("freq_hz", "damping_ratio"),
     "unmodelled_mode": ("freq_hz", "damping_ratio"),
+    "sensor_stuck": ("from_t",),
+    "sensor_sign": (),
+    "channel_swap": (),
+    "clock_offset": ("delay",),
 }
 
 
