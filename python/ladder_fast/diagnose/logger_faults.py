@@ -394,10 +394,6 @@ def screen_logger(current, ctx: Context, plants, p_start, free, comps, delta_min
         for th in starts:
             z0 = model.z0(thetas + [th], p_cur, dl)
             try:
-                # a fault that does not lower chi^2 at the current stiffness is not one: the
-                # Jacobian (the costly part) only for those that do
-                if float(np.sum(model.residual(z0) ** 2)) > current.fit.cost - delta_min:
-                    continue
                 r, jac = model.jacobian(z0)
             except (RuntimeError, ValueError):
                 continue
