@@ -641,7 +641,7 @@ def write_outputs_csv(path: Path, t: np.ndarray, y: np.ndarray) -> None:
 
 
 def _run_simulate(ctx: Context) -> dict:
-    from .sensors import noise_by_channel, residuals, rms_by_channel, sensor_view
+    from .sensors import noise_by_channel, noise_levels, residuals, rms_by_channel, sensor_view
 
     args = ctx.args
     if args.recording and args.pose:
@@ -725,6 +725,7 @@ def _run_simulate(ctx: Context) -> dict:
                     x_label,
                     sim_view,
                     rec.y,
+                    sigma=noise_levels(sensors),
                     title=f"{name} ({mode}; measured vs simulated as the sensors see it)",
                 )
             else:

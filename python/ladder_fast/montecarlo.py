@@ -44,7 +44,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.special import ndtr
@@ -52,6 +52,9 @@ from scipy.special import ndtr
 from ladder_fast.errors import InputError
 
 from . import _core, liftoff, sim
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "DEFAULT_SPREAD",
@@ -62,6 +65,7 @@ __all__ = [
     "SpreadError",
     "load_spread_file",
     "parse_spread",
+    "outreach_figure",
     "plot_outreach",
     "run_montecarlo",
     "spread_from_identification",
@@ -860,12 +864,12 @@ def _default_in_flight(executor: Any) -> int:
         return 4
 
 
-def plot_outreach(result: MonteCarloResult, path: str | Path) -> Path:
+def outreach_figure(result: MonteCarloResult) -> Figure:
     """Polar plot of the outreach limit: median L_crit over the swing angle (0 = over the cab,
     clockwise seen from above) with the 5-95 % Monte Carlo band and the nominal curve; angles
-    where the ladder's full length is stable are drawn at length_max."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    where the ladder's full length is stable are drawn at length_max. The curves are closed
+    (last angle joined to the first) when the angles sample the whole circle."""
+    from .plots import closes_circle, new_figure
 
     hi = result.length_range[1]
     rows = sorted(result.per_theta, key=lambda r: r["theta_deg"])
@@ -878,12 +882,12 @@ def plot_outreach(result: MonteCarloResult, path: str | Path) -> Path:
     q50 = np.array([val(r["L_crit_quantiles"]["0.5"]) for r in rows])
     q95 = np.array([val(r["L_crit_quantiles"]["0.95"]) for r in rows])
     nom = np.array([val(r["L_crit_nominal"]) for r in rows])
-    fig = Figure(figsize=(6.5, 6.5), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure((6.5, 6.5))
+    fig.subplots_adjust(left=0.1, right=0.9, bottom=0.14, top=0.84)
     ax = fig.add_subplot(projection="polar")
     ax.set_theta_zero_location("N")
     ax.set_theta_direction(-1)
-    closed = len(rows) > 2 and (np.ptp(th) > 2 * np.pi - np.radians(30))
+    closed = closes_circle([r["theta_deg"] for r in rows])
 
     def ring(a):
         return np.r_[a, a[:1]] if closed else a
@@ -897,8 +901,14 @@ def plot_outreach(result: MonteCarloResult, path: str | Path) -> Path:
         f"alpha {result.alpha_deg:g} deg, payload {result.payload:g} kg, "
         f"N = {result.samples} per angle",
         fontsize="medium",
+        pad=14,
     )
     ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize="small")
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    return path
+    return fig
+
+
+def plot_outreach(result: MonteCarloResult, path: str | Path) -> Path:
+    """Write `outreach_figure` as PNG to path."""
+    from .plots import save_png
+
+    return save_png(outreach_figure(result), Path(path), dpi=110)

@@ -1,16 +1,36 @@
-"""PNG figures of measured vs simulated channels (matplotlib Agg, no global backend change)."""
+"""PNG figures shared by the commands: measured vs simulated channels with a residual panel in
+units of the sensor noise, and the helpers that keep matplotlib fast (Agg objects only, no
+global backend change)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
+from matplotlib.transforms import offset_copy
 
 from .recording import INCL_CHANNELS, OUTRIGGER_CHANNELS, SENSOR_CHANNELS, TYRE_CHANNELS
 
-__all__ = ["CHANNEL_GROUPS", "plot_channels"]
+__all__ = [
+    "BAND_LABEL",
+    "CHANNEL_GROUPS",
+    "RESIDUAL_LABEL",
+    "channel_figures",
+    "closes_circle",
+    "x_locator",
+    "fix_text_positions",
+    "new_figure",
+    "plot_channels",
+    "residual_band",
+    "save_png",
+]
 
 #: (file suffix, title, channels, scale to display units, unit label)
 CHANNEL_GROUPS = (
@@ -19,6 +39,210 @@ CHANNEL_GROUPS = (
     ("phi", "Twist angles phi", INCL_CHANNELS[:4], 1e3, "mrad"),
     ("psi", "Bending angles psi", INCL_CHANNELS[4:], 1e3, "mrad"),
 )
+
+#: Legend text of the noise band of every residual panel: +-2 sigma holds 95 % of Gaussian noise.
+BAND_LABEL = "+-2 sigma (95 % of noise)"
+#: y label of a residual panel: the residual divided by the channel's sensor noise level.
+RESIDUAL_LABEL = "(meas - model) / sigma"
+
+
+def new_figure(figsize: tuple[float, float]) -> Figure:
+    """A Figure on its own Agg canvas (pyplot's global state is never touched)."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def fix_text_positions(ax: Axes, ylabel_pt: float = 32.0, xlabel_pt: float = 17.0) -> None:
+    """Pin the title and the axis labels at fixed offsets from the axes (in points).
+
+    Why: otherwise every draw measures the bounding boxes of all tick labels of the axes (and
+    of its shared siblings) to place them, which was about half the drawing time of the
+    many-panel figures. ylabel_pt: the y label's right edge left of the axes (room for the tick
+    labels), xlabel_pt: the x label's top below the axes."""
+    fig = ax.figure
+    assert isinstance(fig, Figure)
+    ax.set_title(ax.get_title(), y=1.0)  # an explicit y: no search for room above the ticks
+    ax.yaxis.set_label_coords(
+        0.0, 0.5, transform=offset_copy(ax.transAxes, fig, x=-ylabel_pt, y=0, units="points")
+    )
+    ax.xaxis.set_label_coords(
+        0.5, 0.0, transform=offset_copy(ax.transAxes, fig, x=0, y=-xlabel_pt, units="points")
+    )
+
+
+def residual_band(ax: Axes) -> None:
+    """The +-2 sigma band (legend text BAND_LABEL), the zero line and the y label of a residual
+    panel in noise units; a few integer ticks."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.axhspan(-2.0, 2.0, color="0.82", lw=0, zorder=0, label=BAND_LABEL)
+    ax.axhline(0.0, color="0.35", lw=0.6, zorder=1)
+    ax.yaxis.set_major_locator(MaxNLocator(4, integer=True, steps=[1, 2, 5, 10]))
+    ax.set_ylabel(RESIDUAL_LABEL, fontsize="x-small")
+
+
+def save_png(fig: Figure, path: Path, dpi: int = 100) -> Path:
+    """Write the figure as PNG; fast zlib level (the figures are flat colour: the files grow by
+    about a fifth, the encoding takes a third of the time)."""
+    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 2})
+    return path
+
+
+def closes_circle(theta_deg, period: float = 360.0) -> bool:
+    """Whether angles (deg) sample the whole circle, so that a polar curve through them should
+    join its last point to its first: three or more angles and a wrap-around gap from the last
+    back to the first no wider than the widest step between them (within rounding; 0:360:30
+    ends at 330, whose gap to 360 is exactly one step)."""
+    th = np.sort(np.mod(np.asarray(theta_deg, dtype=np.float64), period))
+    if len(th) < 3:
+        return False
+    steps = np.diff(th)
+    wrap = period - (th[-1] - th[0])
+    return bool(wrap <= steps.max() * (1.0 + 1e-9) + 1e-9 * period)
+
+
+def _rms(r: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(r**2))) if len(r) else float("nan")
+
+
+def x_locator(x_label: str):
+    """Ticks every 90 deg on a swing-angle axis (fewer, rounder ticks; each tick is costly to
+    draw), else at most 6 nice ones."""
+    from matplotlib.ticker import MaxNLocator, MultipleLocator
+
+    return MultipleLocator(90.0) if "deg" in x_label else MaxNLocator(6)
+
+
+def _autoscale(ax: Axes, y: np.ndarray) -> None:
+    """Limits from finite data with a 5 % margin (relim over every artist is slower)."""
+    good = np.isfinite(y)
+    if not good.any():
+        return
+    lo, hi = float(y[good].min()), float(y[good].max())
+    pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi) * 0.05, 1e-9)
+    ax.set_ylim(lo - pad, hi + pad)
+
+
+@dataclass
+class _Cell:
+    """The artists of one channel's panel, updated in place for each channel group."""
+
+    ax: Axes
+    line: Line2D  # the model
+    dots: Line2D | None = None  # the readings
+    rax: Axes | None = None  # the residual panel
+    res: Line2D | None = None  # the residual dots
+    note: Text | None = None  # rms and sigma
+
+
+def _layout(fig: Figure, x_label: str, with_meas: bool, with_res: bool, single: bool):
+    """The 2 x 2 channel panels (each with its residual panel below when with_res)."""
+    from matplotlib.ticker import MaxNLocator
+
+    cells: list[_Cell] = []
+    first: Axes | None = None
+    grid = fig.add_gridspec(2, 2)
+    for k in range(4):
+        spec = grid[k // 2, k % 2]
+        if with_res:
+            inner = spec.subgridspec(2, 1, height_ratios=(2.6, 1.0), hspace=0.07)
+            ax = fig.add_subplot(inner[0], sharex=first)
+            rax: Axes | None = fig.add_subplot(inner[1], sharex=ax)
+        else:
+            ax, rax = fig.add_subplot(spec, sharex=first), None
+        first = first or ax
+        ax.yaxis.set_major_locator(MaxNLocator(5))
+        dots = None
+        if with_meas:  # under the model line: the residual panel shows the samples' deviations
+            (dots,) = ax.plot([], [], ".", ms=2.5, color="0.6", label="measured")
+        (line,) = ax.plot([], [], "o" if single else "-", lw=1.2, color="C0", label="simulated")
+        ax.grid(True, lw=0.3)
+        cell = _Cell(ax, line, dots)
+        if rax is not None:
+            ax.tick_params(labelbottom=False)
+            (cell.res,) = rax.plot([], [], ".", ms=1.5, color="C3")
+            residual_band(rax)
+            rax.tick_params(labelsize="small")
+            rax.grid(True, lw=0.3)
+            cell.rax = rax
+            cell.note = rax.text(
+                0.99, 0.93, "", transform=rax.transAxes, ha="right", va="top", fontsize="x-small",
+                bbox={"fc": "white", "ec": "none", "alpha": 0.75, "pad": 1},
+            )  # fmt: skip
+            fix_text_positions(rax)
+        bottom = rax or ax
+        if k < 2:  # the bottom row carries the x tick labels
+            bottom.tick_params(labelbottom=False)
+        else:
+            bottom.set_xlabel(x_label)
+        fix_text_positions(ax)
+        cells.append(cell)
+    return cells
+
+
+def channel_figures(
+    x: np.ndarray,
+    x_label: str,
+    simulated: np.ndarray,
+    measured: np.ndarray | None = None,
+    *,
+    sigma: np.ndarray | None = None,
+    title: str = "",
+) -> Iterator[tuple[str, Figure]]:
+    """One figure per channel group (outrigger forces, tyre forces, phi, psi): yields (suffix,
+    Figure). It is one Figure redrawn for each group (axes and ticks are built once, and they
+    are most of the drawing time): save or inspect it before taking the next.
+
+    x (n,) is the abscissa (time, swing angle, ...); simulated (n, 16) the model as the sensors
+    see it (plate weight included); measured (n, 16) the recording (NaN = no sample), drawn as
+    dots at the cells holding a value. With measured and sigma (16,) (each channel's sensor
+    noise level, N or rad) every channel gets a residual panel below it: (measured - simulated)
+    / sigma with the +-2 sigma band, its rms and sigma written in the panel.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    simulated = np.asarray(simulated, dtype=np.float64)
+    meas = None if measured is None else np.asarray(measured, dtype=np.float64)
+    sig = None if meas is None or sigma is None else np.asarray(sigma, dtype=np.float64)
+    fig = new_figure((10, 8.2) if sig is not None else (10, 6.5))
+    # A fixed layout: constrained layout costs several extra draws per figure.
+    fig.subplots_adjust(left=0.085, right=0.98, bottom=0.07, top=0.87, hspace=0.3, wspace=0.24)
+    cells = _layout(fig, x_label, meas is not None, sig is not None, len(x) == 1)
+    cells[0].ax.xaxis.set_major_locator(x_locator(x_label))
+    if len(x):
+        lo, hi = float(np.nanmin(x)), float(np.nanmax(x))
+        pad = 0.02 * (hi - lo) if hi > lo else 0.5
+        cells[0].ax.set_xlim(lo - pad, hi + pad)
+    handles, labels = cells[0].ax.get_legend_handles_labels()
+    if cells[0].rax is not None and cells[0].res is not None:
+        h, lab = cells[0].rax.get_legend_handles_labels()
+        handles += [cells[0].res, *h]
+        labels += ["residual (measured - simulated) / sigma", *lab]
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.945), ncol=4,
+               fontsize="small", frameon=False, markerscale=2)  # fmt: skip
+    suptitle = fig.suptitle("", y=0.985)
+    for suffix, group_title, channels, scale, unit in CHANNEL_GROUPS:
+        for cell, channel in zip(cells, channels, strict=True):
+            i = SENSOR_CHANNELS.index(channel)
+            ys = simulated[:, i] * scale
+            cell.line.set_data(x, ys)
+            cell.ax.set_title(channel, y=1.0)
+            cell.ax.set_ylabel(unit)
+            if cell.dots is not None and meas is not None:
+                col = meas[:, i]
+                have = ~np.isnan(col)
+                cell.dots.set_data(x[have], col[have] * scale)
+                ys = np.r_[ys, col[have] * scale]
+                if cell.rax is not None and cell.res is not None and sig is not None:
+                    r = (col[have] - simulated[have, i]) / sig[i]
+                    cell.res.set_data(x[have], r)
+                    _autoscale(cell.rax, np.r_[r, -4.0, 4.0])  # the band always shows
+                    shown, u = (sig[i] * 1e6, "urad") if unit == "mrad" else (sig[i], "N")
+                    if cell.note is not None:
+                        cell.note.set_text(f"rms {_rms(r):.2f} sigma; sigma = {shown:.3g} {u}")
+            _autoscale(cell.ax, ys)
+        suptitle.set_text(f"{title}: {group_title}" if title else group_title)
+        yield suffix, fig
 
 
 def plot_channels(
@@ -29,41 +253,11 @@ def plot_channels(
     simulated: np.ndarray,
     measured: np.ndarray | None = None,
     *,
+    sigma: np.ndarray | None = None,
     title: str = "",
 ) -> list[Path]:
-    """Write one PNG per channel group (outrigger forces, tyre forces, phi, psi) into outdir.
-
-    x (n,) is the abscissa (time, swing angle, ...); simulated (n, 16) the model as the sensors
-    see it (plate weight included); measured (n, 16) the recording (NaN = no sample), drawn as
-    dots at the cells holding a value. Returns the paths written, named NAME_GROUP.png.
-    """
+    """Write the figures of `channel_figures` into outdir as NAME_GROUP.png; returns the paths."""
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    x = np.asarray(x, dtype=np.float64)
-    simulated = np.asarray(simulated, dtype=np.float64)
-    written = []
-    for suffix, group_title, channels, scale, unit in CHANNEL_GROUPS:
-        fig = Figure(figsize=(10, 6.5))
-        # A fixed layout: constrained layout costs several extra draws per figure.
-        fig.subplots_adjust(left=0.08, right=0.98, bottom=0.09, top=0.9, hspace=0.3, wspace=0.22)
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(2, 2, sharex=True).ravel()
-        for ax, channel in zip(axes, channels, strict=True):
-            i = SENSOR_CHANNELS.index(channel)
-            style = "o" if len(x) == 1 else "-"
-            ax.plot(x, simulated[:, i] * scale, style, lw=1.2, color="C0", label="simulated")
-            if measured is not None:  # on top of the line, so the samples stay visible
-                col = measured[:, i]
-                have = ~np.isnan(col)
-                ax.plot(x[have], col[have] * scale, ".", ms=2.5, color="C3", label="measured")
-            ax.set_title(channel)
-            ax.set_ylabel(unit)
-            ax.grid(True, lw=0.3)
-        for ax in axes[2:]:
-            ax.set_xlabel(x_label)
-        axes[0].legend(loc="best", fontsize="small")
-        fig.suptitle(f"{title or name}: {group_title}")
-        path = outdir / f"{name}_{suffix}.png"
-        fig.savefig(path, dpi=110)
-        written.append(path)
-    return written
+    figs = channel_figures(x, x_label, simulated, measured, sigma=sigma, title=title or name)
+    return [save_png(fig, outdir / f"{name}_{suffix}.png", dpi=100) for suffix, fig in figs]

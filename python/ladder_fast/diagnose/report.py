@@ -4,13 +4,18 @@ nominal vs extended model; residual before and after)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .data import CHANNELS, N_CH
 
-__all__ = ["plain", "plot_diagnosis", "text_report"]
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["diagnosis_figures", "plain", "plot_diagnosis", "text_report"]
 
 
 def plain(obj):
@@ -143,15 +148,23 @@ def _display(channel: str) -> tuple[float, str]:
     return 1e3, "mrad"
 
 
-def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
-    """Per recording: NAME_diagnose_fit.png (readings, nominal model, extended model per
-    channel) and NAME_diagnose_residual.png (residual in noise units before and after)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+def _sigma_text(channel: str, sigma: float) -> str:
+    """A channel's noise level in readable units: N for forces, urad for angles."""
+    if channel.startswith("F"):
+        return f"{sigma:.3g} N"
+    if channel == "ladder_strain":
+        return f"{sigma:.3g} um/m"
+    return f"{sigma * 1e6:.3g} urad"
 
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    written = []
+
+def diagnosis_figures(d) -> Iterator[tuple[str, Figure]]:
+    """Per recording: (NAME_diagnose_fit, readings with the nominal and the extended model per
+    channel) and (NAME_diagnose_residual, the residual before and after in units of each
+    channel's sensor noise sigma, with the +-2 sigma band). Yields (file stem, Figure)."""
+    from matplotlib.ticker import FuncFormatter
+
+    from ..plots import RESIDUAL_LABEL, new_figure, residual_band
+
     labels = ", ".join(f"{f.effect}@{_loc(f.location)}" for f in d.findings) or "none"
     for data, vb, va in zip(d.datas, d.views_before, d.views_after, strict=True):
         x, xlabel = _x(data)
@@ -159,9 +172,11 @@ def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
         ncol = 4
         nrow = int(math.ceil(len(chans) / ncol))
         # 1. measured vs nominal vs extended
-        fig = Figure(figsize=(16, 3.0 * nrow))
-        fig.subplots_adjust(left=0.05, right=0.99, bottom=0.06, top=0.92, hspace=0.45, wspace=0.25)
-        FigureCanvasAgg(fig)
+        fig = new_figure((16, 3.0 * nrow + 0.6))
+        fig.subplots_adjust(
+            left=0.05, right=0.99, bottom=0.06, top=1 - 1.0 / (3.0 * nrow + 0.6),
+            hspace=0.45, wspace=0.25,
+        )  # fmt: skip
         axes = np.atleast_1d(fig.subplots(nrow, ncol)).ravel()
         order = np.argsort(x, kind="stable") if data.test != "sweep" else np.arange(len(x))
         for ax, i in zip(axes, chans, strict=False):
@@ -169,8 +184,8 @@ def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
             s, unit = _display(c)
             have = data.mask[:, i]
             ax.plot(x[have], data.meas[have, i] * s, ".", ms=1.5, color="0.55", label="measured")
-            ax.plot(x[order], vb[order, i] * s, "-", lw=0.9, color="C3", label="nominal")
-            ax.plot(x[order], va[order, i] * s, "-", lw=0.9, color="C0", label="extended")
+            ax.plot(x[order], vb[order, i] * s, "-", lw=0.9, color="C3", label="nominal model")
+            ax.plot(x[order], va[order, i] * s, "-", lw=0.9, color="C0", label="extended model")
             ax.set_title(c, fontsize="small")
             ax.set_ylabel(unit, fontsize="small")
             ax.tick_params(labelsize="x-small")
@@ -179,29 +194,39 @@ def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
             ax.set_visible(False)
         for ax in axes[max(0, len(chans) - ncol) : len(chans)]:
             ax.set_xlabel(xlabel, fontsize="small")
-        axes[0].legend(fontsize="x-small", loc="best")
+        handles, texts = axes[0].get_legend_handles_labels()
+        fig.legend(handles, texts, loc="upper right", ncol=3, fontsize="small", frameon=False,
+                   markerscale=3)  # fmt: skip
         fig.suptitle(
-            f"{data.name}: measured vs nominal vs extended model ({labels}); verdict {d.verdict}"
-        )
-        path = outdir / f"{data.name}_diagnose_fit.png"
-        fig.savefig(path, dpi=90)
-        written.append(path)
+            f"{data.name}: measured vs nominal vs extended model ({labels}); verdict {d.verdict}",
+            x=0.02, ha="left",
+        )  # fmt: skip
+        yield f"{data.name}_diagnose_fit", fig
         # 2. residual before / after in noise units
-        fig = Figure(figsize=(16, 3.0 * nrow))
-        fig.subplots_adjust(left=0.05, right=0.99, bottom=0.06, top=0.92, hspace=0.45, wspace=0.25)
-        FigureCanvasAgg(fig)
+        fig = new_figure((16, 3.0 * nrow + 0.6))
+        fig.subplots_adjust(
+            left=0.05, right=0.99, bottom=0.06, top=1 - 1.0 / (3.0 * nrow + 0.6),
+            hspace=0.45, wspace=0.25,
+        )  # fmt: skip
         axes = np.atleast_1d(fig.subplots(nrow, ncol)).ravel()
         for ax, i in zip(axes, chans, strict=False):
             c = CHANNELS[i]
             have = data.mask[:, i]
             rb = (data.meas[have, i] - vb[have, i]) / data.sigma[i]
             ra = (data.meas[have, i] - va[have, i]) / data.sigma[i]
-            ax.plot(x[have], rb, ".", ms=1.2, color="C3", alpha=0.6, label="before")
-            ax.plot(x[have], ra, ".", ms=1.2, color="C0", alpha=0.6, label="after")
-            ax.axhline(2, color="0.3", lw=0.5, ls="--")
-            ax.axhline(-2, color="0.3", lw=0.5, ls="--")
+            ax.plot(x[have], rb, ".", ms=1.2, color="C3", alpha=0.6, label="before (nominal)")
+            ax.plot(x[have], ra, ".", ms=1.2, color="C0", alpha=0.6, label="after (extended)")
+            residual_band(ax)
+            big = max(np.abs(rb).max(initial=0.0), np.abs(ra).max(initial=0.0))
+            label = RESIDUAL_LABEL
+            if big > 40.0:  # hundreds of sigma before, ~1 after: both readable on symlog
+                ax.set_yscale("symlog", linthresh=10.0, linscale=2.0)
+                ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+                label += " (log beyond +-10)"
+            ax.set_ylabel(label, fontsize="x-small")
             ax.set_title(
-                f"{c}: rms {np.sqrt(np.mean(rb**2)):.2f} -> {np.sqrt(np.mean(ra**2)):.2f} sigma",
+                f"{c}: rms {np.sqrt(np.mean(rb**2)):.2f} -> {np.sqrt(np.mean(ra**2)):.2f} sigma "
+                f"(sigma = {_sigma_text(c, data.sigma[i])})",
                 fontsize="small",
             )
             ax.tick_params(labelsize="x-small")
@@ -210,9 +235,21 @@ def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
             ax.set_visible(False)
         for ax in axes[max(0, len(chans) - ncol) : len(chans)]:
             ax.set_xlabel(xlabel, fontsize="small")
-        axes[0].legend(fontsize="x-small", loc="best")
-        fig.suptitle(f"{data.name}: residual in noise units (sensor model), before and after")
-        path = outdir / f"{data.name}_diagnose_residual.png"
-        fig.savefig(path, dpi=90)
-        written.append(path)
-    return written
+        handles, texts = axes[0].get_legend_handles_labels()
+        fig.legend(handles, texts, loc="upper right", ncol=3, fontsize="small", frameon=False,
+                   markerscale=4)  # fmt: skip
+        fig.suptitle(
+            f"{data.name}: residual (measured - model) / sigma, sigma = the channel's sensor "
+            "noise; before and after",
+            x=0.02, ha="left",
+        )  # fmt: skip
+        yield f"{data.name}_diagnose_residual", fig
+
+
+def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
+    """Write the figures of `diagnosis_figures` into outdir as PNG; returns the paths."""
+    from ..plots import save_png
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    return [save_png(fig, outdir / f"{stem}.png", dpi=90) for stem, fig in diagnosis_figures(d)]
