@@ -179,7 +179,7 @@ def test_synthetic_recovery_through_the_cli(synthetic, shared_dir, capsys):
         assert abs(data["p"][name] / p[NAMES.index(name)] - 1) < 0.01
     assert [r["name"] for r in data["runs"]] == ["run1", "run2", "refine"]
     assert (folder / "figs" / "synthetic_sweep_identified_outrigger_forces.png").is_file()
-    assert (folder / "figs" / "synthetic_sweep_approximations.png").is_file()
+    assert (folder / "figs" / "synthetic_sweep_identified_psi.png").is_file()
     assert "kWF" in captured.out and "MAE" in captured.out
 
 

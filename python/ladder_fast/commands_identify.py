@@ -23,7 +23,7 @@ from .cli import (
 from .recording import SENSOR_CHANNELS, Recording
 from .vehicles import find_vehicle
 
-__all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file", "plot_approximations"]
+__all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file"]
 
 
 def load_bounds_file(path: str) -> dict:
@@ -94,49 +94,6 @@ class _Bars:
         if self.bar is not None:
             self.bar.__exit__(None, None, None)
             self.bar = None
-
-
-def plot_approximations(outdir: str | Path, rec: Recording, approx, y_grid: np.ndarray) -> Path:
-    """One PNG of all 16 channels over the swing angle: the readings (dots), the periodic
-    approximations of each turn direction (lines; a gap between them is hysteresis) and the
-    identified model on the grid (black), in display units (kN, mrad)."""
-    from matplotlib.ticker import MaxNLocator
-
-    from .plots import fix_text_positions, new_figure, save_png, x_locator
-
-    outdir = Path(outdir)
-    fig = new_figure((15, 11))
-    # Fixed margins: constrained layout drew this 16-panel figure several times over.
-    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.05, top=0.91, hspace=0.28, wspace=0.2)
-    axes = fig.subplots(4, 4, sharex=True).ravel()
-    theta_deg = np.degrees(np.mod(rec.theta, 2 * np.pi))
-    fine = np.radians(np.linspace(0.0, 360.0, 361))
-    grid_deg = np.r_[np.degrees(approx.theta), 360.0]  # closed: the grid is periodic
-    view = np.array(y_grid, dtype=np.float64)
-    view[:, :4] += rec.sensors.plate_weight
-    view = np.vstack([view, view[:1]])
-    curves = [(d, approx.evaluate(fine, d)) for d in approx.directions]
-    for i, (ax, key) in enumerate(zip(axes, SENSOR_CHANNELS, strict=True)):
-        scale, unit = (1e-3, "kN") if key.startswith("F") else (1e3, "mrad")
-        have = ~np.isnan(rec.y[:, i])
-        ax.plot(theta_deg[have], rec.y[have, i] * scale, ".", ms=1.5, color="0.6", label="readings")
-        for (d, values), colour in zip(curves, ("C0", "C1"), strict=False):
-            label = "approximation, theta " + ("up" if d > 0 else "down")
-            ax.plot(np.degrees(fine), values[:, i] * scale, color=colour, lw=1.0, label=label)
-        ax.plot(grid_deg, view[:, i] * scale, "k.-", lw=0.6, ms=3, label="model (identified)")
-        ax.set_title(key, fontsize="small")
-        ax.set_ylabel(unit, fontsize="small")
-        ax.yaxis.set_major_locator(MaxNLocator(5))
-        ax.grid(True, lw=0.3)
-        fix_text_positions(ax, ylabel_pt=30.0)
-    axes[0].xaxis.set_major_locator(x_locator("deg"))
-    for ax in axes[-4:]:
-        ax.set_xlabel("theta (deg)")
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.96), ncol=4,
-               fontsize="small", frameon=False, markerscale=2)  # fmt: skip
-    fig.suptitle(f"{rec.name}: periodic approximations (order {approx.order}) and the model")
-    return save_png(fig, outdir / f"{rec.name}_approximations.png", dpi=90)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -285,22 +242,28 @@ def _run_identify(ctx: Context) -> dict:
         from .plots import plot_channels
         from .sensors import noise_levels
 
-        p_final = result.p_vector
+        fine = np.radians(np.linspace(0.0, 360.0, 361))
         for rec, sweep_y, approx in zip(recs, result.simulated, result.approximations, strict=True):
             rows = np.flatnonzero(~np.isnan(rec.y).all(axis=1))
             sigma = noise_levels(rec.sensors.with_vehicle_noise(vehicle.sensors))
+            # the cost's targets: the periodic approximation of each turn direction (a gap
+            # between the two is hysteresis), in the same figures as the fit
+            overlays = [
+                (f"approximation, theta {'up' if d > 0 else 'down'}", np.degrees(fine),
+                 approx.evaluate(fine, d))
+                for d in approx.directions
+            ]  # fmt: skip
             plots += plot_channels(
                 args.plots,
                 f"{rec.name}_identified",
-                np.degrees(rec.theta[rows]),
+                np.degrees(np.mod(rec.theta[rows], 2 * np.pi)),
                 "swing angle theta (deg)",
                 sensor_view(sweep_y, rec.sensors),
                 rec.y[rows],
                 sigma=sigma,
+                overlays=overlays,
                 title=f"{rec.name}: measured vs simulated, identified stiffness",
             )
-            y_grid = sim.simulate_static(vehicle, approx.poses(), p_final).y
-            plots.append(plot_approximations(args.plots, rec, approx, y_grid))
 
     names = ", ".join(f"{r.name} ({r.test}, {len(r)} rows)" for r in recs)
     ctx.say(f"identify: {names} on vehicle {vehicle.name} ({vehicle_path}), method {args.method}")

@@ -4,8 +4,8 @@ global backend change)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -78,7 +78,7 @@ def residual_band(ax: Axes) -> None:
 
     ax.axhspan(-2.0, 2.0, color="0.82", lw=0, zorder=0, label=BAND_LABEL)
     ax.axhline(0.0, color="0.35", lw=0.6, zorder=1)
-    ax.yaxis.set_major_locator(MaxNLocator(4, integer=True, steps=[1, 2, 5, 10]))
+    ax.yaxis.set_major_locator(MaxNLocator(3, integer=True, steps=[1, 2, 4, 5, 10]))
     ax.set_ylabel(RESIDUAL_LABEL, fontsize="x-small")
 
 
@@ -124,6 +124,44 @@ def _autoscale(ax: Axes, y: np.ndarray) -> None:
     ax.set_ylim(lo - pad, hi + pad)
 
 
+class _Grid:
+    """Grid lines at the major ticks as two line collections (one draw each).
+
+    Why: Axes.grid draws one line per tick, which took a third of the drawing time of the
+    eight-panel figures. Call update() after the limits change."""
+
+    def __init__(self, ax: Axes):
+        from matplotlib.collections import LineCollection
+
+        style = {"colors": "0.85", "linewidths": 0.6, "zorder": 0.5}
+        self.ax = ax
+        self.v = ax.add_collection(
+            LineCollection([], transform=ax.get_xaxis_transform(), **style), autolim=False
+        )
+        self.h = ax.add_collection(
+            LineCollection([], transform=ax.get_yaxis_transform(), **style), autolim=False
+        )
+
+    def update(self) -> None:
+        x0, x1 = sorted(self.ax.get_xlim())
+        y0, y1 = sorted(self.ax.get_ylim())
+        xs = [x for x in self.ax.xaxis.get_majorticklocs() if x0 <= x <= x1]
+        ys = [y for y in self.ax.yaxis.get_majorticklocs() if y0 <= y <= y1]
+        self.v.set_segments([[(x, 0.0), (x, 1.0)] for x in xs])
+        self.h.set_segments([[(0.0, y), (1.0, y)] for y in ys])
+
+
+def _break_jumps(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """NaN between neighbours more than half the x range apart, so that a line does not cross
+    the panel where an angle wraps from 360 to 0 deg."""
+    if len(x) < 3:
+        return x, y
+    jumps = np.flatnonzero(np.abs(np.diff(x)) > 0.5 * (np.nanmax(x) - np.nanmin(x)))
+    if not len(jumps):
+        return x, y
+    return np.insert(x, jumps + 1, np.nan), np.insert(y, jumps + 1, np.nan)
+
+
 @dataclass
 class _Cell:
     """The artists of one channel's panel, updated in place for each channel group."""
@@ -134,9 +172,17 @@ class _Cell:
     rax: Axes | None = None  # the residual panel
     res: Line2D | None = None  # the residual dots
     note: Text | None = None  # rms and sigma
+    overlays: list[Line2D] = field(default_factory=list)
+    grids: list[_Grid] = field(default_factory=list)
 
 
-def _layout(fig: Figure, x_label: str, with_meas: bool, with_res: bool, single: bool):
+#: Line styles of the overlays (e.g. the identification's periodic approximations).
+_OVERLAY_COLOURS = ("C1", "C2", "C4", "C5")
+
+
+def _layout(
+    fig: Figure, x_label: str, with_meas: bool, with_res: bool, single: bool, overlays: list[str]
+) -> list[_Cell]:
     """The 2 x 2 channel panels (each with its residual panel below when with_res)."""
     from matplotlib.ticker import MaxNLocator
 
@@ -152,19 +198,22 @@ def _layout(fig: Figure, x_label: str, with_meas: bool, with_res: bool, single: 
         else:
             ax, rax = fig.add_subplot(spec, sharex=first), None
         first = first or ax
-        ax.yaxis.set_major_locator(MaxNLocator(5))
+        ax.yaxis.set_major_locator(MaxNLocator(4))
         dots = None
         if with_meas:  # under the model line: the residual panel shows the samples' deviations
             (dots,) = ax.plot([], [], ".", ms=2.5, color="0.6", label="measured")
-        (line,) = ax.plot([], [], "o" if single else "-", lw=1.2, color="C0", label="simulated")
-        ax.grid(True, lw=0.3)
-        cell = _Cell(ax, line, dots)
+        style = "o" if single else "-"
+        (line,) = ax.plot([], [], style, lw=1.4, color="C0", label="model (simulated)")
+        cell = _Cell(ax, line, dots, grids=[_Grid(ax)])
+        for label, colour in zip(overlays, _OVERLAY_COLOURS, strict=False):
+            # dashed: the model line stays visible where they coincide
+            cell.overlays.append(ax.plot([], [], "--", lw=0.9, color=colour, label=label)[0])
         if rax is not None:
             ax.tick_params(labelbottom=False)
             (cell.res,) = rax.plot([], [], ".", ms=1.5, color="C3")
             residual_band(rax)
             rax.tick_params(labelsize="small")
-            rax.grid(True, lw=0.3)
+            cell.grids.append(_Grid(rax))
             cell.rax = rax
             cell.note = rax.text(
                 0.99, 0.93, "", transform=rax.transAxes, ha="right", va="top", fontsize="x-small",
@@ -188,6 +237,7 @@ def channel_figures(
     measured: np.ndarray | None = None,
     *,
     sigma: np.ndarray | None = None,
+    overlays: Sequence[tuple[str, np.ndarray, np.ndarray]] = (),
     title: str = "",
 ) -> Iterator[tuple[str, Figure]]:
     """One figure per channel group (outrigger forces, tyre forces, phi, psi): yields (suffix,
@@ -198,7 +248,8 @@ def channel_figures(
     see it (plate weight included); measured (n, 16) the recording (NaN = no sample), drawn as
     dots at the cells holding a value. With measured and sigma (16,) (each channel's sensor
     noise level, N or rad) every channel gets a residual panel below it: (measured - simulated)
-    / sigma with the +-2 sigma band, its rms and sigma written in the panel.
+    / sigma with the +-2 sigma band, its rms and sigma written in the panel. overlays: further
+    curves (label, x (m,), y (m, 16) in the units of simulated), drawn thin over the model.
     """
     x = np.asarray(x, dtype=np.float64)
     simulated = np.asarray(simulated, dtype=np.float64)
@@ -207,7 +258,9 @@ def channel_figures(
     fig = new_figure((10, 8.2) if sig is not None else (10, 6.5))
     # A fixed layout: constrained layout costs several extra draws per figure.
     fig.subplots_adjust(left=0.085, right=0.98, bottom=0.07, top=0.87, hspace=0.3, wspace=0.24)
-    cells = _layout(fig, x_label, meas is not None, sig is not None, len(x) == 1)
+    cells = _layout(
+        fig, x_label, meas is not None, sig is not None, len(x) == 1, [o[0] for o in overlays]
+    )
     cells[0].ax.xaxis.set_major_locator(x_locator(x_label))
     if len(x):
         lo, hi = float(np.nanmin(x)), float(np.nanmax(x))
@@ -217,17 +270,22 @@ def channel_figures(
     if cells[0].rax is not None and cells[0].res is not None:
         h, lab = cells[0].rax.get_legend_handles_labels()
         handles += [cells[0].res, *h]
-        labels += ["residual (measured - simulated) / sigma", *lab]
-    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.945), ncol=4,
+        labels += ["residual (measured - model) / sigma", *lab]
+    ncol = 4 if len(labels) <= 4 else 3
+    rows = -(-len(labels) // ncol)
+    fig.subplots_adjust(top=0.87 - 0.03 * (rows - 1))  # room for the legend's rows
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.945), ncol=ncol,
                fontsize="small", frameon=False, markerscale=2)  # fmt: skip
     suptitle = fig.suptitle("", y=0.985)
     for suffix, group_title, channels, scale, unit in CHANNEL_GROUPS:
         for cell, channel in zip(cells, channels, strict=True):
             i = SENSOR_CHANNELS.index(channel)
             ys = simulated[:, i] * scale
-            cell.line.set_data(x, ys)
+            cell.line.set_data(*_break_jumps(x, ys))
             cell.ax.set_title(channel, y=1.0)
             cell.ax.set_ylabel(unit)
+            for line, (_, ox, oy) in zip(cell.overlays, overlays, strict=True):
+                line.set_data(*_break_jumps(np.asarray(ox), np.asarray(oy)[:, i] * scale))
             if cell.dots is not None and meas is not None:
                 col = meas[:, i]
                 have = ~np.isnan(col)
@@ -241,6 +299,8 @@ def channel_figures(
                     if cell.note is not None:
                         cell.note.set_text(f"rms {_rms(r):.2f} sigma; sigma = {shown:.3g} {u}")
             _autoscale(cell.ax, ys)
+            for g in cell.grids:
+                g.update()
         suptitle.set_text(f"{title}: {group_title}" if title else group_title)
         yield suffix, fig
 
@@ -254,10 +314,13 @@ def plot_channels(
     measured: np.ndarray | None = None,
     *,
     sigma: np.ndarray | None = None,
+    overlays: Sequence[tuple[str, np.ndarray, np.ndarray]] = (),
     title: str = "",
 ) -> list[Path]:
     """Write the figures of `channel_figures` into outdir as NAME_GROUP.png; returns the paths."""
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    figs = channel_figures(x, x_label, simulated, measured, sigma=sigma, title=title or name)
+    figs = channel_figures(
+        x, x_label, simulated, measured, sigma=sigma, overlays=overlays, title=title or name
+    )
     return [save_png(fig, outdir / f"{name}_{suffix}.png", dpi=100) for suffix, fig in figs]
