@@ -898,6 +898,7 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
     ax.set_rlim(result.length_range[0], hi * 1.02)
     ax.set_title(
         f"Outreach limit: critical ladder length (m) over swing angle\n"
+        f"(0 deg = over the cab, clockwise seen from above)\n"
         f"alpha {result.alpha_deg:g} deg, payload {result.payload:g} kg, "
         f"N = {result.samples} per angle",
         fontsize="medium",

@@ -161,7 +161,7 @@ def diagnosis_figures(d) -> Iterator[tuple[str, Figure]]:
     """Per recording: (NAME_diagnose_fit, readings with the nominal and the extended model per
     channel) and (NAME_diagnose_residual, the residual before and after in units of each
     channel's sensor noise sigma, with the +-2 sigma band). Yields (file stem, Figure)."""
-    from matplotlib.ticker import FuncFormatter
+    from matplotlib.ticker import FuncFormatter, SymmetricalLogLocator
 
     from ..plots import RESIDUAL_LABEL, new_figure, residual_band
 
@@ -221,6 +221,9 @@ def diagnosis_figures(d) -> Iterator[tuple[str, Figure]]:
             label = RESIDUAL_LABEL
             if big > 40.0:  # hundreds of sigma before, ~1 after: both readable on symlog
                 ax.set_yscale("symlog", linthresh=10.0, linscale=2.0)
+                ax.yaxis.set_major_locator(
+                    SymmetricalLogLocator(linthresh=10.0, base=10.0, subs=[1.0, 3.0])
+                )
                 ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
                 label += " (log beyond +-10)"
             ax.set_ylabel(label, fontsize="x-small")
