@@ -6,7 +6,6 @@ commands print now, to the last digit the README shows."""
 
 from __future__ import annotations
 
-import csv
 import json
 import re
 import shlex
@@ -90,6 +89,12 @@ def output_of(runs: dict, prefix: str) -> dict:
     return hits[0]["json"]
 
 
+def runs_stdout(runs: dict, prefix: str) -> str:
+    """What the README command that starts with `ladder-fast PREFIX` printed."""
+    (r,) = [r for cmd, r in runs.items() if cmd.startswith(f"ladder-fast {prefix}")]
+    return r["proc"].stdout
+
+
 def test_readme_chain_identify_then_params():
     """The first command identifies and writes params.json; every later one that takes a
     stiffness reads it (a command on the nominal stiffness would not print the README's
@@ -128,14 +133,11 @@ def test_simulate_figures(runs):
     assert agrees(lo, min(ratios)) and agrees(hi, max(ratios)), (lo, hi, min(ratios), max(ratios))
     (fo_rr,) = stated(r"`simulate --pose`: the rear-left outrigger lifted off \(FO_RL 0 N\), "
                       r"FO_RR ([\d.]+) kN")  # fmt: skip
-    out = output_of(runs, "simulate --vehicle alpha --pose")
-    csv_path = Path(out["outputs_csv"])
-    if not csv_path.is_absolute():
-        csv_path = next(iter(runs.values()))["folder"] / csv_path
-    with csv_path.open() as f:
-        row = next(csv.DictReader(f))
-    assert float(row["FO_RL"]) == 0.0
-    assert agrees(fo_rr, float(row["FO_RR"]) / 1e3), (fo_rr, row["FO_RR"])
+    output_of(runs, "simulate --vehicle alpha --pose")  # ran
+    printed = runs_stdout(runs, "simulate --vehicle alpha --pose")
+    assert re.search(r"^FO_RL\s+0\.0 N", printed, flags=re.M), printed
+    m = re.search(r"^FO_RR\s+([\d.]+) N", printed, flags=re.M)
+    assert m and agrees(fo_rr, float(m[1]) / 1e3), (fo_rr, printed)
 
 
 def test_sensitivity_figures(runs):
