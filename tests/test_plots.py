@@ -122,7 +122,7 @@ def test_channel_figures_with_residual_panels():
         _, _, channels, scale, unit = group
         assert len(fig.axes) == 8  # four channels, each with its residual panel
         main, res = fig.axes[0::2], fig.axes[1::2]
-        assert [ax.get_title() for ax in main] == list(channels)
+        assert [ax.get_title().split(":")[0] for ax in main] == list(channels)
         assert all(ax.get_ylabel() == unit for ax in main)
         assert all(ax.get_ylabel() == RESIDUAL_LABEL for ax in res)
         assert [ax.get_xlabel() for ax in res] == ["", "", *["swing angle theta (deg)"] * 2]
@@ -144,7 +144,9 @@ def test_channel_figures_with_residual_panels():
             assert np.isclose(ys.min(), -2.0) and np.isclose(ys.max(), 2.0)
             assert y0 <= -4.0 and y1 >= 4.0
             rms = math.sqrt(np.mean(r**2))
-            assert f"rms {rms:.2f} sigma" in rax.texts[0].get_text()
+            assert ax.get_title() == f"{channel}: residual rms {rms:.2f} sigma (sigma = " + (
+                "30 N)" if channel.startswith("F") else "20 urad)"
+            )
             line = [ln for ln in ax.get_lines() if ln.get_label() == "model (simulated)"][0]
             assert np.allclose(line.get_ydata(), sim[:, i] * scale)
         seen.append(suffix)

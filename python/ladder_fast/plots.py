@@ -13,7 +13,6 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.text import Text
 from matplotlib.transforms import offset_copy
 
 from .recording import INCL_CHANNELS, OUTRIGGER_CHANNELS, SENSOR_CHANNELS, TYRE_CHANNELS
@@ -171,7 +170,6 @@ class _Cell:
     dots: Line2D | None = None  # the readings
     rax: Axes | None = None  # the residual panel
     res: Line2D | None = None  # the residual dots
-    note: Text | None = None  # rms and sigma
     overlays: list[Line2D] = field(default_factory=list)
     grids: list[_Grid] = field(default_factory=list)
 
@@ -215,10 +213,6 @@ def _layout(
             rax.tick_params(labelsize="small")
             cell.grids.append(_Grid(rax))
             cell.rax = rax
-            cell.note = rax.text(
-                0.99, 0.93, "", transform=rax.transAxes, ha="right", va="top", fontsize="x-small",
-                bbox={"fc": "white", "ec": "none", "alpha": 0.75, "pad": 1},
-            )  # fmt: skip
             fix_text_positions(rax)
         bottom = rax or ax
         if k < 2:  # the bottom row carries the x tick labels
@@ -282,7 +276,7 @@ def channel_figures(
             i = SENSOR_CHANNELS.index(channel)
             ys = simulated[:, i] * scale
             cell.line.set_data(*_break_jumps(x, ys))
-            cell.ax.set_title(channel, y=1.0)
+            title_text = channel
             cell.ax.set_ylabel(unit)
             for line, (_, ox, oy) in zip(cell.overlays, overlays, strict=True):
                 line.set_data(*_break_jumps(np.asarray(ox), np.asarray(oy)[:, i] * scale))
@@ -295,9 +289,10 @@ def channel_figures(
                     r = (col[have] - simulated[have, i]) / sig[i]
                     cell.res.set_data(x[have], r)
                     _autoscale(cell.rax, np.r_[r, -4.0, 4.0])  # the band always shows
+                    # in the title: a note inside the panel would hide residuals
                     shown, u = (sig[i] * 1e6, "urad") if unit == "mrad" else (sig[i], "N")
-                    if cell.note is not None:
-                        cell.note.set_text(f"rms {_rms(r):.2f} sigma; sigma = {shown:.3g} {u}")
+                    title_text += f": residual rms {_rms(r):.2f} sigma (sigma = {shown:.3g} {u})"
+            cell.ax.set_title(title_text, y=1.0, fontsize="medium" if sig is None else "small")
             _autoscale(cell.ax, ys)
             for g in cell.grids:
                 g.update()
