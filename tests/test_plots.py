@@ -153,6 +153,14 @@ def test_channel_figures_with_residual_panels():
     assert seen == ["outrigger_forces", "tyre_forces", "phi", "psi"]
 
 
+def test_channel_without_readings_says_so():
+    x, sim, meas, sigma = _sweep()
+    meas[:, SENSOR_CHANNELS.index("FO_RL")] = np.nan
+    _, fig = next(iter(channel_figures(x, "t (s)", sim, meas, sigma=sigma)))
+    assert fig.axes[2].get_title() == "FO_RL: no readings"
+    assert len(fig.axes[3].get_lines()[0].get_xdata()) == 0
+
+
 def test_channel_figures_without_recording_have_no_residual():
     x, sim, _, _ = _sweep()
     for _, fig in channel_figures(x, "t (s)", sim):

@@ -286,12 +286,17 @@ def channel_figures(
                 cell.dots.set_data(x[have], col[have] * scale)
                 ys = np.r_[ys, col[have] * scale]
                 if cell.rax is not None and cell.res is not None and sig is not None:
-                    r = (col[have] - simulated[have, i]) / sig[i]
-                    cell.res.set_data(x[have], r)
+                    ok = bool(sig[i] > 0 and np.isfinite(sig[i]) and have.any())
+                    r = (col[have] - simulated[have, i]) / sig[i] if ok else np.zeros(0)
+                    cell.res.set_data(x[have] if ok else [], r)
                     _autoscale(cell.rax, np.r_[r, -4.0, 4.0])  # the band always shows
                     # in the title: a note inside the panel would hide residuals
                     shown, u = (sig[i] * 1e6, "urad") if unit == "mrad" else (sig[i], "N")
-                    title_text += f": residual rms {_rms(r):.2f} sigma (sigma = {shown:.3g} {u})"
+                    title_text += (
+                        f": residual rms {_rms(r):.2f} sigma (sigma = {shown:.3g} {u})"
+                        if ok
+                        else (": no readings" if not have.any() else ": no noise level")
+                    )
             cell.ax.set_title(title_text, y=1.0, fontsize="medium" if sig is None else "small")
             _autoscale(cell.ax, ys)
             for g in cell.grids:
