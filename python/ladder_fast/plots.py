@@ -132,14 +132,13 @@ class _Grid:
     def __init__(self, ax: Axes):
         from matplotlib.collections import LineCollection
 
-        style = {"colors": "0.85", "linewidths": 0.6, "zorder": 0.5}
         self.ax = ax
-        self.v = ax.add_collection(
-            LineCollection([], transform=ax.get_xaxis_transform(), **style), autolim=False
-        )
-        self.h = ax.add_collection(
-            LineCollection([], transform=ax.get_yaxis_transform(), **style), autolim=False
-        )
+        self.v = LineCollection([], colors="0.85", linewidths=0.6, zorder=0.5)
+        self.h = LineCollection([], colors="0.85", linewidths=0.6, zorder=0.5)
+        self.v.set_transform(ax.get_xaxis_transform())  # x in data, y in axes units
+        self.h.set_transform(ax.get_yaxis_transform())
+        ax.add_collection(self.v, autolim=False)
+        ax.add_collection(self.h, autolim=False)
 
     def update(self) -> None:
         x0, x1 = sorted(self.ax.get_xlim())
