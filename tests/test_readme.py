@@ -214,6 +214,9 @@ def test_diagnose_output_block(runs):
     top = out["findings"][0]
     assert out["verdict"] == verdict and (top["effect"], top["location"]) == (effect, where)
     assert agrees(value, top["params"]["value"]), (value, top["params"]["value"])
+    before, after = stated(r"over \d+ readings \(chi\^2/dof ([\d.]+) -> ([\d.]+)\)")
+    assert agrees(before, out["fit"]["before"]["chi2_reduced"])
+    assert agrees(after, out["fit"]["after"]["chi2_reduced"])
     m_meas, m_nom, err_nom, m_ext, err_ext = stated(
         r"M_crit measured ([\d.]+) kN m, nominal model ([\d.]+) kN m \(error ([+-][\d.]+) %\), "
         r"extended model ([\d.]+) kN m \(error ([+-][\d.]+) %\)"
