@@ -5,6 +5,11 @@ own, so that a shared mistake cannot make a test pass.
 
 An effect is a dict as in KEYS.json: {"effect": name, "location"/"channel"/"channels": ...,
 parameters...}. `make_sweep`, `make_liftoff` and `make_impulse` return a Recording.
+
+Realistic noise (`noise=` of make_sweep / make_liftoff, see `REALISTIC_NOISE_KEYS`): instead of
+the sensor model's white noise, coloured (autoregressive) noise, a level other than the declared
+one, a slow wander per sensor, spikes on one channel and quantisation, as real recordings have
+them. The sidecar still declares the vehicle file's noise.
 """
 
 from __future__ import annotations
@@ -219,6 +224,100 @@ def sensors_for(vehicle: sim.Vehicle, incl_log_period: float) -> SensorSettings:
     return SensorSettings.from_vehicle(vehicle.sensors, incl_log_period=incl_log_period)
 
 
+#: The keys of a realistic-noise specification (all optional):
+#: white: level of white noise, a factor on the declared noise std (default 1; 0 = none);
+#: ar, rho: level (factor on the declared std) and lag-1 coefficient per logger tick of an AR(1)
+#:   process in time, independent per channel, read by each channel at its own samples;
+#: wander: peak amplitude of a slow per-sensor wander (a random smooth curve: a ramp plus a
+#:   half and a full cosine over the test, as a temperature change makes), in units of the
+#:   declared reading sigma; wander_channels: the channels it affects (default the inclinometers);
+#: spikes: {"channel", "count", "size"}: isolated readings off by size declared sigmas (random
+#:   sign) on one channel (a logger fault);
+#: quant: factor on the sidecar's resolutions for the rounding (default 1: the sensor model's).
+REALISTIC_NOISE_KEYS = ("white", "ar", "rho", "wander", "wander_channels", "spikes", "quant")
+INCLINOMETERS = tuple(SENSOR_CHANNELS[8:16])
+
+
+def _declared(sensors: SensorSettings) -> tuple[np.ndarray, np.ndarray]:
+    """(16,) declared noise std before rounding and (16,) resolution, per channel in y order."""
+    std = np.r_[np.full(8, sensors.scale_noise), np.full(8, sensors.incl_noise)]
+    res = np.r_[np.full(8, sensors.scale_resolution), np.full(8, sensors.incl_resolution)]
+    return std, res
+
+
+def noise_level_of(spec: dict, sensors: SensorSettings) -> dict[str, float]:
+    """The standard deviation of the stationary noise a channel gets from `spec` (white and AR
+    together, plus the rounding, res^2 / 12), by channel: what a noise estimate should find."""
+    std, res = _declared(sensors)
+    var = (spec.get("white", 1.0) ** 2 + spec.get("ar", 0.0) ** 2) * std**2
+    var = var + (spec.get("quant", 1.0) * res) ** 2 / 12.0
+    return dict(zip(SENSOR_CHANNELS, np.sqrt(var).tolist(), strict=True))
+
+
+def add_realistic_noise(
+    rec: Recording, sensors: SensorSettings, spec: dict, rng: np.random.Generator
+) -> Recording:
+    """Realistic noise on a recording whose readings are the exact (unrounded, noise-free) model
+    as the sensors see it: white + AR(1) + wander + spikes, then rounding and the scales floored
+    at 0 as the sensor model has it. Returns a new Recording with the declared `sensors`."""
+    unknown = set(spec) - set(REALISTIC_NOISE_KEYS)
+    if unknown:
+        raise ValueError(f"unknown realistic-noise keys {sorted(unknown)}")
+    data = rec.data.copy()
+    t = rec.t
+    n = len(t)
+    std, res = _declared(sensors)
+    level = np.sqrt(std**2 + res**2 / 12.0)  # the declared sigma of a reading
+    rho = float(spec.get("rho", 0.0))
+    ar = float(spec.get("ar", 0.0))
+    wander = float(spec.get("wander", 0.0))
+    wander_ch = spec.get("wander_channels", INCLINOMETERS)
+    u = (t - t[0]) / max(float(t[-1] - t[0]), 1e-12)
+    first = list(rec.columns).index(SENSOR_CHANNELS[0])
+    for i, ch in enumerate(SENSOR_CHANNELS):
+        j = first + i
+        have = ~np.isnan(data[:, j])
+        if not have.any():
+            continue
+        noise = rng.normal(0.0, spec.get("white", 1.0) * std[i], n)
+        if ar > 0:
+            # stationary AR(1) on the logger ticks: x_k = rho x_{k-1} + sqrt(1 - rho^2) e_k
+            e = rng.normal(0.0, ar * std[i] * math.sqrt(1.0 - rho**2), n)
+            x = np.empty(n)
+            x[0] = rng.normal(0.0, ar * std[i])
+            for k in range(1, n):
+                x[k] = rho * x[k - 1] + e[k]
+            noise += x
+        if wander > 0 and ch in wander_ch:
+            a, b, c = rng.normal(size=3)
+            phase = rng.uniform(0.0, 2 * np.pi)
+            w = a * (u - 0.5) + b * np.cos(np.pi * u) + c * np.cos(2 * np.pi * u + phase)
+            noise += wander * level[i] * w / max(float(np.max(np.abs(w))), 1e-12)
+        data[have, j] += noise[have]
+    sp = spec.get("spikes")
+    if sp:
+        i = SENSOR_CHANNELS.index(sp["channel"])
+        j = first + i
+        rows = np.flatnonzero(~np.isnan(data[:, j]))
+        # isolated: at least 20 samples apart, away from the ends
+        picks: list[int] = []
+        while len(picks) < int(sp["count"]):
+            k = int(rng.integers(5, len(rows) - 5))
+            if all(abs(k - q) > 20 for q in picks):
+                picks.append(k)
+        sign = rng.choice([-1.0, 1.0], len(picks))
+        data[rows[picks], j] += sign * float(sp["size"]) * level[i]
+    q = spec.get("quant", 1.0)
+    for i in range(len(SENSOR_CHANNELS)):
+        j = first + i
+        data[:, j] = np.round(data[:, j] / (q * res[i])) * (q * res[i])
+        if i < 8:
+            data[:, j] = np.maximum(data[:, j], 0.0)
+    sidecar = dict(rec.sidecar)
+    sidecar["sensors"] = sensors.to_sidecar(sidecar.get("sensors"))
+    return dataclasses.replace(rec, data=data, sensors=sensors, sidecar=sidecar)
+
+
 def _synthesize(
     vehicle: sim.Vehicle,
     name: str,
@@ -231,6 +330,7 @@ def _synthesize(
     effects: list[dict],
     incl_log_period: float,
     seed: int,
+    noise: dict | None = None,
 ) -> Recording:
     payload_extra = sum(e["value"] for e in effects if e["effect"] == "payload_error")
     plant_poses = poses_fine.copy()
@@ -240,20 +340,34 @@ def _synthesize(
     sensors = sensors_for(vehicle, incl_log_period)
     y = _sensor_effects(y, t_fine, effects, sensors.plate_weight)
     rng = np.random.default_rng(seed)
-    return synthesize_recording(
+    exact = sensors
+    if noise is not None:
+        # the exact model as the sensors see it (no noise, rounding far below the noise) ...
+        exact = dataclasses.replace(
+            sensors,
+            scale_noise=None,
+            incl_noise=None,
+            scale_resolution_kg=1e-9,
+            incl_resolution=1e-15,
+        )
+    rec = synthesize_recording(
         name,
         t_log,
         poses_log,
         y,
-        sensors,
+        exact,
         vehicle=vehicle.name,
         test=test,
         t_y=t_fine,
         scale_phase=float(rng.uniform(0.0, sensors.scale_period)),
         incl_sample_period=float(vehicle.sensors["incl_period"]),
         rng=rng,
-        notes=f"synthesised by tests/effects_injector.py: {effects}",
+        notes=f"synthesised by tests/effects_injector.py: {effects}, noise {noise}",
     )
+    if noise is None:
+        return rec
+    # ... then the realistic noise and the rounding of the declared sensors
+    return add_realistic_noise(rec, sensors, noise, rng)
 
 
 def sweep_poses(
@@ -279,6 +393,7 @@ def make_sweep(
     seed: int = 0,
     name: str = "generated_sweep",
     fine: bool = True,
+    noise: dict | None = None,
 ) -> Recording:
     """An identification sweep (0 -> 360 -> 0 deg at 2 deg/s, logged every 0.1 s). The model
     runs on the inclinometers' internal 0.02 s grid (fine=True), so that the scales' sampling
@@ -290,7 +405,7 @@ def make_sweep(
     t_fine = np.round(np.arange(0.0, 360.0 + 1e-9, 0.02), 6) if fine else t_log
     poses_fine = sweep_poses(t_fine, math.radians(alpha_deg), length, payload)
     return _synthesize(
-        vehicle, name, "sweep", t_log, poses_log, t_fine, poses_fine, p, effects, 0.1, seed
+        vehicle, name, "sweep", t_log, poses_log, t_fine, poses_fine, p, effects, 0.1, seed, noise
     )
 
 
@@ -306,6 +421,7 @@ def make_liftoff(
     payload: float = 270.0,
     seed: int = 0,
     name: str = "generated_liftoff",
+    noise: dict | None = None,
 ) -> Recording:
     """A lift-off ramp: L from l_start to l_end at 0.1 m/s at constant theta, alpha, payload."""
     effects = list(effects or [])
@@ -327,7 +443,18 @@ def make_liftoff(
     t = np.round(np.arange(0.0, duration + 1e-9, 0.1), 6)
     t_fine = np.round(np.arange(0.0, duration + 1e-9, 0.02), 6)
     return _synthesize(
-        vehicle, name, "liftoff", t, poses_at(t), t_fine, poses_at(t_fine), p, effects, 0.1, seed
+        vehicle,
+        name,
+        "liftoff",
+        t,
+        poses_at(t),
+        t_fine,
+        poses_at(t_fine),
+        p,
+        effects,
+        0.1,
+        seed,
+        noise,
     )
 
 

@@ -652,6 +652,32 @@ def _refine(
     return _Refined(p=p, offsets=off, jac=jac, residual=r, ys=ys, record=record)
 
 
+def _noise_sandwich(problem: Problem, jac: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """J' S J over the samples, S the noise covariance of each channel's residual as a
+    spectrum in the cosine domain (estimated from the residual itself, the declared noise
+    where it is not significantly louder; diagnose.residuals.noise_spectrum, without a prior
+    wander)."""
+    from scipy.fft import dct
+
+    from .diagnose.residuals import noise_spectrum
+
+    out = np.zeros((jac.shape[1], jac.shape[1]))
+    start = 0
+    for s in problem.sweeps:
+        pos = np.full(s.mask.shape, -1)
+        count = int(s.mask.sum())
+        pos[s.mask] = start + np.arange(count)
+        for i in range(s.mask.shape[1]):
+            idx = pos[s.mask[:, i], i]
+            if len(idx) < 2:
+                continue
+            spec = noise_spectrum(residual[idx], wander_allow=0.0)
+            dj = dct(jac[idx], type=2, norm="ortho", axis=0)
+            out += dj.T @ (dj * spec[:, None])
+        start += count
+    return out
+
+
 def _check_pinned(space: _Space, p: np.ndarray, stage: str) -> list[str]:
     x = np.log(p[space.idx] / space.ref)
     return [
@@ -823,6 +849,11 @@ def identify(
         cov_all = np.linalg.pinv(fim)
         notes.append("the Fisher information is singular: the intervals are not meaningful")
     n_p = len(identified)
+    # the noise as the residual shows it (level, correlation): the sandwich F^-1 J' S J F^-1
+    # with S the per-channel noise spectrum estimated from the residual (white noise of the
+    # declared level: S = 1, cov = F^-1)
+    inflate = _noise_sandwich(problem, refined.jac, refined.residual)
+    cov_all = cov_all @ inflate @ cov_all
     cov = cov_all[:n_p, :n_p]
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     p_dict = dict(zip(PARAM_NAMES, p_final.tolist(), strict=True))

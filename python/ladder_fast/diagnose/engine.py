@@ -18,7 +18,16 @@ from .candidates import Candidate, Context, library
 from .data import CHANNELS, RecordingData
 from .model import Plant
 from .refit import Component, ExtendedModel, FitResult, bic, lm_fit, screen
-from .residuals import Mismatch, NoiseTest, locate, noise_test
+from .residuals import (
+    ChannelNoise,
+    Mismatch,
+    NoiseTest,
+    colored_chi2,
+    estimate_noise,
+    locate,
+    noise_spectra,
+    noise_test,
+)
 
 __all__ = ["DELTA_BIC_MIN", "Diagnosis", "Finding", "diagnose"]
 
@@ -326,8 +335,14 @@ def diagnose(
         )
     base_model = ExtendedModel(ctx, plants, p_start, free)
     base_fit = lm_fit(base_model, base_model.z0())
-    timings["nominal_fit"] = time.perf_counter() - started
     r_maps0 = base_model.residual_maps(base_fit.z)
+    # a logger fault first: isolated spikes are set aside (and named) before anything is scored
+    spikes = _remove_spikes(r_maps0, datas)
+    if spikes:
+        base_model = ExtendedModel(ctx, plants, p_start, free)
+        base_fit = lm_fit(base_model, base_fit.z)
+        r_maps0 = base_model.residual_maps(base_fit.z)
+    timings["nominal_fit"] = time.perf_counter() - started
     views0 = base_model.views(base_fit.z)
     nt0 = noise_test(r_maps0, datas, base_model.nz)
     mismatch = locate(r_maps0, views0, datas, nt0)
@@ -436,6 +451,16 @@ def diagnose(
         gain = current.bic - best.bic
         if gain < delta_bic_min:
             break
+        # ... and against the noise as the residual shows it (level, correlation, a sensor's
+        # slow wander): coloured or louder noise alone is no effect
+        wgain = _colored_gain(current, best, datas)
+        if wgain < delta_bic_min:
+            notes.append(
+                f"{best_row.component.label} lowers BIC by {gain:.1f} against the declared "
+                f"noise but only by {wgain:.1f} against the noise estimated from the residual "
+                "(its level, correlation and slow wander): not accepted"
+            )
+            break
         if round_ > 0:
             # a second effect must also be material: a real part of what is left
             excess = current.fit.cost - (current.model.n_cells - current.model.nz)
@@ -484,16 +509,26 @@ def diagnose(
             )
         )
     findings.sort(key=lambda f: -f.delta_ic)
+    # the noise as the final residual shows it, beside the declared one
+    r_final = current.model.residual_maps(current.fit.z)
+    noise_est = estimate_noise(r_final, datas)
+    left = [c for c in nt_cur.channel_list() if not _noise_like(c, noise_est, datas)]
+    noisy = [c for c in nt_cur.channel_list() if c not in left]
+    if noisy:
+        notes.append(_noise_note(noisy, noise_est, datas))
+    for key, times in spikes.items():
+        findings.append(_spike_finding(key, times, datas))
     if findings:
-        verdict = "explained" if nt_cur.consistent else "unexplained"
-        if not nt_cur.consistent:
+        verdict = "explained" if not left else "unexplained"
+        if left:
             notes.append(
-                "the accepted effects improve the fit but a structured residual remains in "
-                + ", ".join(nt_cur.channel_list())
+                ("the accepted effects improve the fit but a" if current.components else "a")
+                + " structured residual remains in "
+                + ", ".join(left)
                 + ": no candidate explains it"
             )
     else:
-        verdict = "clean" if nt0.consistent else "unexplained"
+        verdict = "clean" if nt0.consistent or not left else "unexplained"
         if verdict == "unexplained":
             notes.append("structured residual that no candidate explains")
     p_after_vec, _ = current.model.unpack(current.fit.z)
@@ -524,8 +559,15 @@ def diagnose(
     diag.extra["plant_calls"] = sum(pl.calls for pl in plants)
     diag.extra["n_cells"] = base_model.n_cells
     diag.extra["noise"] = {
-        c: float(datas[0].sigma[i]) for i, c in enumerate(CHANNELS) if datas[0].mask[:, i].any()
+        c: {"declared_sigma": float(datas[0].sigma[i]), **_noise_json(noise_est[0].get(c))}
+        for i, c in enumerate(CHANNELS)
+        if datas[0].mask[:, i].any()
     }
+    if len(datas) > 1:
+        diag.extra["noise_by_recording"] = {
+            d.name: {c: n.to_json() for c, n in est.items()}
+            for d, est in zip(datas, noise_est, strict=True)
+        }
     diag.extra["information_criterion"] = (
         "BIC = chi^2 + k ln n (chi^2 of the readings in units of their sensor noise, k fitted "
         "parameters, n readings); delta_ic = BIC without the effect (refitted) minus BIC with it"
@@ -538,6 +580,97 @@ def diagnose(
             diag, base_model, base_fit.z, current.model, current.fit.z
         )
     return diag
+
+
+def _remove_spikes(r_maps: list[np.ndarray], datas: list[RecordingData]) -> dict[str, list]:
+    """Set aside the isolated spikes of every channel (their cells no longer hold a reading);
+    returns {channel key: [(time, size in the channel's unit), ...]}."""
+    from .residuals import spike_rows
+
+    out: dict[str, list] = {}
+    for r, d in zip(r_maps, datas, strict=True):
+        if not d.quasi_static:
+            continue
+        for i in d.channels_with_data:
+            rows = np.flatnonzero(d.mask[:, i])
+            hit = spike_rows(r[rows, i])
+            if len(hit) == 0:
+                continue
+            key = CHANNELS[i] if len(datas) == 1 else f"{d.name}:{CHANNELS[i]}"
+            out[key] = [(float(d.t[rows[j]]), float(r[rows[j], i] * d.sigma[i])) for j in hit]
+            d.mask[rows[hit], i] = False
+            d._cells = None
+    return out
+
+
+def _spike_finding(key: str, spikes: list, datas: list[RecordingData]) -> Finding:
+    sizes = [abs(s) for _, s in spikes]
+    return Finding(
+        effect="sensor_spikes",
+        location=key,
+        params={"count": float(len(spikes)), "largest": max(sizes)},
+        ci95={"count": [float(len(spikes))] * 2, "largest": [max(sizes)] * 2},
+        delta_ic=math.nan,
+        evidence={
+            "times_s": [t for t, _ in spikes],
+            "sizes": [s for _, s in spikes],
+            "kind": "logger fault: isolated readings far off their neighbours, set aside "
+            "before the search",
+        },
+    )
+
+
+def _colored_gain(small: _Trial, big: _Trial, datas: list[RecordingData]) -> float:
+    """BIC gain of `big` over `small` with chi^2 against the noise estimated from big's
+    residual (per channel: level, correlation as a spectrum, a sensor's slow wander)."""
+    r_big = big.model.residual_maps(big.fit.z)
+    r_small = small.model.residual_maps(small.fit.z)
+    spectra = noise_spectra(r_big, datas)
+    dk = big.model.nz - small.model.nz
+    log_n = math.log(max(big.model.n_cells, 2))
+    return colored_chi2(r_small, datas, spectra) - colored_chi2(r_big, datas, spectra) - dk * log_n
+
+
+def _channel_noise(key: str, est: list[dict], datas: list[RecordingData]) -> ChannelNoise | None:
+    name, _, ch = key.rpartition(":")
+    for d, e in zip(datas, est, strict=True):
+        if not name or d.name == name:
+            return e.get(ch)
+    return None
+
+
+def _noise_like(key: str, est: list[dict], datas: list[RecordingData]) -> bool:
+    n = _channel_noise(key, est, datas)
+    return n is not None and n.noise_like
+
+
+def _noise_note(keys: list[str], est: list[dict], datas: list[RecordingData]) -> str:
+    parts = []
+    for key in keys:
+        n = _channel_noise(key, est, datas)
+        if n is None:
+            continue
+        what = []
+        if abs(n.level_ratio - 1.0) > 0.2:
+            what.append(f"level {n.level_ratio:.2f} x declared")
+        if n.rho > 0.3:
+            what.append(f"correlated (rho {n.rho:.2f})")
+        if n.wander_rms > 0.3 * n.declared:
+            what.append(f"slow sensor wander rms {n.wander_rms / n.declared:.2f} sigma")
+        parts.append(f"{key} ({', '.join(what) or 'not white'})")
+    return (
+        "the residual is noise, but not the declared white noise: "
+        + "; ".join(parts)
+        + " (no physical effect explains it; scored against the estimated noise)"
+    )
+
+
+def _noise_json(n: ChannelNoise | None) -> dict:
+    if n is None:
+        return {}
+    js = n.to_json()
+    js.pop("declared_sigma", None)
+    return js
 
 
 def _lin_row(round_: int, row, current: _Trial) -> dict:

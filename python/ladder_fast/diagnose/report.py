@@ -87,7 +87,8 @@ def text_report(d) -> str:
             f"{k} = {_fmt(v)} (95 % [{_fmt(f.ci95[k][0])}, {_fmt(f.ci95[k][1])}])"
             for k, v in f.params.items()
         )
-        lines.append(f"  {f.effect} at {_loc(f.location)}: {ps}; BIC lower by {f.delta_ic:.1f}")
+        gain = f"BIC lower by {f.delta_ic:.1f}" if math.isfinite(f.delta_ic) else "logger fault"
+        lines.append(f"  {f.effect} at {_loc(f.location)}: {ps}; {gain}")
         ru = f.evidence.get("runner_up")
         if ru:
             lines.append(
@@ -100,13 +101,24 @@ def text_report(d) -> str:
         f"BIC {d.before.bic:.1f} -> {d.after.bic:.1f}"
     )
     noise = d.extra.get("noise", {})
-    lines.append(f"  {'channel':<14} {'rms before':>12} {'rms after':>12} {'noise':>10}")
+    lines.append(
+        f"  {'channel':<14} {'rms before':>12} {'rms after':>12} {'noise':>10} "
+        f"{'estimated':>10} {'rho':>5}"
+    )
+    nan = float("nan")
     for c in CHANNELS:
         b, a = d.before.rms.get(c), d.after.rms.get(c)
         if b is None:
             continue
         u = _unit(c)
-        lines.append(f"  {c:<14} {b:>12.4g} {a:>12.4g} {noise.get(c, float('nan')):>10.3g} {u}")
+        n = noise.get(c, {})
+        est = n.get("estimated_sigma")
+        rho = n.get("rho")
+        lines.append(
+            f"  {c:<14} {b:>12.4g} {a:>12.4g} {n.get('declared_sigma', nan):>10.3g} "
+            f"{est if est is not None else nan:>10.3g} "
+            f"{rho if rho is not None else nan:>5.2f} {u}"
+        )
     for row in d.extra.get("liftoff", []):
         lines.append(
             f"lift-off {row['recording']}: outrigger {row['outrigger']} lifts; M_crit measured "

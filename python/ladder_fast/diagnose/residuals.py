@@ -448,3 +448,192 @@ def locate(
         shape = "structured (no simple shape)"
     where["text"] = " | ".join(texts)
     return Mismatch(channels=channels, shape=shape, where=where, shapes=per_channel)
+
+
+# ---------------------------------------------------------------------------------------------
+# The noise as it is: level, correlation, slow wander and spikes estimated from a residual, and
+# the chi^2 of a residual against that noise (whitened per channel in the cosine domain)
+
+#: The lowest cosines of a channel (periods down to 2/3 of the test) are where a sensor's slow
+#: wander (temperature) lives; they are estimated apart from the stationary noise.
+WANDER_K = 3
+#: Prior rms (declared sigmas) of the wander a sensor may carry: the lowest cosines of every
+#: channel count as this much noisier when an effect is scored against the estimated noise.
+WANDER_ALLOW = 0.75
+#: The estimated noise spectrum is a band average over at least this many cosines.
+BAND_MIN = 16
+#: A band's noise is taken as the declared one unless its power exceeds it at this p-value.
+BAND_P = 0.01
+#: A reading this many robust scales (and declared sigmas) off the median of its neighbours is
+#: a spike ...
+SPIKE_Z = 8.0
+#: ... when a channel has at most this share (or 3) of them (more is structure, not spikes).
+SPIKE_SHARE = 0.005
+#: Realistic noise: a level up to this many times the declared sigma ...
+LEVEL_MAX = 4.0
+#: ... and a slow wander up to this rms (declared sigmas) are noise, not structure.
+WANDER_MAX = 1.5
+
+
+@dataclass
+class ChannelNoise:
+    """The noise of one channel estimated from a residual. sigma: standard deviation of the
+    stationary part (the residual without its slow wander and spikes); rho: its lag-1
+    autocorrelation at the channel's own sampling; wander_rms: rms of the slow part (the lowest
+    WANDER_K cosines); n_eff_share: the effective share of independent readings for a slow
+    signal (white noise 1, AR(1) (1 - rho) / (1 + rho)); spikes: times of removed readings.
+    Levels in the channel's unit; `declared` from the sensor model."""
+
+    channel: str
+    n: int
+    declared: float
+    sigma: float
+    rho: float
+    wander_rms: float
+    n_eff_share: float
+    spikes: list[float] = field(default_factory=list)
+
+    @property
+    def level_ratio(self) -> float:
+        return self.sigma / self.declared if self.declared > 0 else math.inf
+
+    @property
+    def noise_like(self) -> bool:
+        """Within what real sensors do: louder up to LEVEL_MAX, wander up to WANDER_MAX."""
+        return self.level_ratio <= LEVEL_MAX and self.wander_rms <= WANDER_MAX * self.declared
+
+    def to_json(self) -> dict:
+        return {
+            "declared_sigma": self.declared,
+            "estimated_sigma": self.sigma,
+            "ratio": self.level_ratio,
+            "rho": self.rho,
+            "wander_rms": self.wander_rms,
+            "n_eff_share": self.n_eff_share,
+            "spikes": len(self.spikes),
+        }
+
+
+def spike_rows(x: np.ndarray) -> np.ndarray:
+    """Indices of isolated outliers of x (noise units, time order): off the median of the five
+    readings around them by SPIKE_Z robust scales and SPIKE_Z declared sigmas; none when there
+    would be more than SPIKE_SHARE of them (then it is structure)."""
+    n = len(x)
+    if n < 20:
+        return np.zeros(0, dtype=int)
+    pad = np.r_[x[2:0:-1], x, x[-2:-4:-1]]
+    win = np.lib.stride_tricks.sliding_window_view(pad, 5)
+    dev = x - np.median(win, axis=1)
+    scale = 1.4826 * float(np.median(np.abs(dev - np.median(dev))))
+    hit = np.flatnonzero(np.abs(dev) > SPIKE_Z * max(scale, 1.0))
+    if len(hit) > max(3, SPIKE_SHARE * n):
+        return np.zeros(0, dtype=int)
+    return hit
+
+
+def _bands(n: int) -> list[tuple[int, int]]:
+    """Cosine bands above the wander: widths BAND_MIN, BAND_MIN, then doubling."""
+    out, a, w = [], WANDER_K, BAND_MIN
+    while a < n:
+        b = min(n, a + w)
+        if n - b < BAND_MIN // 2:
+            b = n
+        out.append((a, b))
+        a = b
+        w = w if len(out) < 2 else 2 * w
+    return out
+
+
+def noise_spectrum(x: np.ndarray, wander_allow: float = WANDER_ALLOW) -> np.ndarray:
+    """(n,) the noise power of each orthonormal cosine of x (noise units^2, DCT-II in sample
+    order): band averages of x's own periodogram where they exceed the declared noise
+    significantly (else 1), never below 1; the lowest WANDER_K cosines take the first band's
+    level plus the wander a sensor may carry (wander_allow, declared sigmas rms). Scoring
+    against it is generalised least squares for noise independent between channels."""
+    from scipy.fft import dct
+
+    n = len(x)
+    s = np.ones(n)
+    if n < WANDER_K + BAND_MIN // 2:
+        s[: min(n, WANDER_K)] += n * wander_allow**2 / WANDER_K
+        return s
+    power = dct(x, type=2, norm="ortho") ** 2
+    for a, b in _bands(n):
+        m = b - a
+        level = float(power[a:b].mean())
+        if chi2_dist.sf(level * m, m) < BAND_P:
+            s[a:b] = max(level, 1.0)
+    s[:WANDER_K] = s[WANDER_K] + n * wander_allow**2 / WANDER_K
+    return s
+
+
+def _series(r_map: np.ndarray, data: RecordingData, i: int) -> np.ndarray:
+    return r_map[data.mask[:, i], i]
+
+
+def noise_spectra(r_maps: list[np.ndarray], datas: list[RecordingData]) -> list[dict]:
+    """Per recording {channel index: noise_spectrum of its residual}."""
+    return [
+        {i: noise_spectrum(_series(r, d, i)) for i in d.channels_with_data if d.mask[:, i].sum()}
+        for r, d in zip(r_maps, datas, strict=True)
+    ]
+
+
+def colored_chi2(
+    r_maps: list[np.ndarray], datas: list[RecordingData], spectra: list[dict]
+) -> float:
+    """chi^2 of residuals (noise units) against per-channel noise spectra (noise_spectra)."""
+    from scipy.fft import dct
+
+    total = 0.0
+    for r, d, sp in zip(r_maps, datas, spectra, strict=True):
+        for i, s in sp.items():
+            c = dct(_series(r, d, i), type=2, norm="ortho")
+            total += float(np.sum(c * c / s))
+    return total
+
+
+def estimate_noise(
+    r_maps: list[np.ndarray], datas: list[RecordingData]
+) -> list[dict[str, ChannelNoise]]:
+    """Per recording {channel: ChannelNoise} from a residual (noise units): spikes set aside,
+    the slow wander (lowest WANDER_K cosines) apart, then the level and lag-1 correlation of
+    what is left."""
+    from scipy.fft import dct, idct
+
+    out = []
+    for r, d in zip(r_maps, datas, strict=True):
+        per = {}
+        t = d.t
+        for i in d.channels_with_data:
+            rows = np.flatnonzero(d.mask[:, i])
+            x = r[rows, i]
+            if len(x) < 5:
+                continue
+            spk = spike_rows(x) if d.quasi_static else np.zeros(0, dtype=int)
+            keep = np.ones(len(x), dtype=bool)
+            keep[spk] = False
+            xs = x[keep]
+            c = dct(xs, type=2, norm="ortho")
+            k = min(WANDER_K, len(xs))
+            slow = c.copy()
+            slow[k:] = 0.0
+            wander = idct(slow, type=2, norm="ortho")
+            rest = xs - wander
+            var = float(rest @ rest) / max(len(rest) - k, 1)
+            den = float(rest @ rest)
+            rho = float(rest[:-1] @ rest[1:]) / den if den > 0 else 0.0
+            w2 = max(float(c[:k] @ c[:k]) - k * var * (1 + rho) / max(1 - rho, 1e-3), 0.0)
+            sig = float(d.sigma[i])
+            per[CHANNELS[i]] = ChannelNoise(
+                channel=CHANNELS[i],
+                n=len(xs),
+                declared=sig,
+                sigma=math.sqrt(var) * sig,
+                rho=rho,
+                wander_rms=math.sqrt(w2 / len(xs)) * sig,
+                n_eff_share=(1 - rho) / (1 + rho) if rho > 0 else 1.0,
+                spikes=[float(t[rows[j]]) for j in spk],
+            )
+        out.append(per)
+    return out
