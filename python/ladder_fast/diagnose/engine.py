@@ -483,6 +483,20 @@ def diagnose(
         notes += dropped
         nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, current.model.nz)
 
+    if spikes:
+        spikes, restored = _spikes_left(spikes, current)
+        if restored:
+            # readings set aside that the final model explains come back: refit on all of them
+            base_model = ExtendedModel(ctx, plants, p_start, free)
+            base_fit = lm_fit(base_model, base_fit.z)
+            r_maps0 = base_model.residual_maps(base_fit.z)
+            views0 = base_model.views(base_fit.z)
+            nt0 = noise_test(r_maps0, datas, base_model.nz)
+            model = ExtendedModel(ctx, plants, p_start, free, current.components)
+            current = _Trial(current.components, model, lm_fit(model, current.fit.z))
+            nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, model.nz)
+            mismatch = locate(r_maps0, views0, datas, nt0)
+
     # -- 3. findings ----------------------------------------------------------------------
     say("findings", 0.9)
     findings = []
@@ -531,6 +545,13 @@ def diagnose(
         verdict = "clean" if nt0.consistent or not left else "unexplained"
         if verdict == "unexplained":
             notes.append("structured residual that no candidate explains")
+        elif not nt0.consistent:
+            # the nominal fit misses nothing: what the declared noise calls structure is noise
+            mismatch = Mismatch(
+                channels=[],
+                shape="none",
+                where={"text": "residual consistent with the noise estimated from it (see noise)"},
+            )
     p_after_vec, _ = current.model.unpack(current.fit.z)
     before = _summary(base_model, base_fit)
     after = _summary(current.model, current.fit)
@@ -584,7 +605,7 @@ def diagnose(
 
 def _remove_spikes(r_maps: list[np.ndarray], datas: list[RecordingData]) -> dict[str, list]:
     """Set aside the isolated spikes of every channel (their cells no longer hold a reading);
-    returns {channel key: [(time, size in the channel's unit), ...]}."""
+    returns {channel key: [(time, size in the channel's unit, data, row, channel), ...]}."""
     from .residuals import spike_rows
 
     out: dict[str, list] = {}
@@ -597,14 +618,48 @@ def _remove_spikes(r_maps: list[np.ndarray], datas: list[RecordingData]) -> dict
             if len(hit) == 0:
                 continue
             key = CHANNELS[i] if len(datas) == 1 else f"{d.name}:{CHANNELS[i]}"
-            out[key] = [(float(d.t[rows[j]]), float(r[rows[j], i] * d.sigma[i])) for j in hit]
+            out[key] = [
+                (float(d.t[rows[j]]), float(r[rows[j], i] * d.sigma[i]), d, int(rows[j]), i)
+                for j in hit
+            ]
             d.mask[rows[hit], i] = False
             d._cells = None
     return out
 
 
+def _spikes_left(spikes: dict[str, list], trial: _Trial) -> tuple[dict[str, list], bool]:
+    """The spikes that the final model does not explain (still far off their neighbours in its
+    residual: a logger fault); the others were physics the nominal model missed (a narrow
+    feature between two scale samples): their cells hold a reading again. Returns (spikes,
+    whether any cell came back)."""
+    from .residuals import SPIKE_Z
+
+    views = trial.model.views(trial.fit.z)
+    vmap = {id(d): v for d, v in zip(trial.model.ctx.datas, views, strict=True)}
+    kept: dict[str, list] = {}
+    restored = False
+    for key, items in spikes.items():
+        for item in items:
+            _, _, d, row, i = item
+            v = vmap[id(d)]
+            rows = np.flatnonzero(d.mask[:, i])
+            r = (d.meas[rows, i] - v[rows, i]) / d.sigma[i]
+            e = (d.meas[row, i] - v[row, i]) / d.sigma[i]
+            k = int(np.searchsorted(rows, row))
+            near = r[max(k - 2, 0) : k + 2]
+            dev = np.abs(np.diff(r))
+            scale = 1.4826 * float(np.median(dev)) / math.sqrt(2.0) if len(dev) else 1.0
+            if len(near) and abs(e - float(np.median(near))) > SPIKE_Z * max(scale, 1.0):
+                kept.setdefault(key, []).append(item)
+            else:
+                d.mask[row, i] = True
+                d._cells = None
+                restored = True
+    return kept, restored
+
+
 def _spike_finding(key: str, spikes: list, datas: list[RecordingData]) -> Finding:
-    sizes = [abs(s) for _, s in spikes]
+    sizes = [abs(s[1]) for s in spikes]
     return Finding(
         effect="sensor_spikes",
         location=key,
@@ -612,8 +667,8 @@ def _spike_finding(key: str, spikes: list, datas: list[RecordingData]) -> Findin
         ci95={"count": [float(len(spikes))] * 2, "largest": [max(sizes)] * 2},
         delta_ic=math.nan,
         evidence={
-            "times_s": [t for t, _ in spikes],
-            "sizes": [s for _, s in spikes],
+            "times_s": [s[0] for s in spikes],
+            "sizes": [s[1] for s in spikes],
             "kind": "logger fault: isolated readings far off their neighbours, set aside "
             "before the search",
         },
