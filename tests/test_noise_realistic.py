@@ -101,3 +101,39 @@ def test_identification_intervals_cover_truth_with_coloured_noise(trucks):
     # ... and they are not inflated out of use: every one within 3 % of the truth
     for n in res.identified:
         assert res.ci95[n][1] / res.ci95[n][0] < 1.2, n
+
+
+def test_noise_spectrum_white_is_declared_and_ar_is_not():
+    """White noise of the declared level: the spectrum is the declared one (1) above the
+    wander cosines in nearly every band; AR(1) noise with rho 0.9: the low bands carry about
+    (1 + rho) / (1 - rho) = 19 times the power, the high ones less than declared (floored)."""
+    from ladder_fast.diagnose.residuals import WANDER_K, noise_spectrum
+
+    rng = np.random.default_rng(7)
+    n = 3600
+    white = noise_spectrum(rng.normal(size=n), wander_allow=0.0)
+    assert np.mean(white[WANDER_K:] == 1.0) > 0.9
+    e = rng.normal(size=n) * np.sqrt(1 - 0.9**2)
+    x = np.empty(n)
+    x[0] = rng.normal()
+    for k in range(1, n):
+        x[k] = 0.9 * x[k - 1] + e[k]
+    ar = noise_spectrum(x, wander_allow=0.0)
+    assert 12.0 < ar[WANDER_K + 5] < 28.0
+    assert ar[-1] == 1.0
+
+
+def test_spike_rows_finds_isolated_outliers_only():
+    from ladder_fast.diagnose.residuals import spike_rows
+
+    rng = np.random.default_rng(8)
+    x = rng.normal(size=2000)
+    assert len(spike_rows(x)) == 0
+    x[[300, 900, 1500]] += [25.0, -30.0, 20.0]
+    assert spike_rows(x).tolist() == [300, 900, 1500]
+    # a step is no spike, and neither are many outliers (structure)
+    y = rng.normal(size=2000) + np.where(np.arange(2000) > 1000, 40.0, 0.0)
+    assert len(spike_rows(y)) == 0
+    z = rng.normal(size=2000)
+    z[::50] += 30.0
+    assert len(spike_rows(z)) == 0
