@@ -71,9 +71,12 @@ def test_realistic_noise_is_no_physics(truck, test, noise, opts, trucks):
         assert d.verdict == "explained", d.summary()
         assert effects == [("sensor_spikes", spikes["channel"])], d.summary()
         assert d.findings[0].params["count"] == spikes["count"]
+        assert js["noise"][spikes["channel"]]["spikes"] == spikes["count"]
     else:
         assert d.verdict == "clean", d.summary()
         assert effects == [], d.summary()
+    # the nominal fit misses nothing but noise
+    assert js["mismatch"]["channels"] == [], d.summary()
     # the noise estimated beside the declared one: the stationary level within 25 %
     level = noise_level_of(noise, rec.sensors.with_vehicle_noise(veh.sensors))
     for c in INCL:

@@ -530,8 +530,18 @@ def diagnose(
     noisy = [c for c in nt_cur.channel_list() if c not in left]
     if noisy:
         notes.append(_noise_note(noisy, noise_est, datas))
-    for key, times in spikes.items():
-        findings.append(_spike_finding(key, times, datas))
+    for key, items in spikes.items():
+        findings.append(_spike_finding(key, items, datas))
+        n = _channel_noise(key, noise_est, datas)
+        if n is not None:
+            n.spikes = [it[0] for it in items]
+    if not current.components and not left and not nt0.consistent:
+        # the nominal fit misses nothing: what the declared noise calls structure is noise
+        mismatch = Mismatch(
+            channels=[],
+            shape="none",
+            where={"text": "residual consistent with the noise estimated from it (see noise)"},
+        )
     if findings:
         verdict = "explained" if not left else "unexplained"
         if left:
@@ -545,13 +555,6 @@ def diagnose(
         verdict = "clean" if nt0.consistent or not left else "unexplained"
         if verdict == "unexplained":
             notes.append("structured residual that no candidate explains")
-        elif not nt0.consistent:
-            # the nominal fit misses nothing: what the declared noise calls structure is noise
-            mismatch = Mismatch(
-                channels=[],
-                shape="none",
-                where={"text": "residual consistent with the noise estimated from it (see noise)"},
-            )
     p_after_vec, _ = current.model.unpack(current.fit.z)
     before = _summary(base_model, base_fit)
     after = _summary(current.model, current.fit)
