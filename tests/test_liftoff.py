@@ -143,14 +143,16 @@ def test_batch_matches_single_calls_and_keeps_order(vehicle, p_true):
 def test_batch_bad_input_names_the_array(vehicle):
     with pytest.raises(_core.InputError, match=r"poses must have shape \(n, 3\)"):
         critical_load_batch(vehicle, np.zeros((4, 4)))
+    # A bad row is a failed sample with its reason, never a failed batch.
     bad = np.zeros((3, 3))
     bad[1, 2] = np.nan
-    with pytest.raises(_core.InputError, match=r"poses\[1, 2\] is not finite"):
-        critical_load_batch(vehicle, bad)
+    res = critical_load_batch(vehicle, bad)
+    assert [i for i, _ in res.failures] == [1] and "not finite" in res.failures[0][1]
     p = np.tile(vehicle.nominal_p, (3, 1))
     p[2, 8] = -1.0
-    with pytest.raises(_core.InputError, match=r"p_sets\[2, 8\] \(kWR\) must be > 0"):
-        critical_load_batch(vehicle, np.zeros((3, 3)), p)
+    res = critical_load_batch(vehicle, np.zeros((3, 3)), p)
+    assert [i for i, _ in res.failures] == [2]
+    assert "p[8] (kWR) must be finite and > 0" in res.failures[0][1]
     with pytest.raises(_core.InputError, match="length_range"):
         critical_load(vehicle, 0.0, 0.5, 0.0, length_range=(20.0, 12.0))
 

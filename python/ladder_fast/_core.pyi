@@ -5,6 +5,12 @@ from typing import final
 import numpy as np
 import numpy.typing as npt
 
+# The native module raises the classes of ladder_fast.errors (no classes of its own).
+from ladder_fast.errors import InputError as InputError
+from ladder_fast.errors import LadderError as LadderError
+from ladder_fast.errors import SimulationError as SimulationError
+from ladder_fast.errors import VehicleError as VehicleError
+
 __all__ = [
     "InputError",
     "JOINT_PARAM_NAMES",
@@ -48,10 +54,13 @@ NE: int
 NJ: int
 JOINT_PARAM_NAMES: list[str]
 
-class LadderError(Exception): ...
-class VehicleError(LadderError, ValueError): ...
-class InputError(LadderError, ValueError): ...
-class SimulationError(LadderError, RuntimeError): ...
+# A panic in the core becomes SimulationError; Ctrl-C during a call raises KeyboardInterrupt
+# within ~0.1 s.
+
+# Time axes (t, t_out, t_cmd) of every function: finite, t and t_cmd strictly increasing (t of a
+# pose history or load table at least 2 samples), t_out sorted and not before the start; at most
+# 1,000,000 samples each and at most 10,000 s from the start to the last time. Anything else is
+# an InputError naming the argument and the limit.
 
 @final
 class Vehicle:

@@ -1,12 +1,25 @@
 //! Many parameter sets or load cases at once, in parallel on all cores (rayon).
 //!
-//! A batch never fails as a whole for one bad sample: each sample carries its own status.
+//! A batch never fails as a whole for one bad sample: each sample is checked as the single call
+//! checks its arguments and carries its own status.
 
 use crate::joints::JointEffects;
-use crate::model::Model;
+use crate::model::{check_extensions, check_stiffness, Model};
 use crate::statics::{static_path, Equilibrium, StaticFailure, StaticOptions};
 use ladder_eom::{NE, NP};
 use rayon::prelude::*;
+use std::panic::AssertUnwindSafe;
+
+/// The message of a caught panic (a `&str` or `String` payload; anything else unnamed).
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without a message".to_string()
+    }
+}
 
 /// Run `f` on a pool of `workers` threads (None = all cores).
 pub fn with_workers<R: Send>(workers: Option<usize>, f: impl FnOnce() -> R + Send) -> R {
@@ -45,15 +58,28 @@ pub fn static_path_batch_joints(
         .par_iter()
         .enumerate()
         .map(|(i, p)| {
+            let fail = |msg: String| Err(StaticFailure { msg });
+            // Each row is checked as the single call checks its arguments.
+            if let Err(msg) = check_stiffness(p) {
+                return fail(msg);
+            }
             let mut model = base.clone();
             model.p = *p;
             if let Some(e) = e_sets {
+                if let Err(msg) = check_extensions(&e[i]) {
+                    return fail(msg);
+                }
                 model.e = e[i];
             }
             if let Some(j) = j_sets {
+                if let Err(err) = j[i].validate() {
+                    return fail(err.to_string());
+                }
                 model.joints = j[i];
             }
-            static_path(&model, loads, opts)
+            // A panic in one row (a bug) fails that row only.
+            std::panic::catch_unwind(AssertUnwindSafe(|| static_path(&model, loads, opts)))
+                .unwrap_or_else(|panic| fail(format!("internal error: {}", panic_message(&panic))))
         })
         .collect()
 }

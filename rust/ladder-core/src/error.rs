@@ -29,6 +29,10 @@ pub enum LadderError {
     /// The static equilibrium solver failed.
     #[error("static equilibrium: {msg}")]
     Statics { msg: String },
+
+    /// The caller asked the call to stop (Ctrl-C, see `interrupt`).
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// Result of the core.

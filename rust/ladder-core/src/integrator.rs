@@ -1045,6 +1045,8 @@ where
                 landing = true;
             }
             attempts += 1;
+            // Ctrl-C (see `interrupt`): a step attempt takes well under a millisecond.
+            crate::interrupt::check()?;
             if attempts > budget {
                 return Err(LadderError::Integrator {
                     t,

@@ -336,6 +336,11 @@ pub fn path_sensitivity(
     let mut dz_prev = SMatrix::<f64, 4, NT>::zeros();
     let mut out = Vec::with_capacity(path.len());
     for (i, (eq, u)) in path.iter().zip(loads).enumerate() {
+        if crate::interrupt::requested() {
+            return Err(StaticFailure {
+                msg: format!("interrupted at load {i} of the path"),
+            });
+        }
         let singular = || StaticFailure {
             msg: format!("load {i} of the path: singular stiffness matrix in the sensitivity"),
         };

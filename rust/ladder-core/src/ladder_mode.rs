@@ -322,18 +322,11 @@ impl ElevationCommand {
                 rate.len()
             ));
         }
-        if let Some(i) = (0..t.len()).find(|&i| !(t[i].is_finite() && rate[i].is_finite())) {
+        crate::time_axis::check("t_cmd", &t, 1, crate::time_axis::Order::Strict)?;
+        if let Some(i) = rate.iter().position(|r| !r.is_finite()) {
             return bad(format!(
-                "elevation command row {i} is not finite (t = {}, rate = {})",
-                t[i], rate[i]
-            ));
-        }
-        if let Some(i) = t.windows(2).position(|w| w[1] <= w[0]) {
-            return bad(format!(
-                "elevation command time is not strictly increasing at row {} (t = {} after {})",
-                i + 1,
-                t[i + 1],
-                t[i]
+                "elevation command row {i} is not finite (rate = {})",
+                rate[i]
             ));
         }
         Ok(ElevationCommand { t, rate })
@@ -391,18 +384,16 @@ pub fn ladder_history(
             msg: format!("ladder history needs a finite start (alpha0 {alpha0}, t0 {t0})"),
         });
     }
-    if t.iter().any(|v| !v.is_finite()) || t.windows(2).any(|w| w[1] < w[0]) {
+    crate::time_axis::check("t", t, 1, crate::time_axis::Order::Sorted)?;
+    if t[0] < t0 {
         return Err(LadderError::Input {
-            msg: "ladder history: times must be finite and sorted".into(),
+            msg: format!(
+                "ladder history: time t[0] = {} s is before the start t0 = {t0} s",
+                t[0]
+            ),
         });
     }
-    if let Some(&first) = t.first() {
-        if first < t0 {
-            return Err(LadderError::Input {
-                msg: format!("ladder history: time {first} s is before the start t0 = {t0} s"),
-            });
-        }
-    }
+    crate::time_axis::check_span("t", t0, t[t.len() - 1])?;
     let a = mode.augmented(with_mode);
     let t_end = t.last().copied().unwrap_or(t0).max(t0);
     let mut out = Vec::with_capacity(t.len());
@@ -413,6 +404,9 @@ pub fn ladder_history(
         z[4] = rate;
         let last = k + 1 == segments.len();
         while i < t.len() && (t[i] < end || last) {
+            if i % 4096 == 0 {
+                crate::interrupt::check()?;
+            }
             let zi = (a * (t[i] - start)).exp() * z;
             out.push([zi[0], zi[1], zi[2], zi[3]]);
             i += 1;
@@ -601,22 +595,7 @@ pub struct LadderResult {
 }
 
 fn check_times(t0: f64, t_out: &[f64]) -> Result<()> {
-    if t_out.is_empty() {
-        return Err(LadderError::Input {
-            msg: "dynamic simulation needs at least one output time".into(),
-        });
-    }
-    if !t0.is_finite() || t_out.iter().any(|v| !v.is_finite()) {
-        return Err(LadderError::Input {
-            msg: "start and output times must be finite".into(),
-        });
-    }
-    if t_out[0] < t0 || t_out.windows(2).any(|w| w[1] < w[0]) {
-        return Err(LadderError::Input {
-            msg: format!("output times must be sorted and start at or after t0 = {t0} s"),
-        });
-    }
-    Ok(())
+    crate::time_axis::check_output_times(t0, t_out)
 }
 
 fn add_stats(a: &mut Stats, b: &Stats) {
@@ -739,10 +718,14 @@ pub fn simulate_load_table(
     opts: &DynamicOptions,
 ) -> Result<(crate::simulate::DynamicResult, Stats)> {
     model.joints.require_none("the load-table simulation")?;
+    load.check()?;
     check_times(t0, t_out)?;
-    if tstops.iter().any(|v| !v.is_finite()) {
+    if tstops.len() > crate::time_axis::MAX_SAMPLES || tstops.iter().any(|v| !v.is_finite()) {
         return Err(LadderError::Input {
-            msg: "tstops must be finite".into(),
+            msg: format!(
+                "tstops must be finite, at most {} of them",
+                crate::time_axis::MAX_SAMPLES
+            ),
         });
     }
     let (u0, _) = load.load(t0);

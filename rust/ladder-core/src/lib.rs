@@ -4,6 +4,7 @@ pub mod batch;
 pub mod error;
 pub mod events;
 pub mod integrator;
+pub mod interrupt;
 pub mod joints;
 pub mod ladder_mode;
 pub mod liftoff;
@@ -12,6 +13,7 @@ pub mod modal;
 pub mod model;
 pub mod simulate;
 pub mod statics;
+pub mod time_axis;
 pub mod vehicle;
 
 pub use error::LadderError;

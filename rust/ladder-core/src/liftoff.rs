@@ -23,7 +23,7 @@
 //! friction and play (`Model::joints`, history-dependent) are not supported: a `Failed` status.
 
 use crate::load::{LadderLoad, Pose};
-use crate::model::{Contact, Model, VecQ};
+use crate::model::{check_extensions, check_stiffness, Contact, Model, VecQ};
 use crate::statics::{equilibrium_from, StaticOptions};
 use ladder_eom::{NE, NP, NQ};
 use nalgebra::{SMatrix, Vector3};
@@ -386,6 +386,10 @@ pub fn critical_load(
     let mut steps = 0;
     let mut newton = 0;
     while steps < opts.max_steps {
+        // Ctrl-C (see `interrupt`): a continuation step takes about a millisecond.
+        if crate::interrupt::requested() {
+            return Liftoff::failed("interrupted".into(), steps);
+        }
         // Tangent prediction of the first gap to reach zero.
         let slopes = lin.gap_slopes();
         let mut predicted = f64::INFINITY;
@@ -526,9 +530,28 @@ pub fn critical_load_batch_into(
         .for_each(|(chunk, res)| {
             let mut model = base.clone();
             for (sample, slot) in chunk.iter().zip(res.iter_mut()) {
+                // Ctrl-C (see `interrupt`): the remaining samples are not started.
+                if crate::interrupt::requested() {
+                    *slot = Liftoff::failed("interrupted".into(), 0);
+                    continue;
+                }
+                // Each sample is checked as the single call checks its arguments.
+                if let Err(msg) = check_stiffness(&sample.p).and(check_extensions(&sample.e)) {
+                    *slot = Liftoff::failed(msg, 0);
+                    continue;
+                }
                 model.p = sample.p;
                 model.e = sample.e;
-                *slot = critical_load(&model, ladder, &sample.pose, range, opts);
+                // A panic in one sample (a bug) fails that sample only.
+                *slot = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    critical_load(&model, ladder, &sample.pose, range, opts)
+                }))
+                .unwrap_or_else(|panic| {
+                    Liftoff::failed(
+                        format!("internal error: {}", crate::batch::panic_message(&panic)),
+                        0,
+                    )
+                });
             }
         });
 }
@@ -565,6 +588,9 @@ pub fn liftoff_by_bisection(
     let mut prev = solve(range[0], &VecQ::zeros(), &[true; 4])?;
     let mut l_prev = range[0];
     for i in 1..=n_grid {
+        if crate::interrupt::requested() {
+            return None;
+        }
         let l = range[0] + (range[1] - range[0]) * i as f64 / n_grid as f64;
         let eq = solve(l, &prev.q, &prev.contact)?;
         let flipped = (0..4).find(|&m| prev.contact[m] && !eq.contact[m]);

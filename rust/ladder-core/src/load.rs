@@ -98,29 +98,25 @@ pub struct PoseHistory {
 }
 
 impl PoseHistory {
-    /// `t` strictly increasing, one pose per time; checked by the caller (`validate`).
+    /// `t` strictly increasing, finite, at least 2 and at most `time_axis::MAX_SAMPLES` times
+    /// spanning at most `time_axis::MAX_DURATION`; one finite pose per time.
     pub fn new(t: Vec<f64>, poses: Vec<Pose>) -> Result<PoseHistory, String> {
-        if t.is_empty() || t.len() != poses.len() {
+        if t.len() != poses.len() {
             return Err(format!(
-                "pose history needs as many poses as times and at least one (got {} times, {} poses)",
+                "pose history needs as many poses as times (got {} times, {} poses)",
                 t.len(),
                 poses.len()
             ));
         }
-        for (i, w) in t.windows(2).enumerate() {
-            // Written so that a NaN time also fails.
-            if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) {
-                return Err(format!(
-                    "pose history time is not strictly increasing at row {} (t = {} after {})",
-                    i + 1,
-                    w[1],
-                    w[0]
-                ));
-            }
-        }
+        crate::time_axis::check("t", &t, 2, crate::time_axis::Order::Strict).map_err(
+            |e| match e {
+                crate::LadderError::Input { msg } => msg,
+                e => e.to_string(),
+            },
+        )?;
         for (i, p) in poses.iter().enumerate() {
             let v = [p.theta, p.alpha, p.length, p.payload];
-            if v.iter().any(|x| !x.is_finite()) || !t[i].is_finite() {
+            if v.iter().any(|x| !x.is_finite()) {
                 return Err(format!("pose history has a non-finite value at row {i}"));
             }
         }

@@ -71,14 +71,7 @@ pub fn free_response(
             msg: "free response: initial state and load must be finite".into(),
         });
     }
-    if t_out.is_empty()
-        || t_out.iter().any(|v| !v.is_finite())
-        || t_out.windows(2).any(|w| w[1] < w[0])
-    {
-        return Err(LadderError::Input {
-            msg: "free response: output times must be sorted, finite and not empty".into(),
-        });
-    }
+    crate::time_axis::check_output_times(t_out.first().copied().unwrap_or(0.0), t_out)?;
     let q: VecQ = x0.fixed_rows::<NQ>(0).into();
     let contact: Contact = model.gaps(&q, &VecQ::zeros()).outrigger.map(|g| g < 0.0);
     let load = LoadSource::Table {

@@ -31,6 +31,27 @@ pub const Y_NAMES: [&str; NY] = [
     "phi4", "psi1", "psi2", "psi3", "psi4",
 ];
 
+/// Why a stiffness set p cannot be used, naming the parameter: every value must be finite
+/// and > 0 (a zero or negative spring has no equilibrium). The single calls and every row of a
+/// batch are checked alike.
+pub fn check_stiffness(p: &[f64; NP]) -> Result<(), String> {
+    match p.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+        Some(i) => Err(format!(
+            "stiffness p[{i}] ({}) must be finite and > 0, got {}",
+            PARAM_NAMES[i], p[i]
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Why an extension vector e cannot be used: every value must be finite.
+pub fn check_extensions(e: &[f64; NE]) -> Result<(), String> {
+    match e.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(format!("extension e[{i}] must be finite, got {}", e[i])),
+        None => Ok(()),
+    }
+}
+
 /// The nominal extension vector e: no ground offsets, factor 1 on kG, no cubic springs.
 pub fn nominal_extensions() -> [f64; NE] {
     let mut e = [0.0; NE];

@@ -7,6 +7,7 @@ use crate::integrator::{solve, OdeSystem, Options, Solution, State, Structure};
 use crate::load::{LadderLoad, PoseHistory};
 use crate::model::{Contact, Model, VecQ, VecX, VecY};
 use crate::statics::{equilibrium, StaticOptions};
+use crate::time_axis;
 use ladder_eom::NQ;
 use nalgebra::{SMatrix, SVector};
 
@@ -23,6 +24,26 @@ pub enum LoadSource {
 }
 
 impl LoadSource {
+    /// A tabulated load must have a valid time axis `t` (finite, strictly increasing, 2 to
+    /// `time_axis::MAX_SAMPLES` rows over at most `time_axis::MAX_DURATION`) and one finite
+    /// row of `load` per time; a pose history was checked when it was made.
+    pub fn check(&self) -> Result<()> {
+        if let LoadSource::Table { t, u } = self {
+            if u.len() != t.len() {
+                return Err(LadderError::Input {
+                    msg: format!("load has {} rows but t has {}", u.len(), t.len()),
+                });
+            }
+            time_axis::check("t", t, 2, time_axis::Order::Strict)?;
+            if let Some(i) = u.iter().position(|r| r.iter().any(|v| !v.is_finite())) {
+                return Err(LadderError::Input {
+                    msg: format!("load row {i} is not finite: {:?}", u[i]),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// u(t) alone (the integrator's stage evaluations need no du/dt).
     pub fn value(&self, t: f64) -> [f64; 3] {
         match self {
@@ -258,16 +279,8 @@ pub fn simulate(
     opts: &DynamicOptions,
 ) -> Result<DynamicResult> {
     model.joints.require_none("the dynamic simulation")?;
-    if t_out.is_empty() {
-        return Err(LadderError::Input {
-            msg: "dynamic simulation needs at least one output time".into(),
-        });
-    }
-    if t_out[0] < t0 || t_out.windows(2).any(|w| w[1] < w[0]) {
-        return Err(LadderError::Input {
-            msg: format!("output times must be sorted and start at or after t0 = {t0} s"),
-        });
-    }
+    load.check()?;
+    time_axis::check_output_times(t0, t_out)?;
     let (u0, _) = load.load(t0);
     let eq = equilibrium(model, &u0, &VecQ::zeros(), &StaticOptions::default())
         .map_err(|e| LadderError::Statics { msg: e.msg })?;

@@ -205,6 +205,12 @@ pub fn static_path(
     let mut s = [true; 4];
     let mut z = [0.0; 4];
     for (i, u) in loads.iter().enumerate() {
+        // Ctrl-C (see `interrupt`): one equilibrium takes about a millisecond.
+        if crate::interrupt::requested() {
+            return Err(StaticFailure {
+                msg: format!("interrupted at load {i} of the path"),
+            });
+        }
         let eq = equilibrium_with_slip(model, u, &q, &s, &z, opts).map_err(|e| StaticFailure {
             msg: format!("load {i} of the path: {}", e.msg),
         })?;

@@ -2,7 +2,10 @@
 //!
 //! Angles whose key ends in `_deg` are degrees in the file and radians here (the field drops the
 //! suffix). Array indices in key paths are 0-based (`outrigger[2]` is FR). Integers are accepted
-//! where a number is expected; unknown keys are ignored.
+//! where a number is expected. Refused besides wrong types and ranges: unknown keys (with the
+//! nearest known key suggested) and physically impossible vehicles (an inertia that is not
+//! positive definite, a leg shorter than 1 mm or ending on a wheel point, a centre of mass
+//! outside its body, an angle outside +-90 deg).
 
 use std::path::Path;
 
@@ -399,6 +402,18 @@ impl<'a> Node<'a> {
         Ok(self.number(cx, k, Range::Any)?.to_radians())
     }
 
+    /// An angle in degrees within +-90 deg (a tilt or an elevation), returned in radians.
+    fn angle(&self, cx: &Cx, k: &str) -> Result<f64> {
+        let deg = self.number(cx, k, Range::Any)?;
+        if deg.abs() > 90.0 {
+            return Err(cx.err(
+                &self.key(k),
+                format!("must be within -90 .. 90 deg, got {deg}"),
+            ));
+        }
+        Ok(deg.to_radians())
+    }
+
     fn integer(&self, cx: &Cx, k: &str) -> Result<i64> {
         match self.get(cx, k)? {
             Value::Integer(i) => Ok(*i),
@@ -451,6 +466,59 @@ impl<'a> Node<'a> {
         }
         Ok(name)
     }
+}
+
+/// Shortest leg (pivot to foot) a vehicle may have (m): a shorter one is a typo, and its foot
+/// would sit on its pivot.
+pub const MIN_LEG_LENGTH: f64 = 1e-3;
+
+/// Closest a foot may come to a wheel's contact point at q = 0 (m): two contacts on one point
+/// make the stiffness matrix singular.
+pub const MIN_CONTACT_DISTANCE: f64 = 1e-3;
+
+/// Box (m, +-) around a chassis body's frame origin that its centre of mass must lie in across
+/// (y) and up (z): MODEL.md gives the bodies a length l_i along x only, so y and z get a bound
+/// no road vehicle comes near.
+pub const COM_BOX_YZ: f64 = 5.0;
+
+/// Refuse keys of `n` that are not in `known`, suggesting the nearest known key.
+fn known_keys(cx: &Cx, n: &Node, known: &[&str]) -> Result<()> {
+    for k in n.table.keys() {
+        if known.contains(&k.as_str()) {
+            continue;
+        }
+        let section = if n.path.is_empty() {
+            "at the top level".to_string()
+        } else {
+            format!("in [{}]", n.path)
+        };
+        let best = known
+            .iter()
+            .map(|c| (edit_distance(&k.to_lowercase(), &c.to_lowercase()), *c))
+            .min();
+        let hint = match best {
+            Some((d, c)) if d <= 2.max(k.len() / 3) => format!("did you mean `{c}`?"),
+            _ => format!("known keys: {}", known.join(", ")),
+        };
+        return Err(cx.err(&n.key(k), format!("is an unknown key {section}; {hint}")));
+    }
+    Ok(())
+}
+
+/// Levenshtein distance of two strings (by characters).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }
 
 fn check_number(cx: &Cx, key: &str, v: &Value, range: Range) -> Result<f64> {
@@ -512,7 +580,22 @@ fn parse_vehicle(cx: &Cx, root: &Node) -> Result<Vehicle> {
     let damping = parse_damping(cx, &root.table(cx, "damping")?)?;
     let ladder = parse_ladder(cx, &root.table(cx, "ladder")?)?;
     let sensors = parse_sensors(cx, &root.table(cx, "sensors")?)?;
-    Ok(Vehicle {
+    known_keys(
+        cx,
+        root,
+        &[
+            "name",
+            "description",
+            "chassis",
+            "outrigger",
+            "wheel",
+            "stiffness",
+            "damping",
+            "ladder",
+            "sensors",
+        ],
+    )?;
+    let v = Vehicle {
         source: cx.file.to_string(),
         name,
         description,
@@ -523,7 +606,58 @@ fn parse_vehicle(cx: &Cx, root: &Node) -> Result<Vehicle> {
         damping,
         ladder,
         sensors,
-    })
+    };
+    check_geometry(cx, &v)?;
+    Ok(v)
+}
+
+/// What the sections cannot check alone: centres of mass inside their bodies and feet off the
+/// wheels' contact points (MODEL.md sec. 3: body frames at the origins of eq. 7).
+fn check_geometry(cx: &Cx, v: &Vehicle) -> Result<()> {
+    for (i, b) in v.chassis.bodies.iter().enumerate() {
+        let half = 0.5 * v.chassis.lengths[i];
+        let key = format!("chassis.body[{i}].com");
+        if b.com[0].abs() > half {
+            return Err(cx.err(
+                &key,
+                format!(
+                    "must lie within body {} (|x| <= l{} / 2 = {half} m), got x = {} m",
+                    b.name,
+                    i + 1,
+                    b.com[0]
+                ),
+            ));
+        }
+        if let Some(k) = (1..3).find(|&k| b.com[k].abs() > COM_BOX_YZ) {
+            return Err(cx.err(
+                &key,
+                format!(
+                    "must lie within +-{COM_BOX_YZ} m of body {}'s origin across and up, got {} = {} m",
+                    b.name,
+                    ["x", "y", "z"][k],
+                    b.com[k]
+                ),
+            ));
+        }
+    }
+    let points = crate::model::contact_points(&v.vehicle_data());
+    for m in 0..4 {
+        for j in 0..4 {
+            let (f, w) = (points[m], points[4 + j]);
+            let d = ((f[0] - w[0]).powi(2) + (f[1] - w[1]).powi(2) + (f[2] - w[2]).powi(2)).sqrt();
+            if d < MIN_CONTACT_DISTANCE {
+                return Err(cx.err(
+                    &format!("outrigger[{m}]"),
+                    format!(
+                        "ends on the contact point of wheel {} (foot {d:e} m from it, at least \
+                         {MIN_CONTACT_DISTANCE} m needed)",
+                        CORNER_NAMES[j]
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn four<T>(v: Vec<T>) -> [T; 4] {
@@ -539,6 +673,7 @@ fn parse_chassis(cx: &Cx, n: &Node) -> Result<Chassis> {
         .iter()
         .map(|b| parse_body(cx, b))
         .collect::<Result<Vec<_>>>()?;
+    known_keys(cx, n, &["lengths", "h", "body"])?;
     Ok(Chassis {
         lengths,
         h,
@@ -581,6 +716,19 @@ fn parse_body(cx: &Cx, n: &Node) -> Result<Body> {
             }
         }
     }
+    // A real body's inertia is positive definite: all three principal moments > 0.
+    let eig = nalgebra::Matrix3::from_fn(|r, c| inertia[r][c]).symmetric_eigenvalues();
+    let trace = inertia[0][0] + inertia[1][1] + inertia[2][2];
+    if eig.iter().any(|&l| !(l > 1e-12 * trace)) {
+        return Err(cx.err(
+            &key,
+            format!(
+                "must be positive definite (body {name}), got eigenvalues {:.6}, {:.6}, {:.6} kg m^2",
+                eig[0], eig[1], eig[2]
+            ),
+        ));
+    }
+    known_keys(cx, n, &["name", "mass", "com", "inertia"])?;
     Ok(Body {
         name,
         mass,
@@ -590,46 +738,85 @@ fn parse_body(cx: &Cx, n: &Node) -> Result<Body> {
 }
 
 fn parse_outrigger(cx: &Cx, n: &Node, i: usize) -> Result<Outrigger> {
-    Ok(Outrigger {
+    let o = Outrigger {
         name: n.corner_name(cx, i)?,
         body: n.body_index(cx, "body")?,
         side: [Side::Right, Side::Left][n.choice(cx, "side", &["right", "left"])?],
         pivot: n.numbers::<3>(cx, "pivot", Range::Any)?,
         length: n.number(cx, "length", Range::Positive)?,
-        beta0: n.degrees(cx, "beta0_deg")?,
+        beta0: n.angle(cx, "beta0_deg")?,
         mass: n.number(cx, "mass", Range::Positive)?,
         com_along: n.number(cx, "com_along", Range::Positive)?,
-    })
+    };
+    if o.length < MIN_LEG_LENGTH {
+        return Err(cx.err(
+            &n.key("length"),
+            format!(
+                "must be at least {MIN_LEG_LENGTH} m (a leg), got {} m",
+                o.length
+            ),
+        ));
+    }
+    if o.com_along > o.length {
+        return Err(cx.err(
+            &n.key("com_along"),
+            format!(
+                "must lie on the leg (0 < com_along <= length = {} m), got {} m",
+                o.length, o.com_along
+            ),
+        ));
+    }
+    known_keys(
+        cx,
+        n,
+        &[
+            "name",
+            "body",
+            "side",
+            "pivot",
+            "length",
+            "beta0_deg",
+            "mass",
+            "com_along",
+        ],
+    )?;
+    Ok(o)
 }
 
 fn parse_wheel(cx: &Cx, n: &Node, i: usize) -> Result<Wheel> {
-    Ok(Wheel {
+    let w = Wheel {
         name: n.corner_name(cx, i)?,
         body: n.body_index(cx, "body")?,
         axle: [Axle::Rear, Axle::Front][n.choice(cx, "axle", &["rear", "front"])?],
         point: n.numbers::<3>(cx, "point", Range::Any)?,
         preload: n.number(cx, "preload", Range::NonNegative)?,
-    })
+    };
+    known_keys(cx, n, &["name", "body", "axle", "point", "preload"])?;
+    Ok(w)
 }
 
 fn parse_stiffness(cx: &Cx, n: &Node) -> Result<Stiffness> {
-    Ok(Stiffness {
+    let k = Stiffness {
         k_l: n.number(cx, "kL", Range::Positive)?,
         k_g: n.number(cx, "kG", Range::Positive)?,
         k_t: n.numbers::<3>(cx, "kT", Range::Positive)?,
         k_b: n.numbers::<3>(cx, "kB", Range::Positive)?,
         k_wr: n.number(cx, "kWR", Range::Positive)?,
         k_wf: n.number(cx, "kWF", Range::Positive)?,
-    })
+    };
+    known_keys(cx, n, &["kL", "kG", "kT", "kB", "kWR", "kWF"])?;
+    Ok(k)
 }
 
 fn parse_damping(cx: &Cx, n: &Node) -> Result<Damping> {
-    Ok(Damping {
+    let d = Damping {
         d_l: n.number(cx, "dL", Range::NonNegative)?,
         d_g: n.number(cx, "dG", Range::NonNegative)?,
         d_wr: n.number(cx, "dWR", Range::NonNegative)?,
         d_wf: n.number(cx, "dWF", Range::NonNegative)?,
-    })
+    };
+    known_keys(cx, n, &["dL", "dG", "dWR", "dWF"])?;
+    Ok(d)
 }
 
 fn parse_ladder(cx: &Cx, n: &Node) -> Result<Ladder> {
@@ -641,8 +828,8 @@ fn parse_ladder(cx: &Cx, n: &Node) -> Result<Ladder> {
         pivot_offset: n.number(cx, "pivot_offset", Range::Any)?,
         length_min: n.number(cx, "length_min", Range::Positive)?,
         length_max: n.number(cx, "length_max", Range::Positive)?,
-        elevation_min: n.degrees(cx, "elevation_min_deg")?,
-        elevation_max: n.degrees(cx, "elevation_max_deg")?,
+        elevation_min: n.angle(cx, "elevation_min_deg")?,
+        elevation_max: n.angle(cx, "elevation_max_deg")?,
         mode_freq_ref: n.number(cx, "mode_freq_ref", Range::Positive)?,
         mode_length_ref: n.number(cx, "mode_length_ref", Range::Positive)?,
         mode_freq_exponent: n.number(cx, "mode_freq_exponent", Range::Any)?,
@@ -669,10 +856,46 @@ fn parse_ladder(cx: &Cx, n: &Node) -> Result<Ladder> {
             format!("must be > 0, got {}", l.elevation_rate_max.to_degrees()),
         ));
     }
+    known_keys(
+        cx,
+        n,
+        &[
+            "mass",
+            "com_at_min",
+            "com_per_length",
+            "cage_mass",
+            "pivot_offset",
+            "length_min",
+            "length_max",
+            "elevation_min_deg",
+            "elevation_max_deg",
+            "mode_freq_ref",
+            "mode_length_ref",
+            "mode_freq_exponent",
+            "mode_damping_ratio",
+            "mode_mass",
+            "elevation_rate_max_deg",
+            "elevation_time_constant",
+        ],
+    )?;
     Ok(l)
 }
 
 fn parse_sensors(cx: &Cx, n: &Node) -> Result<Sensors> {
+    known_keys(
+        cx,
+        n,
+        &[
+            "scale_resolution_kg",
+            "scale_period",
+            "scale_noise",
+            "plate_weight",
+            "incl_resolution",
+            "incl_period",
+            "incl_noise",
+            "strain_per_deflection",
+        ],
+    )?;
     Ok(Sensors {
         scale_resolution_kg: n.number(cx, "scale_resolution_kg", Range::Positive)?,
         scale_period: n.number(cx, "scale_period", Range::Positive)?,

@@ -13,4 +13,5 @@ mod jacobians;
 mod joints;
 mod ladder_mode;
 mod liftoff;
+mod safety;
 mod test_data;

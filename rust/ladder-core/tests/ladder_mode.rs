@@ -1,6 +1,5 @@
 //! Ladder mode: exact solution vs closed form, ODE Jacobian vs finite differences, routes, bad input.
 
-
 use ladder_core::integrator::OdeSystem;
 use ladder_core::ladder_mode::{
     ladder_history, simulate_ladder, simulate_load_table, tabulated_load, Coupling,

@@ -1,6 +1,6 @@
 //! Bindings of the dynamic-excitation features: ladder mode, tabulated-load runs, linearisation.
 
-use crate::{fixed, input_err, model_of, rows, to_py, without_gil, PyVehicle};
+use crate::{fixed, input_err, model_of, rows, run_core, to_py, PyVehicle};
 use ladder_core::integrator::Stats;
 use ladder_core::ladder_mode::{
     elevation_acceleration, ladder_history as core_history, mode_frequency_hz,
@@ -131,8 +131,7 @@ fn ladder_history<'py>(
         return Err(input_err("ladder_history needs at least one time"));
     }
     let t0 = t0.unwrap_or(t[0]);
-    let states =
-        without_gil(py, || core_history(&mode, &cmd, alpha0, t0, &t, with_mode)).map_err(to_py)?;
+    let states = run_core(py, || core_history(&mode, &cmd, alpha0, t0, &t, with_mode))?;
     let u = tabulated_load(&mode, &states, with_mode);
     let n = t.len();
     let col = |k: usize| Array1::from_iter(states.iter().map(|z| z[k]));
@@ -198,24 +197,15 @@ fn simulate_load_table<'py>(
 ) -> PyResult<TableArrays<'py>> {
     let t = t.as_slice()?.to_vec();
     let u = rows::<3>(&load, "load")?;
-    if u.len() != t.len() || t.is_empty() {
+    if u.len() != t.len() {
         return Err(input_err(format!(
-            "load has {} rows but t has {} (need the same number, at least one)",
+            "load has {} rows but t has {}",
             u.len(),
             t.len()
         )));
     }
-    if let Some(i) = t
-        .windows(2)
-        .position(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
-    {
-        return Err(input_err(format!(
-            "t must be strictly increasing (row {} t = {} after {})",
-            i + 1,
-            t[i + 1],
-            t[i]
-        )));
-    }
+    ladder_core::time_axis::check("t", &t, 2, ladder_core::time_axis::Order::Strict)
+        .map_err(to_py)?;
     let t_out = t_out.as_slice()?.to_vec();
     let stops = match tstops {
         Some(s) => s.as_slice()?.to_vec(),
@@ -225,10 +215,9 @@ fn simulate_load_table<'py>(
     let opts = options(rtol, atol, h_max)?;
     let t0 = t[0];
     let source = LoadSource::Table { t, u };
-    let (res, stats) = without_gil(py, || {
+    let (res, stats) = run_core(py, || {
         core_table(&model, &source, t0, &t_out, &stops, &opts)
-    })
-    .map_err(to_py)?;
+    })?;
     let m = res.t.len();
     let x = Array2::from_shape_fn((m, 26), |(i, k)| res.x[i][k]);
     let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);
@@ -282,16 +271,14 @@ fn simulate_ladder<'py>(
     let cmd = command_of(t_cmd, rate_cmd)?;
     let coupling = Coupling::parse(coupling).map_err(to_py)?;
     let t_out = t_out.as_slice()?.to_vec();
-    if t_out.is_empty() {
-        return Err(input_err("simulate_ladder needs at least one output time"));
-    }
+    ladder_core::time_axis::check("t_out", &t_out, 1, ladder_core::time_axis::Order::Sorted)
+        .map_err(to_py)?;
     let t0 = t0.unwrap_or(t_out[0]);
     let model = model_of(vehicle, p, e)?;
     let opts = options(rtol, atol, h_max)?;
-    let res = without_gil(py, || {
+    let res = run_core(py, || {
         core_simulate_ladder(&model, &mode, &cmd, alpha0, t0, &t_out, coupling, &opts)
-    })
-    .map_err(to_py)?;
+    })?;
     let m = res.t.len();
     let x = Array2::from_shape_fn((m, NX_LADDER), |(i, k)| res.x[i][k]);
     let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);
@@ -320,7 +307,7 @@ fn linearise<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let u = fixed::<3>(u.as_slice()?, "u")?;
     let model = model_of(vehicle, p, e)?;
-    let lin = without_gil(py, || core_linearise(&model, &u)).map_err(to_py)?;
+    let lin = run_core(py, || core_linearise(&model, &u))?;
     let d = PyDict::new(py);
     d.set_item("q", lin.q.as_slice().to_vec().into_pyarray(py))?;
     d.set_item("contact", lin.contact.to_vec())?;
@@ -355,7 +342,7 @@ fn simulate_free<'py>(
     let t_out = t_out.as_slice()?.to_vec();
     let model = model_of(vehicle, p, e)?;
     let opts = options(rtol, atol, h_max)?;
-    let res = without_gil(py, || free_response(&model, &x0, &u, &t_out, &opts)).map_err(to_py)?;
+    let res = run_core(py, || free_response(&model, &x0, &u, &t_out, &opts))?;
     let m = res.t.len();
     let x = Array2::from_shape_fn((m, 26), |(i, k)| res.x[i][k]);
     let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);

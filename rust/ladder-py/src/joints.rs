@@ -5,7 +5,7 @@
 //! Joint array layout (9,): [friction_torque RR RL FR FL (N m), stick_stiffness (N m/rad),
 //! play RR RL FR FL (rad)]; a batch takes one row per set (k, 9).
 
-use crate::{fixed, input_err, model_of, rows, sim_err, to_py, without_gil, PyVehicle};
+use crate::{fixed, input_err, model_of, raw_rows, rows, run_core, to_py, PyVehicle};
 use ladder_core::joints::{path_sensitivity, JointEffects, JOINT_PARAM_NAMES, NJ};
 use ladder_core::model::Model;
 use ladder_core::statics::{static_path as core_static_path, StaticOptions};
@@ -38,18 +38,15 @@ pub(crate) fn joint_sets_of(
     k: usize,
 ) -> PyResult<Option<Vec<JointEffects>>> {
     let Some(j) = j else { return Ok(None) };
-    let r = rows::<NJ>(&j, "j_sets")?;
+    // Each row is validated by the batch itself (a bad row fails alone).
+    let r = raw_rows::<NJ>(&j, "j_sets")?;
     if r.len() != k {
         return Err(input_err(format!(
             "j_sets has {} rows but p_sets has {k}",
             r.len()
         )));
     }
-    r.iter()
-        .enumerate()
-        .map(|(i, a)| checked(a, &format!("j_sets row {i}")))
-        .collect::<PyResult<Vec<_>>>()
-        .map(Some)
+    Ok(Some(r.iter().map(JointEffects::from_array).collect()))
 }
 
 /// The model with the joint effects of an optional (9,) array.
@@ -84,10 +81,9 @@ fn static_path_joints<'py>(
 ) -> PyResult<JointPathArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
     let model = with_joints(model_of(vehicle, p, e)?, joints)?;
-    let path = without_gil(py, || {
+    let path = run_core(py, || {
         core_static_path(&model, &loads, &StaticOptions::default())
-    })
-    .map_err(|f| sim_err(f.msg))?;
+    })?;
     let n = path.len();
     let mut q = Array2::<f64>::zeros((n, NQ));
     let mut y = Array2::<f64>::zeros((n, NY));
@@ -140,10 +136,9 @@ fn static_path_joint_sensitivity<'py>(
 ) -> PyResult<JointSensitivityArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
     let model = with_joints(model_of(vehicle, p, e)?, joints)?;
-    let (path, sens) = without_gil(py, || {
+    let (path, sens) = run_core(py, || {
         path_sensitivity(&model, &loads, &StaticOptions::default())
-    })
-    .map_err(|f| sim_err(f.msg))?;
+    })?;
     let n = path.len();
     let mut y = Array2::<f64>::zeros((n, NY));
     let mut dp = Array3::<f64>::zeros((n, NY, NP));

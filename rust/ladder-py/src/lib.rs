@@ -1,23 +1,26 @@
 //! pyo3 bindings of ladder-core: convert inputs, call the core once with the GIL released,
 //! convert outputs. No model logic lives here.
 
+use ladder_core::batch::panic_message;
 use ladder_core::batch::{static_path_batch_joints, with_workers};
 use ladder_core::load::{LadderLoad, Pose, PoseHistory};
 use ladder_core::model::{Model, VecQ, VecX};
 use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
+use ladder_core::statics::StaticFailure;
 use ladder_core::statics::{output_sensitivity, static_path as core_static_path, StaticOptions};
-use ladder_core::{LadderError, Vehicle};
+use ladder_core::{time_axis, LadderError, Vehicle};
 use ladder_eom::{NE, NP, NQ, NY};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyDict, PyTuple, PyType};
+use pyo3::types::{PyDict, PyType};
+use std::panic::AssertUnwindSafe;
+use std::sync::{Condvar, Mutex};
 
-/// The exception classes, made at import: `LadderError(Exception)` and below it
-/// `VehicleError`, `InputError` (both also `ValueError`: bad input) and `SimulationError`
-/// (also `RuntimeError`). Made with `type()` because a bad-input error must be both.
+/// The exception classes of `ladder_fast.errors` (looked up once): the binding raises the very
+/// classes the Python side raises, so `except ladder_fast.errors.LadderError` catches every
+/// error of the core and its exceptions pickle.
 static ERRORS: PyOnceLock<[Py<PyType>; 4]> = PyOnceLock::new();
 
 const VEHICLE: usize = 0;
@@ -25,46 +28,21 @@ const INPUT: usize = 1;
 const SIMULATION: usize = 2;
 const BASE: usize = 3;
 
-fn make_errors(py: Python<'_>) -> PyResult<[Py<PyType>; 4]> {
-    let builtins = py.import("builtins")?;
-    let type_fn = builtins.getattr("type")?;
-    let make = |name: &str, bases: Vec<Bound<'_, PyAny>>, doc: &str| -> PyResult<Py<PyType>> {
-        let dict = PyDict::new(py);
-        dict.set_item("__doc__", doc)?;
-        dict.set_item("__module__", "ladder_fast")?;
-        let bases = PyTuple::new(py, bases)?;
-        Ok(type_fn
-            .call1((name, bases, dict))?
-            .cast_into::<PyType>()?
-            .unbind())
+fn load_errors(py: Python<'_>) -> PyResult<[Py<PyType>; 4]> {
+    let module = py.import("ladder_fast.errors")?;
+    let class = |name: &str| -> PyResult<Py<PyType>> {
+        Ok(module.getattr(name)?.cast_into::<PyType>()?.unbind())
     };
-    let base = make(
-        "LadderError",
-        vec![py.get_type::<PyException>().into_any()],
-        "Base class of every ladder_fast error.",
-    )?;
-    let value = py.get_type::<PyValueError>().into_any();
-    let runtime = py.get_type::<PyRuntimeError>().into_any();
-    let vehicle = make(
-        "VehicleError",
-        vec![base.bind(py).clone().into_any(), value.clone()],
-        "A vehicle file that cannot be read or validated; the message names file and key.",
-    )?;
-    let input = make(
-        "InputError",
-        vec![base.bind(py).clone().into_any(), value],
-        "Bad input to a core function; the message names the argument.",
-    )?;
-    let sim = make(
-        "SimulationError",
-        vec![base.bind(py).clone().into_any(), runtime],
-        "The integrator or the static solver failed.",
-    )?;
-    Ok([vehicle, input, sim, base])
+    Ok([
+        class("VehicleError")?,
+        class("InputError")?,
+        class("SimulationError")?,
+        class("LadderError")?,
+    ])
 }
 
 pub(crate) fn raise(kind: usize, msg: String) -> PyErr {
-    Python::attach(|py| match ERRORS.get_or_try_init(py, || make_errors(py)) {
+    Python::attach(|py| match ERRORS.get_or_try_init(py, || load_errors(py)) {
         Ok(errs) => PyErr::from_type(errs[kind].bind(py).clone(), msg),
         Err(e) => e,
     })
@@ -88,9 +66,100 @@ pub(crate) fn input_err(msg: impl Into<String>) -> PyErr {
     raise(INPUT, msg.into())
 }
 
-/// Release the GIL for core work: every solve goes through here.
-pub(crate) fn without_gil<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> T {
-    py.detach(f)
+/// An error of a core function, as a Python exception.
+pub(crate) trait CoreError: Send {
+    fn into_py(self) -> PyErr;
+}
+
+impl CoreError for LadderError {
+    fn into_py(self) -> PyErr {
+        to_py(self)
+    }
+}
+
+impl CoreError for StaticFailure {
+    fn into_py(self) -> PyErr {
+        sim_err(self.msg)
+    }
+}
+
+impl CoreError for std::convert::Infallible {
+    fn into_py(self) -> PyErr {
+        match self {}
+    }
+}
+
+/// How often the calling thread looks for a pending signal (Ctrl-C) while the core works.
+const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(40);
+
+/// Stack of the worker thread: the integrator keeps a few 26 x 26 (30 x 30) matrices per frame.
+const WORKER_STACK: usize = 64 << 20;
+
+/// Every call into the core goes through here. `f` runs with the GIL released on a worker
+/// thread while the calling thread waits in slices of SIGNAL_POLL and runs Python's signal
+/// handlers in between (they run only on the main thread). A handler's exception (Ctrl-C:
+/// KeyboardInterrupt) asks the core to stop (`ladder_core::interrupt`, polled at every step or
+/// sample), waits for it and is then raised. A panic in the core (a bug) becomes a
+/// SimulationError with its message, core errors their Python classes.
+pub(crate) fn run_core<T: Send, E: CoreError>(
+    py: Python<'_>,
+    f: impl FnOnce() -> Result<T, E> + Send,
+) -> PyResult<T> {
+    let done = (Mutex::new(false), Condvar::new());
+    let outcome = std::thread::scope(|scope| {
+        let worker = std::thread::Builder::new()
+            .name("ladder-core".into())
+            .stack_size(WORKER_STACK)
+            .spawn_scoped(scope, || {
+                let r = std::panic::catch_unwind(AssertUnwindSafe(f));
+                *done.0.lock().unwrap_or_else(|p| p.into_inner()) = true;
+                done.1.notify_all();
+                r
+            });
+        let worker = match worker {
+            Ok(w) => w,
+            Err(e) => return Err(sim_err(format!("cannot start the core's thread: {e}"))),
+        };
+        let mut signal: Option<PyErr> = None;
+        loop {
+            let finished = py.detach(|| {
+                let guard = done.0.lock().unwrap_or_else(|p| p.into_inner());
+                let (guard, _) = done
+                    .1
+                    .wait_timeout_while(guard, SIGNAL_POLL, |d| !*d)
+                    .unwrap_or_else(|p| p.into_inner());
+                *guard
+            });
+            if finished {
+                break;
+            }
+            if signal.is_none() {
+                if let Err(e) = py.check_signals() {
+                    ladder_core::interrupt::request();
+                    signal = Some(e);
+                }
+            }
+        }
+        let joined = worker.join();
+        if let Some(e) = signal {
+            ladder_core::interrupt::clear();
+            return Err(e);
+        }
+        Ok(joined)
+    })?;
+    match outcome {
+        Ok(Ok(Ok(v))) => Ok(v),
+        Ok(Ok(Err(e))) => Err(e.into_py()),
+        Ok(Err(panic)) | Err(panic) => Err(sim_err(format!(
+            "internal error in the core (a bug, please report it): {}",
+            panic_message(&*panic)
+        ))),
+    }
+}
+
+/// `run_core` for a core function that cannot fail.
+pub(crate) fn run_core_ok<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+    run_core(py, || Ok::<T, std::convert::Infallible>(f()))
 }
 
 /// A vehicle file, parsed and validated by the core.
@@ -255,6 +324,30 @@ pub(crate) fn rows<const N: usize>(
         .collect()
 }
 
+/// Rows of an (n, N) array, checked for shape only: a batch checks each row on its own.
+pub(crate) fn raw_rows<const N: usize>(
+    a: &PyReadonlyArray2<f64>,
+    what: &str,
+) -> PyResult<Vec<[f64; N]>> {
+    let v = a.as_array();
+    if v.ncols() != N {
+        return Err(input_err(format!(
+            "{what} must have shape (n, {N}), got {:?}",
+            v.shape()
+        )));
+    }
+    Ok(v.rows()
+        .into_iter()
+        .map(|r| {
+            let mut out = [0.0; N];
+            for (o, x) in out.iter_mut().zip(r.iter()) {
+                *o = *x;
+            }
+            out
+        })
+        .collect())
+}
+
 pub(crate) fn model_of(
     vehicle: &PyVehicle,
     p: Option<PyReadonlyArray1<f64>>,
@@ -264,13 +357,7 @@ pub(crate) fn model_of(
         Some(p) => fixed::<NP>(p.as_slice()?, "p")?,
         None => vehicle.inner.nominal_p(),
     };
-    if let Some(i) = p.iter().position(|x| *x <= 0.0) {
-        return Err(input_err(format!(
-            "stiffness p[{i}] ({}) must be > 0, got {}",
-            ladder_core::model::PARAM_NAMES[i],
-            p[i]
-        )));
-    }
+    ladder_core::model::check_stiffness(&p).map_err(input_err)?;
     let mut model = Model::new(&vehicle.inner.vehicle_data(), p);
     if let Some(e) = e {
         model = model.with_extensions(fixed::<NE>(e.as_slice()?, "e")?);
@@ -317,10 +404,9 @@ fn static_path<'py>(
 ) -> PyResult<StaticArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
     let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
-    let path = without_gil(py, || {
+    let path = run_core(py, || {
         core_static_path(&model, &loads, &StaticOptions::default())
-    })
-    .map_err(|f| sim_err(f.msg))?;
+    })?;
     let n = path.len();
     let mut q = Array2::<f64>::zeros((n, NQ));
     let mut y = Array2::<f64>::zeros((n, NY));
@@ -347,7 +433,9 @@ type BatchArrays<'py> = (
 
 /// Static paths of one load history (n, 3) for k stiffness sets (k, 10), in parallel:
 /// returns y (k, n, 16) (NaN where a set failed), ok (k,), messages (k, "" where ok).
-/// `j_sets` (k, 9): joint friction and play per set.
+/// `j_sets` (k, 9): joint friction and play per set. Each set is checked as the single call
+/// checks its arguments (stiffness finite and > 0, extensions finite, joint effects valid): a
+/// bad set fails alone with its reason, the others are computed.
 #[pyfunction]
 #[pyo3(signature = (vehicle, loads, p_sets, e_sets=None, workers=None, j_sets=None))]
 fn static_path_batch_y<'py>(
@@ -360,10 +448,11 @@ fn static_path_batch_y<'py>(
     j_sets: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<BatchArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
-    let p_sets = rows::<NP>(&p_sets, "p_sets")?;
+    // Rows are checked one by one in the core: a bad row fails alone, with its reason.
+    let p_sets = raw_rows::<NP>(&p_sets, "p_sets")?;
     let e_sets = match e_sets {
         Some(e) => {
-            let e = rows::<NE>(&e, "e_sets")?;
+            let e = raw_rows::<NE>(&e, "e_sets")?;
             if e.len() != p_sets.len() {
                 return Err(input_err(format!(
                     "e_sets has {} rows but p_sets has {}",
@@ -377,7 +466,7 @@ fn static_path_batch_y<'py>(
     };
     let j_sets = joints::joint_sets_of(j_sets, p_sets.len())?;
     let base = model_of(vehicle, None, None)?;
-    let results = without_gil(py, || {
+    let results = run_core_ok(py, || {
         with_workers(workers, || {
             static_path_batch_joints(
                 &base,
@@ -388,7 +477,7 @@ fn static_path_batch_y<'py>(
                 &StaticOptions::default(),
             )
         })
-    });
+    })?;
     let (k, n) = (p_sets.len(), loads.len());
     let mut y = Array3::<f64>::from_elem((k, n, NY), f64::NAN);
     let mut ok = Array1::<bool>::from_elem(k, false);
@@ -432,7 +521,7 @@ fn static_path_sensitivity<'py>(
 ) -> PyResult<SensitivityArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
     let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
-    let result = without_gil(py, || {
+    let result = run_core(py, || {
         if !model.joints.is_none() {
             let (path, sens) =
                 ladder_core::joints::path_sensitivity(&model, &loads, &StaticOptions::default())?;
@@ -451,9 +540,8 @@ fn static_path_sensitivity<'py>(
             .zip(&loads)
             .map(|(eq, u)| output_sensitivity(&model, eq, u))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok::<_, ladder_core::statics::StaticFailure>((path, sens))
-    })
-    .map_err(|f| sim_err(f.msg))?;
+        Ok::<_, StaticFailure>((path, sens))
+    })?;
     let (path, sens) = result;
     let n = path.len();
     let mut y = Array2::<f64>::zeros((n, NY));
@@ -492,7 +580,9 @@ type DynamicArrays<'py> = (
 
 /// Dynamic simulation of a logged pose history (times t (n,), poses (n, 4)) from the static
 /// equilibrium at t[0]: returns x (m, 26), y (m, 16), contact (m, 4) at t_out, the events
-/// (t, outrigger index, is_liftoff) and integrator statistics.
+/// (t, outrigger index, is_liftoff) and integrator statistics. `t`: finite, strictly
+/// increasing, 2 to 1,000,000 samples (`time_axis::MAX_SAMPLES`) over at most 10,000 s
+/// (`time_axis::MAX_DURATION`); `t_out`: sorted, from t[0], at most as many and as long.
 #[pyfunction]
 #[pyo3(signature = (vehicle, t, poses, t_out, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, load=None, joints=None))]
 #[allow(clippy::too_many_arguments)]
@@ -513,6 +603,7 @@ fn simulate_dynamic<'py>(
     joints::require_no_joints(joints, "the dynamic simulation")?;
     let t = t.as_slice()?.to_vec();
     let t_out = t_out.as_slice()?.to_vec();
+    time_axis::check("t", &t, 2, time_axis::Order::Strict).map_err(to_py)?;
     let model = model_of(vehicle, p, e)?;
     let source = match load {
         // A tabulated load u(t) (n, 3) at the times t replaces the static load model.
@@ -552,7 +643,7 @@ fn simulate_dynamic<'py>(
         dense_error_control: false,
     };
     let t0 = t[0];
-    let res = without_gil(py, || simulate(&model, &source, t0, &t_out, &opts)).map_err(to_py)?;
+    let res = run_core(py, || simulate(&model, &source, t0, &t_out, &opts))?;
     let m = res.t.len();
     let mut x = Array2::<f64>::zeros((m, 26));
     let mut y = Array2::<f64>::zeros((m, NY));
@@ -646,7 +737,7 @@ mod liftoff;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    let errs = ERRORS.get_or_try_init(py, || make_errors(py))?;
+    let errs = ERRORS.get_or_try_init(py, || load_errors(py))?;
     m.add("VehicleError", errs[VEHICLE].bind(py))?;
     m.add("InputError", errs[INPUT].bind(py))?;
     m.add("SimulationError", errs[SIMULATION].bind(py))?;

@@ -1,6 +1,6 @@
 //! Bindings of ladder_core::liftoff: critical ladder length and moment, one pose or a batch.
 
-use crate::{fixed, input_err, model_of, without_gil, PyVehicle};
+use crate::{fixed, input_err, model_of, run_core_ok, PyVehicle};
 use ladder_core::batch::with_workers;
 use ladder_core::liftoff::{
     critical_load as core_critical_load, critical_load_batch_into, liftoff_by_bisection, Liftoff,
@@ -33,7 +33,8 @@ fn range_of(vehicle: &PyVehicle, range: Option<(f64, f64)>) -> PyResult<[f64; 2]
 }
 
 /// Rows of a contiguous (n, N) float64 array, copied without a per-row allocation; errors name
-/// the array, the row and the column.
+/// the array. Values are not checked here: the core checks every sample on its own (a bad row
+/// is a failed sample, never a failed batch).
 fn flat_rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<[f64; N]>> {
     let view = a.as_array();
     let shape = view.shape();
@@ -47,19 +48,14 @@ fn flat_rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<
             "{what} must be a C-contiguous float64 array (use numpy.ascontiguousarray)"
         ))
     })?;
-    let mut out = Vec::with_capacity(shape[0]);
-    for (i, row) in flat.chunks_exact(N).enumerate() {
-        if let Some(j) = row.iter().position(|x| !x.is_finite()) {
-            return Err(input_err(format!(
-                "{what}[{i}, {j}] is not finite ({})",
-                row[j]
-            )));
-        }
-        let mut r = [0.0; N];
-        r.copy_from_slice(row);
-        out.push(r);
-    }
-    Ok(out)
+    Ok(flat
+        .chunks_exact(N)
+        .map(|row| {
+            let mut r = [0.0; N];
+            r.copy_from_slice(row);
+            r
+        })
+        .collect())
 }
 
 fn result_dict<'py>(py: Python<'py>, r: &Liftoff) -> PyResult<Bound<'py, PyDict>> {
@@ -101,9 +97,9 @@ fn critical_load<'py>(
         alpha: pose[1],
         payload: pose[2],
     };
-    let r = without_gil(py, || {
+    let r = run_core_ok(py, || {
         core_critical_load(&model, &ladder, &pose, range, &LiftoffOptions::default())
-    });
+    })?;
     result_dict(py, &r)
 }
 
@@ -119,7 +115,9 @@ type BatchArrays<'py> = (
 /// poses (n, 3) = theta, alpha (rad), payload (kg); p_sets (n, 10) (default: nominal for all);
 /// e_sets (n, 20) (default: nominal). Returns status (n,) int8 (0 liftoff, 1 no_liftoff,
 /// 2 unloaded_at_start, 3 failed), outrigger (n,) int8 (-1 none), L_crit (n,) m, M_crit (n,)
-/// N m (NaN where none), and [(index, message)] of the failed samples.
+/// N m (NaN where none), and [(index, message)] of the failed samples. Every sample is checked
+/// as `critical_load` checks its arguments (finite pose, stiffness finite and > 0, extensions
+/// finite): a bad one is a failed sample with its reason, the others are computed.
 #[pyfunction]
 #[pyo3(signature = (vehicle, poses, p_sets=None, e_sets=None, length_range=None, workers=None))]
 fn critical_load_batch<'py>(
@@ -154,17 +152,6 @@ fn critical_load_batch<'py>(
             }
         }
     }
-    if let Some(rows) = &p_rows {
-        for (i, row) in rows.iter().enumerate() {
-            if let Some(j) = row.iter().position(|x| *x <= 0.0) {
-                return Err(input_err(format!(
-                    "p_sets[{i}, {j}] ({}) must be > 0, got {}",
-                    ladder_core::model::PARAM_NAMES[j],
-                    row[j]
-                )));
-            }
-        }
-    }
     let range = range_of(vehicle, length_range)?;
     let ladder = LadderLoad::from_vehicle(&vehicle.inner);
     let e0 = nominal_extensions();
@@ -180,7 +167,7 @@ fn critical_load_batch<'py>(
         })
         .collect();
     let mut out = vec![Liftoff::pending(); n];
-    without_gil(py, || {
+    run_core_ok(py, || {
         with_workers(workers, || {
             critical_load_batch_into(
                 &base,
@@ -191,7 +178,7 @@ fn critical_load_batch<'py>(
                 &mut out,
             )
         })
-    });
+    })?;
     let status = Array1::from_iter(out.iter().map(|r| r.status as i8));
     let outrigger = Array1::from_iter(out.iter().map(|r| r.outrigger.map_or(-1, |m| m as i8)));
     let length = Array1::from_iter(out.iter().map(|r| r.length));
@@ -241,7 +228,7 @@ fn liftoff_bisection<'py>(
         alpha: pose[1],
         payload: pose[2],
     };
-    Ok(without_gil(py, || {
+    run_core_ok(py, || {
         liftoff_by_bisection(
             &model,
             &ladder,
@@ -251,7 +238,7 @@ fn liftoff_bisection<'py>(
             tol,
             &ladder_core::statics::StaticOptions::default(),
         )
-    }))
+    })
 }
 
 /// Add this module's functions to `ladder_fast._core`.
