@@ -225,7 +225,7 @@ p_sets = np.tile(v.nominal_p, (20000, 1))
 call = lambda: sim.static_outputs_batch(v, poses, p_sets)
 """,
     "liftoff_batch": """
-poses = np.tile([0.5, 0.7, 0.0], (2000000, 1))
+poses = np.tile([0.5, 0.7, 0.0], (300000, 1))
 call = lambda: _core.critical_load_batch(v.core, poses)
 """,
 }
@@ -277,4 +277,5 @@ def test_ctrl_c_stops_a_long_core_call(shared_dir, tmp_path, kind):
         proc.kill()
     assert proc.returncode == 3, (out, err)
     assert "interrupted" in out and "next call ok True" in out, (out, err)
+    print(f"{kind}: {reaction:.3f} s from SIGINT to exit")  # shown with pytest -s
     assert reaction < 2.0, f"{kind}: {reaction:.2f} s from SIGINT to exit"

@@ -179,6 +179,8 @@ type TableArrays<'py> = (
 /// static equilibrium at rest for load[0]; the integrator stops exactly at every time of
 /// `tstops` (kinks of du/dt, e.g. elevation command changes). Returns x (m, 26), y (m, 16),
 /// contact (m, 4) at t_out, events (t, outrigger, is_liftoff) and integrator statistics.
+/// `t`: finite, strictly increasing, 2 to 1,000,000 rows over at most 10,000 s; `t_out`:
+/// sorted, from t[0], as bounded (`ladder_core::time_axis`).
 #[pyfunction]
 #[pyo3(signature = (vehicle, t, load, t_out, tstops=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0))]
 #[allow(clippy::too_many_arguments)]
@@ -244,7 +246,9 @@ type LadderArrays<'py> = (
 /// alphadot, eta, etadot), from the static equilibrium at rest at (t0, alpha0); coupling
 /// "none" (static load at the driven alpha), "one-way" or "two-way". Returns x (m, 30),
 /// y (m, 16), contact (m, 4), u (m, 3) at t_out, events and integrator statistics.
-/// `freq_hz` replaces the vehicle file's mode frequency at this length.
+/// `freq_hz` replaces the vehicle file's mode frequency at this length. `t_cmd` strictly
+/// increasing, `t_out` sorted from t0; each finite, at most 1,000,000 times over at most
+/// 10,000 s (`ladder_core::time_axis`).
 #[pyfunction]
 #[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t_out, coupling="one-way", t0=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, freq_hz=None))]
 #[allow(clippy::too_many_arguments)]

@@ -83,6 +83,13 @@ impl CoreError for StaticFailure {
     }
 }
 
+/// A failure the binding describes itself (a SimulationError).
+impl CoreError for String {
+    fn into_py(self) -> PyErr {
+        sim_err(self)
+    }
+}
+
 impl CoreError for std::convert::Infallible {
     fn into_py(self) -> PyErr {
         match self {}
@@ -172,17 +179,17 @@ pub(crate) struct PyVehicle {
 impl PyVehicle {
     /// Parse and validate a vehicle TOML file.
     #[staticmethod]
-    fn from_path(path: std::path::PathBuf) -> PyResult<Self> {
+    fn from_path(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
         Ok(PyVehicle {
-            inner: Vehicle::from_path(&path).map_err(to_py)?,
+            inner: run_core(py, || Vehicle::from_path(&path))?,
         })
     }
 
     /// Parse and validate vehicle TOML text; `source` names it in error messages.
     #[staticmethod]
-    fn from_toml_str(text: &str, source: &str) -> PyResult<Self> {
+    fn from_toml_str(py: Python<'_>, text: &str, source: &str) -> PyResult<Self> {
         Ok(PyVehicle {
-            inner: Vehicle::from_toml_str(text, source).map_err(to_py)?,
+            inner: run_core(py, || Vehicle::from_toml_str(text, source))?,
         })
     }
 
@@ -374,14 +381,13 @@ fn pose_loads<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let poses = rows::<4>(&poses, "poses")?;
     let ladder = LadderLoad::from_vehicle(&vehicle.inner);
-    let mut out = Array2::<f64>::zeros((poses.len(), 3));
-    for (i, p) in poses.iter().enumerate() {
-        let u = ladder.load(&Pose::from_slice(p));
-        for k in 0..3 {
-            out[[i, k]] = u[k];
-        }
-    }
-    Ok(out.into_pyarray(py))
+    let loads = run_core_ok(py, || {
+        poses
+            .iter()
+            .map(|p| ladder.load(&Pose::from_slice(p)))
+            .collect::<Vec<_>>()
+    })?;
+    Ok(Array2::from_shape_fn((loads.len(), 3), |(i, k)| loads[i][k]).into_pyarray(py))
 }
 
 type StaticArrays<'py> = (
@@ -694,16 +700,22 @@ fn evaluate_state<'py>(
     let xv = VecX::from_column_slice(&x);
     let q: VecQ = xv.fixed_rows::<NQ>(0).into();
     let qd: VecQ = xv.fixed_rows::<NQ>(NQ).into();
-    let m = model.mass_matrix(&q);
-    let xdot = model.xdot(&xv, &u, &contact);
-    let y = model.outputs(&q, &qd, &contact);
-    let (t, v) = model.energy(&q, &qd, &contact);
-    let jr = model.rhs_jacobian(&q, &qd, &u, &contact);
-    let dqdd_dp = m
-        .lu()
-        .solve(&jr.dp)
-        .ok_or_else(|| sim_err("mass matrix is singular"))?;
-    let dy_dp = model.outputs_jacobian_p(&q, &qd, &contact);
+    let (m, xdot, y, (t, v), dqdd_dp, dy_dp) = run_core(py, || {
+        let m = model.mass_matrix(&q);
+        let jr = model.rhs_jacobian(&q, &qd, &u, &contact);
+        let dqdd_dp = m
+            .lu()
+            .solve(&jr.dp)
+            .ok_or_else(|| "mass matrix is singular".to_string())?;
+        Ok::<_, String>((
+            m,
+            model.xdot(&xv, &u, &contact),
+            model.outputs(&q, &qd, &contact),
+            model.energy(&q, &qd, &contact),
+            dqdd_dp,
+            model.outputs_jacobian_p(&q, &qd, &contact),
+        ))
+    })?;
     let d = PyDict::new(py);
     let to2 = |rows: usize, cols: usize, f: &dyn Fn(usize, usize) -> f64| {
         Array2::from_shape_fn((rows, cols), |(r, c)| f(r, c))
