@@ -90,7 +90,7 @@ pub fn check_span(name: &str, t0: f64, t_end: f64) -> Result<()> {
         ));
     }
     let span = t_end - t0;
-    if !(span <= MAX_DURATION) {
+    if span.is_nan() || span > MAX_DURATION {
         return bad(format!(
             "{name} spans {} s (from {} to {} s), more than the limit of {MAX_DURATION} s",
             show(span),

@@ -719,7 +719,7 @@ fn parse_body(cx: &Cx, n: &Node) -> Result<Body> {
     // A real body's inertia is positive definite: all three principal moments > 0.
     let eig = nalgebra::Matrix3::from_fn(|r, c| inertia[r][c]).symmetric_eigenvalues();
     let trace = inertia[0][0] + inertia[1][1] + inertia[2][2];
-    if eig.iter().any(|&l| !(l > 1e-12 * trace)) {
+    if eig.iter().any(|&l| l.is_nan() || l <= 1e-12 * trace) {
         return Err(cx.err(
             &key,
             format!(
