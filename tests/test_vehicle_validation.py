@@ -63,8 +63,8 @@ BAD_VEHICLES = [
     ),
     (
         "leg_ends_on_wheel_point",
-        # RR pivot on the RR wheel's point, seen from body B2: the foot then lies on the tyre's
-        # contact when the leg is short; here the leg is 1 mm and the pivot 1 mm above the point.
+        # The RR leg moved to body B1, its pivot 1 mm above the RR tyre's contact point and
+        # pointing straight down with a 1 mm leg: its foot lands on the tyre's point.
         lambda a: _edit(
             _edit(a, OB, 0, "body = 2", "body = 1"),
             OB,
