@@ -215,7 +215,7 @@ _LONG_CALLS = {
     "dynamic": """
 t = np.linspace(0.0, 5000.0, 5001)
 poses = np.tile([0.0, 0.6, 20.0, 100.0], (len(t), 1))
-poses[:, 0] = np.linspace(0.0, 60.0, len(t))
+poses[:, 0] = np.linspace(0.0, 6.0, len(t))  # radians (the pose check refuses degrees)
 call = lambda: sim.simulate_dynamic(v, t, poses, h_max=1e-3)
 """,
     "static_batch": """
