@@ -20,7 +20,17 @@ from .data import CHANNELS, RecordingData
 from .logger_faults import is_logger, prefer_logger, removes_structure, screen_logger
 from .model import Plant
 from .refit import Component, ExtendedModel, FitResult, bic, lm_fit, screen
-from .residuals import MIN_READINGS, Mismatch, NoiseTest, locate, noise_test
+from .residuals import (
+    MIN_READINGS,
+    ChannelNoise,
+    Mismatch,
+    NoiseTest,
+    colored_chi2,
+    estimate_noise,
+    locate,
+    noise_spectra,
+    noise_test,
+)
 
 __all__ = ["DELTA_BIC_MIN", "Diagnosis", "Finding", "diagnose"]
 
@@ -351,8 +361,14 @@ def diagnose(
         )
     base_model = ExtendedModel(ctx, plants, p_start, free)
     base_fit = lm_fit(base_model, base_model.z0())
-    timings["nominal_fit"] = time.perf_counter() - started
     r_maps0 = base_model.residual_maps(base_fit.z)
+    # a logger fault first: isolated spikes are set aside (and named) before anything is scored
+    spikes = _remove_spikes(r_maps0, datas)
+    if spikes:
+        base_model = ExtendedModel(ctx, plants, p_start, free)
+        base_fit = lm_fit(base_model, base_fit.z)
+        r_maps0 = base_model.residual_maps(base_fit.z)
+    timings["nominal_fit"] = time.perf_counter() - started
     views0 = base_model.views(base_fit.z)
     nt0 = noise_test(r_maps0, datas, base_model.nz)
     mismatch = locate(r_maps0, views0, datas, nt0)
@@ -475,6 +491,16 @@ def diagnose(
         gain = current.bic - best.bic
         if gain < delta_bic_min:
             break
+        # ... and against the noise as the residual shows it (level, correlation, a sensor's
+        # slow wander): coloured or louder noise alone is no effect
+        wgain = _colored_gain(current, best, datas)
+        if wgain < delta_bic_min:
+            notes.append(
+                f"{best_row.component.label} lowers BIC by {gain:.1f} against the declared "
+                f"noise but only by {wgain:.1f} against the noise estimated from the residual "
+                "(its level, correlation and slow wander): not accepted"
+            )
+            break
         if round_ > 0:
             # a second effect must also be material: a real part of what is left
             excess = current.fit.cost - (current.model.n_cells - current.model.nz)
@@ -500,6 +526,20 @@ def diagnose(
     # a logger fault stays only when its own channels are left with noise
     current, nt_cur, dropped = _drop_unclean_logger(current, ctx, plants, p_start, free, nt_cur)
     notes += dropped
+
+    if spikes:
+        spikes, restored = _spikes_left(spikes, current)
+        if restored:
+            # readings set aside that the final model explains come back: refit on all of them
+            base_model = ExtendedModel(ctx, plants, p_start, free)
+            base_fit = lm_fit(base_model, base_fit.z)
+            r_maps0 = base_model.residual_maps(base_fit.z)
+            views0 = base_model.views(base_fit.z)
+            nt0 = noise_test(r_maps0, datas, base_model.nz)
+            model = ExtendedModel(ctx, plants, p_start, free, current.components)
+            current = _Trial(current.components, model, lm_fit(model, current.fit.z))
+            nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, model.nz)
+            mismatch = locate(r_maps0, views0, datas, nt0)
 
     # -- 3. findings ----------------------------------------------------------------------
     say("findings", 0.9)
@@ -527,16 +567,36 @@ def diagnose(
             )
         )
     findings.sort(key=lambda f: -f.delta_ic)
+    # the noise as the final residual shows it, beside the declared one
+    r_final = current.model.residual_maps(current.fit.z)
+    noise_est = estimate_noise(r_final, datas)
+    left = [c for c in nt_cur.channel_list() if not _noise_like(c, noise_est, datas)]
+    noisy = [c for c in nt_cur.channel_list() if c not in left]
+    if noisy:
+        notes.append(_noise_note(noisy, noise_est, datas))
+    for key, items in spikes.items():
+        findings.append(_spike_finding(key, items, datas))
+        n = _channel_noise(key, noise_est, datas)
+        if n is not None:
+            n.spikes = [it[0] for it in items]
+    if not current.components and not left and not nt0.consistent:
+        # the nominal fit misses nothing: what the declared noise calls structure is noise
+        mismatch = Mismatch(
+            channels=[],
+            shape="none",
+            where={"text": "residual consistent with the noise estimated from it (see noise)"},
+        )
     if findings:
-        verdict = "explained" if nt_cur.consistent else "unexplained"
-        if not nt_cur.consistent:
+        verdict = "explained" if not left else "unexplained"
+        if left:
             notes.append(
-                "the accepted effects improve the fit but a structured residual remains in "
-                + ", ".join(nt_cur.channel_list())
+                ("the accepted effects improve the fit but a" if current.components else "a")
+                + " structured residual remains in "
+                + ", ".join(left)
                 + ": no candidate explains it"
             )
     else:
-        verdict = "clean" if nt0.consistent else "unexplained"
+        verdict = "clean" if nt0.consistent or not left else "unexplained"
         if verdict == "unexplained":
             notes.append("structured residual that no candidate explains")
     p_after_vec, _ = current.model.unpack(current.fit.z)
@@ -567,8 +627,15 @@ def diagnose(
     diag.extra["plant_calls"] = sum(pl.calls for pl in plants)
     diag.extra["n_cells"] = base_model.n_cells
     diag.extra["noise"] = {
-        c: float(datas[0].sigma[i]) for i, c in enumerate(CHANNELS) if datas[0].mask[:, i].any()
+        c: {"declared_sigma": float(datas[0].sigma[i]), **_noise_json(noise_est[0].get(c))}
+        for i, c in enumerate(CHANNELS)
+        if datas[0].mask[:, i].any()
     }
+    if len(datas) > 1:
+        diag.extra["noise_by_recording"] = {
+            d.name: {c: n.to_json() for c, n in est.items()}
+            for d, est in zip(datas, noise_est, strict=True)
+        }
     diag.extra["information_criterion"] = (
         "BIC = chi^2 + k ln n (chi^2 of the readings in units of their sensor noise, k fitted "
         "parameters, n readings); delta_ic = BIC without the effect (refitted) minus BIC with it"
@@ -604,6 +671,131 @@ def _drop_unclean_logger(current: _Trial, ctx, plants, p_start, free, nt: NoiseT
         nt = noise_test(model.residual_maps(fit.z), datas, model.nz)
         notes.append(f"{comp.label} dropped: it leaves structure in its own channels")
     return current, nt, notes
+
+
+def _remove_spikes(r_maps: list[np.ndarray], datas: list[RecordingData]) -> dict[str, list]:
+    """Set aside the isolated spikes of every channel (their cells no longer hold a reading);
+    returns {channel key: [(time, size in the channel's unit, data, row, channel), ...]}."""
+    from .residuals import spike_rows
+
+    out: dict[str, list] = {}
+    for r, d in zip(r_maps, datas, strict=True):
+        if not d.quasi_static:
+            continue
+        for i in d.channels_with_data:
+            rows = np.flatnonzero(d.mask[:, i])
+            hit = spike_rows(r[rows, i])
+            if len(hit) == 0:
+                continue
+            key = CHANNELS[i] if len(datas) == 1 else f"{d.name}:{CHANNELS[i]}"
+            out[key] = [
+                (float(d.t[rows[j]]), float(r[rows[j], i] * d.sigma[i]), d, int(rows[j]), i)
+                for j in hit
+            ]
+            d.mask[rows[hit], i] = False
+            d._cells = None
+    return out
+
+
+def _spikes_left(spikes: dict[str, list], trial: _Trial) -> tuple[dict[str, list], bool]:
+    """The spikes that the final model does not explain (still far off their neighbours in its
+    residual: a logger fault); the others were physics the nominal model missed (a narrow
+    feature between two scale samples): their cells hold a reading again. Returns (spikes,
+    whether any cell came back)."""
+    from .residuals import SPIKE_Z
+
+    views = trial.model.views(trial.fit.z)
+    vmap = {id(d): v for d, v in zip(trial.model.ctx.datas, views, strict=True)}
+    kept: dict[str, list] = {}
+    restored = False
+    for key, items in spikes.items():
+        for item in items:
+            _, _, d, row, i = item
+            v = vmap[id(d)]
+            rows = np.flatnonzero(d.mask[:, i])
+            r = (d.meas[rows, i] - v[rows, i]) / d.sigma[i]
+            e = (d.meas[row, i] - v[row, i]) / d.sigma[i]
+            k = int(np.searchsorted(rows, row))
+            near = r[max(k - 2, 0) : k + 2]
+            dev = np.abs(np.diff(r))
+            scale = 1.4826 * float(np.median(dev)) / math.sqrt(2.0) if len(dev) else 1.0
+            if len(near) and abs(e - float(np.median(near))) > SPIKE_Z * max(scale, 1.0):
+                kept.setdefault(key, []).append(item)
+            else:
+                d.mask[row, i] = True
+                d._cells = None
+                restored = True
+    return kept, restored
+
+
+def _spike_finding(key: str, spikes: list, datas: list[RecordingData]) -> Finding:
+    sizes = [abs(s[1]) for s in spikes]
+    return Finding(
+        effect="sensor_spikes",
+        location=key,
+        params={"count": float(len(spikes)), "largest": max(sizes)},
+        ci95={"count": [float(len(spikes))] * 2, "largest": [max(sizes)] * 2},
+        delta_ic=math.nan,
+        evidence={
+            "times_s": [s[0] for s in spikes],
+            "sizes": [s[1] for s in spikes],
+            "kind": "logger fault: isolated readings far off their neighbours, set aside "
+            "before the search",
+        },
+    )
+
+
+def _colored_gain(small: _Trial, big: _Trial, datas: list[RecordingData]) -> float:
+    """BIC gain of `big` over `small` with chi^2 against the noise estimated from big's
+    residual (per channel: level, correlation as a spectrum, a sensor's slow wander)."""
+    r_big = big.model.residual_maps(big.fit.z)
+    r_small = small.model.residual_maps(small.fit.z)
+    spectra = noise_spectra(r_big, datas)
+    dk = big.model.nz - small.model.nz
+    log_n = math.log(max(big.model.n_cells, 2))
+    return colored_chi2(r_small, datas, spectra) - colored_chi2(r_big, datas, spectra) - dk * log_n
+
+
+def _channel_noise(key: str, est: list[dict], datas: list[RecordingData]) -> ChannelNoise | None:
+    name, _, ch = key.rpartition(":")
+    for d, e in zip(datas, est, strict=True):
+        if not name or d.name == name:
+            return e.get(ch)
+    return None
+
+
+def _noise_like(key: str, est: list[dict], datas: list[RecordingData]) -> bool:
+    n = _channel_noise(key, est, datas)
+    return n is not None and n.noise_like
+
+
+def _noise_note(keys: list[str], est: list[dict], datas: list[RecordingData]) -> str:
+    parts = []
+    for key in keys:
+        n = _channel_noise(key, est, datas)
+        if n is None:
+            continue
+        what = []
+        if abs(n.level_ratio - 1.0) > 0.2:
+            what.append(f"level {n.level_ratio:.2f} x declared")
+        if n.rho > 0.3:
+            what.append(f"correlated (rho {n.rho:.2f})")
+        if n.wander_rms > 0.3 * n.declared:
+            what.append(f"slow sensor wander rms {n.wander_rms / n.declared:.2f} sigma")
+        parts.append(f"{key} ({', '.join(what) or 'not white'})")
+    return (
+        "the residual is noise, but not the declared white noise: "
+        + "; ".join(parts)
+        + " (no physical effect explains it; scored against the estimated noise)"
+    )
+
+
+def _noise_json(n: ChannelNoise | None) -> dict:
+    if n is None:
+        return {}
+    js = n.to_json()
+    js.pop("declared_sigma", None)
+    return js
 
 
 def _lin_row(round_: int, row, current: _Trial) -> dict:
