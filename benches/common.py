@@ -118,6 +118,7 @@ def model_constants(path: Path = VEHICLE_PATH) -> dict[str, np.ndarray]:
     veh = load_toml(path)
     e = np.zeros(mdl.NE)
     e[8:12] = 1.0  # ground stiffness factors (CONTRACT.md): nominal 1
+    e[20:28] = 1.0  # hinge and tyre stiffness factors: nominal 1
     return {
         "g": np.asarray(mdl.geometry_vector(veh)),
         "p": np.asarray(mdl.nominal_p(veh)),

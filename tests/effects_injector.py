@@ -36,6 +36,9 @@ PLANT_EFFECTS = {
     "joint_stiffening",
     "tyre_progressive",
     "payload_error",
+    "hinge_stiffness",
+    "tyre_stiffness",
+    "setup_settling",
 }
 SENSOR_EFFECTS = {"sensor_offset", "sensor_gain", "sensor_drift", "sensor_lag"}
 
@@ -142,6 +145,8 @@ def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
     friction = np.zeros(4)
     stick = None
     play = np.zeros(4)
+    hinge = np.ones(4)
+    tyre = np.ones(4)
     for e in effects:
         kind = e["effect"]
         if kind == "setup_offset":
@@ -168,6 +173,10 @@ def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
             stick = e.get("stick_stiffness")
         elif kind == "joint_play":
             play[_corner(e)] = e["play"]
+        elif kind == "hinge_stiffness":
+            hinge[_corner(e)] *= e["factor"]
+        elif kind == "tyre_stiffness":
+            tyre[_corner(e)] *= e["factor"]
     fields = {
         "ground_outrigger": ground[:4],
         "ground_wheel": ground[4:],
@@ -175,6 +184,9 @@ def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
         "joint_k3": jk3,
         "tyre_k3": tk3,
     }
+    if np.any(hinge != 1.0) or np.any(tyre != 1.0):
+        fields["hinge_factor"] = hinge
+        fields["tyre_factor"] = tyre
     if np.any(friction):
         if not has_extension("friction_torque"):
             raise RuntimeError("the simulator has no joint friction yet (H11)")
@@ -186,6 +198,22 @@ def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
             raise RuntimeError("the simulator has no joint play yet (H11)")
         fields["play"] = play
     return sim.Extensions(**fields)
+
+
+def _plant_outputs(
+    vehicle: sim.Vehicle, poses: np.ndarray, t: np.ndarray, p, effects: list[dict]
+) -> np.ndarray:
+    """Model outputs (m, 16) along the poses at times t with the plant effects; a settling
+    plate (setup_settling) as a ground height under it that grows as rate (t - t[0])."""
+    plant = [e for e in effects if e["effect"] in PLANT_EFFECTS]
+    ext = _extensions(vehicle, plant)
+    settling = [e for e in plant if e["effect"] == "setup_settling"]
+    rows = None
+    if settling:
+        rows = np.repeat(ext.vector()[None, :], len(t), axis=0)
+        for e in settling:  # e[0..4]: ground height under plate m (docs/CONTRACT.md)
+            rows[:, _corner(e)] += e["rate"] * (t - t[0])
+    return np.asarray(sim.simulate_static(vehicle, poses, p, ext, ext_rows=rows).y)
 
 
 def _sensor_effects(y: np.ndarray, t: np.ndarray, effects: list[dict], plate: float) -> np.ndarray:
@@ -335,8 +363,7 @@ def _synthesize(
     payload_extra = sum(e["value"] for e in effects if e["effect"] == "payload_error")
     plant_poses = poses_fine.copy()
     plant_poses[:, 3] += payload_extra
-    ext = _extensions(vehicle, [e for e in effects if e["effect"] in PLANT_EFFECTS])
-    y = np.asarray(sim.simulate_static(vehicle, plant_poses, p, ext).y)
+    y = _plant_outputs(vehicle, plant_poses, t_fine, p, effects)
     sensors = sensors_for(vehicle, incl_log_period)
     y = _sensor_effects(y, t_fine, effects, sensors.plate_weight)
     rng = np.random.default_rng(seed)
@@ -707,8 +734,7 @@ def make_faulty(
     payload_extra = sum(e["value"] for e in others if e["effect"] == "payload_error")
     plant_poses = poses_fine.copy()
     plant_poses[:, 3] += payload_extra
-    ext = _extensions(vehicle, [e for e in others if e["effect"] in PLANT_EFFECTS])
-    y = np.asarray(sim.simulate_static(vehicle, plant_poses, p, ext).y)
+    y = _plant_outputs(vehicle, plant_poses, t_fine, p, others)
     sensors = sensors_for(vehicle, 0.1)
     y = _sensor_effects(y, t_fine, others, sensors.plate_weight)
     y = _logged_late(y, t_fine, faults)

@@ -38,6 +38,9 @@ INTERFACE_CATALOGUE = {
     "sensor_sign": (),
     "channel_swap": (),
     "clock_offset": ("delay",),
+    "hinge_stiffness": ("factor",),
+    "tyre_stiffness": ("factor",),
+    "setup_settling": ("rate",),
 }
 
 

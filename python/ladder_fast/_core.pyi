@@ -98,6 +98,7 @@ def static_path_joints(
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
+    e_rows: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],
@@ -127,6 +128,7 @@ def static_path_sensitivity(
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
+    e_rows: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],
@@ -139,6 +141,7 @@ def static_path_joint_sensitivity(
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
+    e_rows: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],

@@ -31,8 +31,10 @@ Stiffness: a sweep among the recordings is identified first (two-run + refine); 
 refitted on the recording(s) as far as they determine them (said in the output).
 
 Effect catalogue (INTERFACE.md): sensor_offset, sensor_gain, sensor_drift, sensor_lag,
-setup_offset, ground_step, ground_slope, soft_ground, joint_friction, joint_play,
-joint_stiffening, tyre_progressive, payload_error, ladder_mode, unmodelled_mode.
+setup_offset, setup_settling, ground_step, ground_slope, soft_ground, joint_friction,
+joint_play, joint_stiffening, hinge_stiffness, tyre_progressive, tyre_stiffness,
+payload_error, ladder_mode, unmodelled_mode; logger faults sensor_stuck, sensor_sign,
+channel_swap, clock_offset, sensor_spikes.
 """
 
 _EPILOG = """\

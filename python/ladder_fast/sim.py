@@ -76,7 +76,9 @@ class Extensions:
 
     ground_outrigger/ground_wheel: ground height (m) under each plate / tyre, which shifts the
     compression (setup offset, ground step, slope); kG_factor: ground stiffness factor under
-    each plate; joint_k3 (N m/rad^3) and tyre_k3 (N/m^3): cubic stiffening.
+    each plate; joint_k3 (N m/rad^3) and tyre_k3 (N/m^3): cubic stiffening; hinge_factor: each
+    outrigger's factor on the hinge stiffness kL; tyre_factor: each tyre's factor on its axle's
+    kWR or kWF, about the preloaded state (FW0 unchanged).
 
     Joint effects of the outriggers RR RL FR FL (static paths only; the core's joint array
     `joint_vector()`): friction_torque (N m, Coulomb friction of each joint, an elastoplastic
@@ -90,13 +92,16 @@ class Extensions:
     kG_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
     joint_k3: np.ndarray = field(default_factory=lambda: np.zeros(4))
     tyre_k3: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    hinge_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
+    tyre_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
     friction_torque: np.ndarray = field(default_factory=lambda: np.zeros(4))
     stick_stiffness: float = 2e8
     play: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
     def vector(self) -> np.ndarray:
-        """(20,) core vector e: ground_outrigger (m) x4, ground_wheel (m) x4, kG_factor x4,
-        joint_k3 (N m/rad^3) x4, tyre_k3 (N/m^3) x4."""
+        """(28,) core vector e (docs/CONTRACT.md): ground_outrigger (m) x4, ground_wheel (m)
+        x4, kG_factor x4, joint_k3 (N m/rad^3) x4, tyre_k3 (N/m^3) x4, hinge_factor x4,
+        tyre_factor x4."""
         e = np.concatenate(
             [
                 self.ground_outrigger,
@@ -104,6 +109,8 @@ class Extensions:
                 self.kG_factor,
                 self.joint_k3,
                 self.tyre_k3,
+                self.hinge_factor,
+                self.tyre_factor,
             ]
         ).astype(np.float64)
         if e.shape != (_core.NE,):
@@ -262,17 +269,39 @@ class StaticResult:
     friction_torque: np.ndarray | None = None
 
 
-def simulate_static(vehicle: Vehicle, poses: np.ndarray, p=None, ext=None) -> StaticResult:
+def _e_rows(ext_rows, n: int) -> np.ndarray | None:
+    """Per-pose extension vectors (n, NE) for the core, or None."""
+    if ext_rows is None:
+        return None
+    rows = np.ascontiguousarray(ext_rows, dtype=np.float64)
+    if rows.ndim != 2 or rows.shape != (n, _core.NE):
+        raise InputError(
+            f"ext_rows must have shape ({n}, {_core.NE}) (one extension vector per pose), "
+            f"got {rows.shape}"
+        )
+    return rows
+
+
+def simulate_static(
+    vehicle: Vehicle, poses: np.ndarray, p=None, ext=None, ext_rows=None
+) -> StaticResult:
     """Static equilibrium at every pose (n, >= 4: theta (rad), alpha (rad), L (m), payload
     (kg)), warm-started along the path; joint friction (Extensions.friction_torque) carries its
     slip from one pose to the next (path order matters: poses are a history, starting with
     unstressed joints). p: 10 stiffnesses (N m/rad for kL, kT*, kB*; N/m for kG, kWR, kWF) as an
     array in PARAM_NAMES order or {name: value} over the nominal ones (default the vehicle
-    file's); ext: Extensions. Poses are checked by `check_poses` (PoseError for degrees or
-    values outside the vehicle's ranges)."""
+    file's); ext: Extensions. ext_rows (n, NE): the core vector e of each pose instead of
+    ext's (a set-up that changes during the test; ext still gives the joint effects). Poses
+    are checked by `check_poses` (PoseError for degrees or values outside the vehicle's
+    ranges)."""
     loads = pose_loads(vehicle, poses)
     q, y, c, z, t = _core.static_path_joints(
-        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), _j_vector(ext)
+        vehicle.core,
+        loads,
+        _p_vector(vehicle, p),
+        _e_vector(ext),
+        _j_vector(ext),
+        e_rows=_e_rows(ext_rows, len(loads)),
     )
     return StaticResult(np.asarray(q), np.asarray(y), np.asarray(c), np.asarray(z), np.asarray(t))
 
@@ -287,7 +316,7 @@ def static_outputs_batch(
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Outputs y (k, n, 16) (N, rad) of the static path through poses (n, >= 4: theta (rad),
     alpha (rad), L (m), payload (kg); checked by `check_poses`) for k stiffness sets p_sets
-    (k, 10) (N m/rad, N/m), in parallel on `workers` cores (default all). e_sets (k, 20):
+    (k, 10) (N m/rad, N/m), in parallel on `workers` cores (default all). e_sets (k, NE = 28):
     extensions per set (Extensions.vector order: m, factor, N m/rad^3, N/m^3); j_sets (k, 9):
     joint friction (N m), stick stiffness (N m/rad) and play (rad) per set (rows of
     Extensions.joint_vector()). Returns y (NaN where a set failed), ok (k,), messages (k,)."""
@@ -307,7 +336,7 @@ def static_outputs_batch(
 class StaticSensitivity:
     """Static path with total output derivatives (in the units of y, N or rad, per unit of p,
     e, j): y (n, 16), dy_dp (n, 16, 10),
-    dy_de (n, 16, 20) (e in the order of Extensions.vector), contact (n, 4); dy_dj
+    dy_de (n, 16, 28) (e in the order of Extensions.vector), contact (n, 4); dy_dj
     (n, 16, 9) w.r.t. the joint array (Extensions.joint_vector order) when requested or when
     ext has joint effects, else None."""
 
@@ -319,23 +348,29 @@ class StaticSensitivity:
 
 
 def static_sensitivity(
-    vehicle: Vehicle, poses: np.ndarray, p=None, ext=None, joint_derivatives: bool = False
+    vehicle: Vehicle,
+    poses: np.ndarray,
+    p=None,
+    ext=None,
+    joint_derivatives: bool = False,
+    ext_rows=None,
 ) -> StaticSensitivity:
     """Static path through poses (n, >= 4: theta (rad), alpha (rad), L (m), payload (kg);
     checked by `check_poses`) and dy/dp, dy/de by the implicit-function theorem (flags held);
     p, ext as in `simulate_static`. With joint
     effects in ext, or joint_derivatives=True, also dy/dj, differentiated through the slip
     history of the friction (analytic; at zero friction or play the one-sided derivative, so a
-    refit can start from zero)."""
+    refit can start from zero). ext_rows as in `simulate_static` (dy/de is then per pose)."""
     loads = pose_loads(vehicle, poses)
+    rows = _e_rows(ext_rows, len(loads))
     j = _j_vector(ext)
     if j is None and not joint_derivatives:
         y, dp, de, c = _core.static_path_sensitivity(
-            vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext)
+            vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), e_rows=rows
         )
         return StaticSensitivity(np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c))
     y, dp, de, dj, c = _core.static_path_joint_sensitivity(
-        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), j
+        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), j, e_rows=rows
     )
     return StaticSensitivity(
         np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c), np.asarray(dj)

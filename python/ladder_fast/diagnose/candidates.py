@@ -53,6 +53,8 @@ class Column:
     #: fn's column is already what the logger wrote (a logger fault's own parameter): the
     #: logger faults' transforms are not applied to it again
     after_logger: bool = False
+    #: kind "e" only: de is a change per second from the recording's first row (Effects.ext_rate)
+    rate: bool = False
 
 
 @dataclass
@@ -376,6 +378,28 @@ class SetupOffset(Candidate):
         return [Column("e", de=ctx.de("ground_outrigger", CORNERS.index(loc)))]
 
 
+class SetupSettling(Candidate):
+    effect = "setup_settling"
+    family = "ground"
+    names = ("rate",)
+    description = "the plate sinks (+) or rises steadily during the test: dz_O shifted by -rate t"
+
+    def applicable(self, ctx):
+        # the static path carries the change from row to row; dynamic runs hold e fixed
+        return ctx.quasi_static
+
+    def locations(self, ctx):
+        return list(CORNERS)
+
+    def apply(self, eff, loc, theta, ctx):
+        m = CORNERS.index(loc)
+        rate = eff.ext_rate.setdefault("ground_outrigger", np.zeros(4))
+        rate[m] += theta[0]
+
+    def columns(self, eff, loc, theta, ctx):
+        return [Column("e", de=ctx.de("ground_outrigger", CORNERS.index(loc)), rate=True)]
+
+
 class GroundStep(Candidate):
     effect = "ground_step"
     family = "ground"
@@ -442,6 +466,58 @@ class SoftGround(Candidate):
 
 # ---------------------------------------------------------------------------------------------
 # Structure
+
+
+class HingeStiffness(Candidate):
+    effect = "hinge_stiffness"
+    family = "structure"
+    names = ("factor",)
+    description = "that outrigger's hinge spring is factor x kL (the other three keep kL)"
+
+    def applicable(self, ctx):
+        return ctx.has("hinge_factor")
+
+    def locations(self, ctx):
+        return list(CORNERS)
+
+    def bounds(self, loc, ctx):
+        return np.array([math.log(0.05)]), np.array([math.log(20.0)])
+
+    def apply(self, eff, loc, theta, ctx):
+        eff.ext["hinge_factor"][CORNERS.index(loc)] *= math.exp(theta[0])
+
+    def columns(self, eff, loc, theta, ctx):
+        m = CORNERS.index(loc)
+        return [Column("e", de=ctx.de("hinge_factor", m, eff.ext["hinge_factor"][m]))]
+
+    def to_params(self, loc, theta):
+        return {"factor": math.exp(float(theta[0]))}
+
+
+class TyreStiffness(Candidate):
+    effect = "tyre_stiffness"
+    family = "structure"
+    names = ("factor",)
+    description = "that tyre's spring is factor x its axle's kWR or kWF (FW0 unchanged)"
+
+    def applicable(self, ctx):
+        return ctx.has("tyre_factor")
+
+    def locations(self, ctx):
+        return list(CORNERS)
+
+    def bounds(self, loc, ctx):
+        return np.array([math.log(0.05)]), np.array([math.log(20.0)])
+
+    def apply(self, eff, loc, theta, ctx):
+        eff.ext["tyre_factor"][CORNERS.index(loc)] *= math.exp(theta[0])
+
+    def columns(self, eff, loc, theta, ctx):
+        j = CORNERS.index(loc)
+        return [Column("e", de=ctx.de("tyre_factor", j, eff.ext["tyre_factor"][j]))]
+
+    def to_params(self, loc, theta):
+        return {"factor": math.exp(float(theta[0]))}
 
 
 class JointStiffening(Candidate):
@@ -765,6 +841,7 @@ def library() -> list[Candidate]:
         SensorDrift(),
         SensorLag(),
         SetupOffset(),
+        SetupSettling(),
         GroundStep(),
         GroundSlope(),
         SoftGround(),
@@ -772,6 +849,8 @@ def library() -> list[Candidate]:
         JointPlay(),
         JointStiffening(),
         TyreProgressive(),
+        HingeStiffness(),
+        TyreStiffness(),
         PayloadError(),
         LadderMode(),
         UnmodelledMode(),

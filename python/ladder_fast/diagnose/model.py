@@ -106,6 +106,9 @@ class Effects:
     #: logger faults (logger_faults.py): transforms of the logged table after the sensor chain,
     #: each with view(v, data) and jacobian(dv, data); immutable, applied in order
     logger: tuple = ()
+    #: extensions that change linearly during a test: per sim.Extensions field, the change per
+    #: second from the recording's first row (a plate that settles: ground_outrigger)
+    ext_rate: dict[str, np.ndarray] = field(default_factory=dict)
 
     def copy(self) -> Effects:
         return Effects(
@@ -119,6 +122,7 @@ class Effects:
             mode=self.mode,
             delay=dict(self.delay),
             logger=self.logger,
+            ext_rate={k: v.copy() for k, v in self.ext_rate.items()},
         )
 
     def extensions(self) -> sim.Extensions:
@@ -135,14 +139,35 @@ class Effects:
         return self.extensions().vector()
 
     @property
+    def time_varying(self) -> bool:
+        """Some extension changes during the test (the static path then needs every row)."""
+        return any(np.any(v != 0.0) for v in self.ext_rate.values())
+
+    def rate_vector(self) -> np.ndarray:
+        """(NE,) change of the core's e per second, from ext_rate."""
+        out = np.zeros(len(self.e_vector()))
+        for name, sl in ext_layout().items():
+            if name in self.ext_rate:
+                out[sl] = self.ext_rate[name]
+        return out
+
+    def e_rows(self, t: np.ndarray) -> np.ndarray | None:
+        """(n, NE) e at each row of times t (from t[0]), or None when nothing changes."""
+        if not self.time_varying:
+            return None
+        return self.e_vector()[None, :] + (t - t[0])[:, None] * self.rate_vector()[None, :]
+
+    @property
     def path_dependent(self) -> bool:
         return any(k in self.ext and np.any(self.ext[k] != 0.0) for k in PATH_DEPENDENT_FIELDS)
 
     def plant_key(self) -> bytes:
         lm = self.ladder_mode or (0.0, 0.0)
         um = self.mode or (0.0,) * 5
+        rate = self.rate_vector().tobytes() if self.time_varying else b""
         return (
             self.e_vector().tobytes()
+            + rate
             + self.joint_vector().tobytes()
             + np.array([self.payload, *lm, *um]).tobytes()
         )
@@ -307,10 +332,16 @@ class Plant:
         self.calls += 1
         if not self.data.quasi_static:
             y = self._dynamic(p, eff)
-        elif eff.path_dependent:
+        elif eff.path_dependent or eff.time_varying:
             y = self._with_strain(
                 np.asarray(
-                    sim.simulate_static(self.vehicle, self._poses(eff), p, eff.extensions()).y
+                    sim.simulate_static(
+                        self.vehicle,
+                        self._poses(eff),
+                        p,
+                        eff.extensions(),
+                        ext_rows=eff.e_rows(self.data.t),
+                    ).y
                 )
             )
         else:
@@ -349,10 +380,18 @@ class Plant:
             poses = static_poses(self.vehicle, self.data, eff.payload)
             s = sim.static_sensitivity(self.vehicle, poses, p, eff.extensions())
             y, dp, de = np.asarray(s.y), np.asarray(s.dy_dp), np.asarray(s.dy_de)
-        elif eff.path_dependent or joints:
-            # joint friction carries its slip along the path: no pose may be skipped
+        elif eff.path_dependent or joints or eff.time_varying:
+            # joint friction carries its slip along the path, a settling set-up changes from
+            # row to row: no pose may be skipped
             kw = {"joint_derivatives": True} if joints else {}
-            s = sim.static_sensitivity(self.vehicle, self._poses(eff), p, eff.extensions(), **kw)
+            s = sim.static_sensitivity(
+                self.vehicle,
+                self._poses(eff),
+                p,
+                eff.extensions(),
+                ext_rows=eff.e_rows(self.data.t),
+                **kw,
+            )
             y, dp, de = np.asarray(s.y), np.asarray(s.dy_dp), np.asarray(s.dy_de)
             if joints:
                 dj = np.asarray(s.dy_dj)

@@ -33,7 +33,7 @@
 
 use crate::error::LadderError;
 use crate::model::{MatQ, Model, VecQ};
-use crate::statics::{static_path, Equilibrium, StaticFailure, StaticOptions};
+use crate::statics::{row_model, static_path_rows, Equilibrium, StaticFailure, StaticOptions};
 use ladder_eom::{NE, NP, NQ, NY};
 use nalgebra::SMatrix;
 
@@ -219,10 +219,11 @@ impl JointEffects {
     }
 
     /// Add the joint torques to a residual r(q) and (optionally) their derivatives to the
-    /// stiffness dr/dq. `kl` is the joint stiffness p[0], `z` the slip of the previous equilibrium.
+    /// stiffness dr/dq. `kl` is each joint's hinge stiffness (`Model::hinge_stiffness`), `z`
+    /// the slip of the previous equilibrium.
     pub fn add_to_residual(
         &self,
-        kl: f64,
+        kl: &[f64; 4],
         q: &VecQ,
         z: &[f64; 4],
         r: &mut VecQ,
@@ -230,7 +231,7 @@ impl JointEffects {
     ) {
         let mut dk = [0.0; 4];
         for m in 0..4 {
-            let (t, dt) = self.generalised_torque(m, kl, q[m], z[m]);
+            let (t, dt) = self.generalised_torque(m, kl[m], q[m], z[m]);
             r[m] += t;
             dk[m] = dt;
         }
@@ -327,9 +328,20 @@ pub fn path_sensitivity(
     loads: &[[f64; 3]],
     opts: &StaticOptions,
 ) -> Result<(Vec<Equilibrium>, Vec<PathSensitivity>), StaticFailure> {
-    let path = static_path(model, loads, opts)?;
-    let j = &model.joints;
-    let kl = model.p[0];
+    path_sensitivity_rows(model, loads, None, opts)
+}
+
+/// `path_sensitivity` with extensions that may change from one load to the next (see
+/// `statics::static_path_rows`).
+pub fn path_sensitivity_rows(
+    model0: &Model,
+    loads: &[[f64; 3]],
+    e_rows: Option<&[[f64; NE]]>,
+    opts: &StaticOptions,
+) -> Result<(Vec<Equilibrium>, Vec<PathSensitivity>), StaticFailure> {
+    let path = static_path_rows(model0, loads, e_rows, opts)?;
+    let j = &model0.joints;
+    let hinge = |m: usize| NP + 20 + m; // e[20 + m]: the hinge factor (docs/CONTRACT.md)
     let ks = j.stick_stiffness;
     let zero = VecQ::zeros();
     let mut z_prev = [0.0; 4];
@@ -341,6 +353,8 @@ pub fn path_sensitivity(
                 msg: format!("interrupted at load {i} of the path"),
             });
         }
+        let model = row_model(model0, e_rows, i);
+        let kl = model.hinge_stiffness();
         let singular = || StaticFailure {
             msg: format!("load {i} of the path: singular stiffness matrix in the sensitivity"),
         };
@@ -352,16 +366,19 @@ pub fn path_sensitivity(
         let mut branch = [FrictionBranch::Off; 4];
         for m in 0..4 {
             let d = eq.q[m];
-            let (_, dt) = j.generalised_torque(m, kl, d, z_prev[m]);
+            let (_, dt) = j.generalised_torque(m, kl[m], d, z_prev[m]);
             k[(m, m)] += dt;
-            // Play: t = kL clamp(d, -c, c).
+            // Play: t = kL_m clamp(d, -c, c), kL_m = kL e[20 + m].
             if j.play[m] > 0.0 {
-                if j.inside_play(m, d) {
-                    b[(m, 0)] += d;
+                let (factor, k0) = (model.e[20 + m], model.p[0]);
+                let clamp = if j.inside_play(m, d) {
+                    d
                 } else {
-                    b[(m, 0)] += j.play[m] * d.signum();
-                    b[(m, NP + NE + 5 + m)] += kl * d.signum();
-                }
+                    b[(m, NP + NE + 5 + m)] += kl[m] * d.signum();
+                    j.play[m] * d.signum()
+                };
+                b[(m, 0)] += factor * clamp;
+                b[(m, hinge(m))] += k0 * clamp;
             }
             // Friction: t = -T(d, z_prev).
             branch[m] = j.friction_branch(m, d, z_prev[m]);

@@ -52,10 +52,12 @@ pub fn check_extensions(e: &[f64; NE]) -> Result<(), String> {
     }
 }
 
-/// The nominal extension vector e: no ground offsets, factor 1 on kG, no cubic springs.
+/// The nominal extension vector e: no ground offsets, factor 1 on kG, kL and kW, no cubic
+/// springs (layout in docs/CONTRACT.md).
 pub fn nominal_extensions() -> [f64; NE] {
     let mut e = [0.0; NE];
     e[8..12].fill(1.0);
+    e[20..28].fill(1.0);
     e
 }
 
@@ -108,6 +110,11 @@ impl Model {
     pub fn with_extensions(mut self, e: [f64; NE]) -> Model {
         self.e = e;
         self
+    }
+
+    /// Each outrigger's hinge stiffness kL e[20 + m] (N m/rad), RR RL FR FL.
+    pub fn hinge_stiffness(&self) -> [f64; 4] {
+        [0, 1, 2, 3].map(|m| self.p[0] * self.e[20 + m])
     }
 
     pub fn geometry(&self) -> &[f64; NG] {

@@ -2,6 +2,7 @@
 //! a path of loads (MODEL.md sec. 4, "Static equilibrium").
 
 use crate::model::{Contact, MatQ, Model, VecQ, VecY};
+use ladder_eom::NE;
 use nalgebra::SMatrix;
 
 /// A static equilibrium: coordinates, contact flags consistent with the switch, outputs.
@@ -60,7 +61,7 @@ fn residual_and_jacobian(
     if !model.joints.is_none() {
         model
             .joints
-            .add_to_residual(model.p[0], q, z, &mut r, Some(&mut k));
+            .add_to_residual(&model.hinge_stiffness(), q, z, &mut r, Some(&mut k));
     }
     (r, k)
 }
@@ -196,6 +197,48 @@ pub fn static_path(
     loads: &[[f64; 3]],
     opts: &StaticOptions,
 ) -> Result<Vec<Equilibrium>, StaticFailure> {
+    static_path_rows(model, loads, None, opts)
+}
+
+/// The model of row i of a path: `model` itself, or with that row's extension vector (a
+/// set-up that changes during the test, e.g. a plate that settles).
+pub fn row_model<'a>(
+    model: &'a Model,
+    e_rows: Option<&[[f64; NE]]>,
+    i: usize,
+) -> std::borrow::Cow<'a, Model> {
+    match e_rows {
+        Some(rows) => std::borrow::Cow::Owned(model.clone().with_extensions(rows[i])),
+        None => std::borrow::Cow::Borrowed(model),
+    }
+}
+
+/// Why per-row extensions cannot be used with these loads: one finite row per load.
+pub fn check_rows(e_rows: Option<&[[f64; NE]]>, n: usize) -> Result<(), StaticFailure> {
+    let Some(rows) = e_rows else { return Ok(()) };
+    if rows.len() != n {
+        return Err(StaticFailure {
+            msg: format!("e_rows has {} rows but the path has {n} loads", rows.len()),
+        });
+    }
+    for (i, row) in rows.iter().enumerate() {
+        crate::model::check_extensions(row).map_err(|msg| StaticFailure {
+            msg: format!("e_rows row {i}: {msg}"),
+        })?;
+    }
+    Ok(())
+}
+
+/// A static path whose extensions may change from one load to the next (`e_rows`, one vector
+/// per load; None = the model's own everywhere), warm-started and with the joints' slip
+/// carried as in `static_path`.
+pub fn static_path_rows(
+    model: &Model,
+    loads: &[[f64; 3]],
+    e_rows: Option<&[[f64; NE]]>,
+    opts: &StaticOptions,
+) -> Result<Vec<Equilibrium>, StaticFailure> {
+    check_rows(e_rows, loads.len())?;
     model
         .joints
         .validate()
@@ -211,7 +254,8 @@ pub fn static_path(
                 msg: format!("interrupted at load {i} of the path"),
             });
         }
-        let eq = equilibrium_with_slip(model, u, &q, &s, &z, opts).map_err(|e| StaticFailure {
+        let m_i = row_model(model, e_rows, i);
+        let eq = equilibrium_with_slip(&m_i, u, &q, &s, &z, opts).map_err(|e| StaticFailure {
             msg: format!("load {i} of the path: {}", e.msg),
         })?;
         q = eq.q;
@@ -239,7 +283,7 @@ pub fn equilibrium_sensitivity(
 /// At an unloaded outrigger the flags are held (the derivative of the smooth branch).
 pub struct OutputSensitivity {
     pub dy_dp: SMatrix<f64, 16, 10>,
-    pub dy_de: SMatrix<f64, 16, 20>,
+    pub dy_de: SMatrix<f64, 16, NE>,
 }
 
 pub fn output_sensitivity(

@@ -85,6 +85,9 @@ fn cases() -> Vec<Case> {
             for i in 16..20 {
                 c.e[i] = 1e10 * (1.0 + rng.next()); // cubic tyre stiffening
             }
+            for i in 20..28 {
+                c.e[i] = 1.0 + 0.3 * rng.next(); // hinge and tyre stiffness factors
+            }
             for (m, s) in c.s.iter_mut().enumerate() {
                 *s = if (k + m) % 3 == 0 { 0.0 } else { 1.0 };
             }

@@ -18,7 +18,7 @@ NP = 10  # p = [kL, kG, kT1, kT2, kT3, kB1, kB2, kB3, kWR, kWF]
 NU = 3  # u = [Fz, Mx, My]
 NY = 16  # y = [FO_RR..FO_FL, FW_RR..FW_FL, phi1..phi4, psi1..psi4]
 NS = 4  # contact flags of the outriggers RR RL FR FL
-NE = 20  # model extensions (CONTRACT.md)
+NE = 28  # model extensions (CONTRACT.md)
 
 GRAVITY = 9.81  # m/s^2, exactly (MODEL.md)
 NAMES = ("RR", "RL", "FR", "FL")
@@ -283,8 +283,10 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
         coriolis += ca.mtimes((jw_dot - ca.jacobian(om, q)).T, h)
 
     # potential energy (eqs. 16-17, 22) with the extensions
+    # e[24 + j]: each tyre's factor on its axle's stiffness (about the preloaded state)
     kw = [
-        gv[wheel_off(j, "WHEEL_REAR")] * k_wr + (1 - gv[wheel_off(j, "WHEEL_REAR")]) * k_wf
+        (gv[wheel_off(j, "WHEEL_REAR")] * k_wr + (1 - gv[wheel_off(j, "WHEEL_REAR")]) * k_wf)
+        * e[24 + j]
         for j in range(4)
     ]
     dw = [
@@ -297,7 +299,8 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
     d_l, d_g = gv[G["D_L"]], gv[G["D_G"]]
     for m in range(4):
         v_pot += s[m] * 0.5 * kg[m] * gap_o[m] ** 2
-        v_pot += 0.5 * k_l * q[m] ** 2 + e[12 + m] / 4 * q[m] ** 4
+        # e[20 + m]: that outrigger's factor on the hinge stiffness kL
+        v_pot += 0.5 * k_l * e[20 + m] * q[m] ** 2 + e[12 + m] / 4 * q[m] ** 4
     for j in range(4):
         v_pot += 0.5 * kw[j] * gap_w[j] ** 2 - preload[j] * gap_w[j] + e[16 + j] / 4 * gap_w[j] ** 4
     phi = [q[4 + i] for i in range(4)]

@@ -6,9 +6,9 @@
 //! play RR RL FR FL (rad)]; a batch takes one row per set (k, 9).
 
 use crate::{fixed, input_err, model_of, raw_rows, rows, run_core, to_py, PyVehicle};
-use ladder_core::joints::{path_sensitivity, JointEffects, JOINT_PARAM_NAMES, NJ};
+use ladder_core::joints::{path_sensitivity_rows, JointEffects, JOINT_PARAM_NAMES, NJ};
 use ladder_core::model::Model;
-use ladder_core::statics::{static_path as core_static_path, StaticOptions};
+use ladder_core::statics::{static_path_rows, StaticOptions};
 use ladder_eom::{NE, NP, NQ, NY};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
@@ -68,9 +68,10 @@ type JointPathArrays<'py> = (
 /// Static equilibria along a path of loads (n, 3) with joint effects (9,): returns q (n, 13),
 /// y (n, 16), contact (n, 4), slip (n, 4) (rad, the friction elements' history after each
 /// load) and friction_torque (n, 4) (N m, the torque T each friction element carries,
-/// |T| <= Tf; it acts as -T on dbeta).
+/// |T| <= Tf; it acts as -T on dbeta). `e_rows` (n, NE): the extensions of each load instead
+/// of `e` (a set-up that changes during the test).
 #[pyfunction]
-#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None, e_rows=None))]
 fn static_path_joints<'py>(
     py: Python<'py>,
     vehicle: &PyVehicle,
@@ -78,11 +79,13 @@ fn static_path_joints<'py>(
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
+    e_rows: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<JointPathArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
+    let e_rows = e_rows_of(e_rows, loads.len())?;
     let model = with_joints(model_of(vehicle, p, e)?, joints)?;
     let path = run_core(py, || {
-        core_static_path(&model, &loads, &StaticOptions::default())
+        static_path_rows(&model, &loads, e_rows.as_deref(), &StaticOptions::default())
     })?;
     let n = path.len();
     let mut q = Array2::<f64>::zeros((n, NQ));
@@ -122,10 +125,11 @@ type JointSensitivityArrays<'py> = (
 );
 
 /// Static path (n, 3) with total output derivatives through the slip history: y (n, 16),
-/// dy/dp (n, 16, 10), dy/de (n, 16, 20), dy/dj (n, 16, 9) (j as the joint array), contact
-/// (n, 4). Flags held. At zero friction or play dy/dj is the one-sided derivative.
+/// dy/dp (n, 16, 10), dy/de (n, 16, NE), dy/dj (n, 16, 9) (j as the joint array), contact
+/// (n, 4). Flags held. At zero friction or play dy/dj is the one-sided derivative. `e_rows` as
+/// in `static_path_joints`.
 #[pyfunction]
-#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None, e_rows=None))]
 fn static_path_joint_sensitivity<'py>(
     py: Python<'py>,
     vehicle: &PyVehicle,
@@ -133,11 +137,13 @@ fn static_path_joint_sensitivity<'py>(
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
+    e_rows: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<JointSensitivityArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
+    let e_rows = e_rows_of(e_rows, loads.len())?;
     let model = with_joints(model_of(vehicle, p, e)?, joints)?;
     let (path, sens) = run_core(py, || {
-        path_sensitivity(&model, &loads, &StaticOptions::default())
+        path_sensitivity_rows(&model, &loads, e_rows.as_deref(), &StaticOptions::default())
     })?;
     let n = path.len();
     let mut y = Array2::<f64>::zeros((n, NY));
@@ -169,6 +175,22 @@ fn static_path_joint_sensitivity<'py>(
         dj.into_pyarray(py),
         c.into_pyarray(py),
     ))
+}
+
+/// Per-load extension vectors (n, NE), one per load, every value finite.
+pub(crate) fn e_rows_of(
+    e_rows: Option<PyReadonlyArray2<'_, f64>>,
+    n: usize,
+) -> PyResult<Option<Vec<[f64; NE]>>> {
+    let Some(a) = e_rows else { return Ok(None) };
+    let r = rows::<NE>(&a, "e_rows")?;
+    if r.len() != n {
+        return Err(input_err(format!(
+            "e_rows has {} rows but loads has {n}",
+            r.len()
+        )));
+    }
+    Ok(Some(r))
 }
 
 /// Error for a joint array given to a simulation that does not model joint effects.

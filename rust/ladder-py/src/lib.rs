@@ -7,7 +7,9 @@ use ladder_core::load::{LadderLoad, Pose, PoseHistory};
 use ladder_core::model::{Model, VecQ, VecX};
 use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
 use ladder_core::statics::StaticFailure;
-use ladder_core::statics::{output_sensitivity, static_path as core_static_path, StaticOptions};
+use ladder_core::statics::{
+    output_sensitivity, row_model, static_path as core_static_path, static_path_rows, StaticOptions,
+};
 use ladder_core::{time_axis, LadderError, Vehicle};
 use ladder_eom::{NE, NP, NQ, NY};
 use numpy::ndarray::{Array1, Array2, Array3};
@@ -512,11 +514,12 @@ type SensitivityArrays<'py> = (
     Bound<'py, PyArray2<bool>>,
 );
 
-/// Static path with output sensitivities: y (n, 16), dy/dp (n, 16, 10), dy/de (n, 16, 20),
+/// Static path with output sensitivities: y (n, 16), dy/dp (n, 16, 10), dy/de (n, 16, NE),
 /// contact (n, 4). Derivatives are total (through the equilibrium), flags held. With `joints`
-/// (9,) through the slip history too (dy/dj: `static_path_joint_sensitivity`).
+/// (9,) through the slip history too (dy/dj: `static_path_joint_sensitivity`). `e_rows`
+/// (n, NE): the extensions of each load instead of `e`.
 #[pyfunction]
-#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None, e_rows=None))]
 fn static_path_sensitivity<'py>(
     py: Python<'py>,
     vehicle: &PyVehicle,
@@ -524,13 +527,20 @@ fn static_path_sensitivity<'py>(
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
+    e_rows: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<SensitivityArrays<'py>> {
     let loads = rows::<3>(&loads, "loads")?;
+    let e_rows = joints::e_rows_of(e_rows, loads.len())?;
     let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
+    let e_rows = e_rows.as_deref();
     let result = run_core(py, || {
         if !model.joints.is_none() {
-            let (path, sens) =
-                ladder_core::joints::path_sensitivity(&model, &loads, &StaticOptions::default())?;
+            let (path, sens) = ladder_core::joints::path_sensitivity_rows(
+                &model,
+                &loads,
+                e_rows,
+                &StaticOptions::default(),
+            )?;
             let sens = sens
                 .into_iter()
                 .map(|s| ladder_core::statics::OutputSensitivity {
@@ -540,11 +550,12 @@ fn static_path_sensitivity<'py>(
                 .collect();
             return Ok((path, sens));
         }
-        let path = core_static_path(&model, &loads, &StaticOptions::default())?;
+        let path = static_path_rows(&model, &loads, e_rows, &StaticOptions::default())?;
         let sens = path
             .iter()
             .zip(&loads)
-            .map(|(eq, u)| output_sensitivity(&model, eq, u))
+            .enumerate()
+            .map(|(i, (eq, u))| output_sensitivity(&row_model(&model, e_rows, i), eq, u))
             .collect::<Result<Vec<_>, _>>()?;
         Ok::<_, StaticFailure>((path, sens))
     })?;

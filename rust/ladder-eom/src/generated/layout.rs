@@ -16,7 +16,7 @@ pub const NY: usize = 16;
 /// Contact flags s.
 pub const NS: usize = 4;
 /// Model extensions e.
-pub const NE: usize = 20;
+pub const NE: usize = 28;
 /// Vehicle constants g.
 pub const NG: usize = 145;
 
