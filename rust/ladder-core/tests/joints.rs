@@ -304,7 +304,7 @@ fn full_residual(
     let mut k = model.static_stiffness(q, u, s);
     model
         .joints
-        .add_to_residual(model.p[0], q, z, &mut r, Some(&mut k));
+        .add_to_residual(&model.hinge_stiffness(), q, z, &mut r, Some(&mut k));
     (r, k)
 }
 
@@ -388,7 +388,12 @@ fn path_sensitivity_matches_finite_differences() {
     let mut j = JointEffects::none();
     j.friction_torque = [3000.0, 0.0, 6000.0, 2000.0];
     j.play = [0.0, 1e-3, 0.0, 5e-4];
-    let base = nominal_model(&v).with_joints(j);
+    // Hinge factors on a joint with play (FL) and one without (RL): the play's spring is the
+    // joint's own kL e[20 + m].
+    let mut e = ladder_core::model::nominal_extensions();
+    e[21] = 0.8;
+    e[23] = 1.3;
+    let base = nominal_model(&v).with_joints(j).with_extensions(e);
     let (path, sens) = path_sensitivity(&base, &loads, &opts).unwrap();
     let y_of = |m: &Model| -> Vec<ladder_core::model::VecY> {
         static_path(m, &loads, &opts)
@@ -399,8 +404,20 @@ fn path_sensitivity_matches_finite_differences() {
     };
     // Joint parameters (central differences, relative step 1e-4) and kL.
     let mut report = Vec::new();
-    for col in 0..NJ + 1 {
-        let (mp, mm, h) = if col < NJ {
+    let hinge = [21, 23]; // e entries checked after the joint array and kL
+    for col in 0..NJ + 1 + hinge.len() {
+        let (mp, mm, h) = if col > NJ {
+            let k = hinge[col - NJ - 1];
+            let h = 1e-4 * base.e[k];
+            let (mut ep, mut em) = (base.e, base.e);
+            ep[k] += h;
+            em[k] -= h;
+            (
+                base.clone().with_extensions(ep),
+                base.clone().with_extensions(em),
+                h,
+            )
+        } else if col < NJ {
             let a = j.to_array();
             if a[col] == 0.0 {
                 continue;
@@ -434,7 +451,9 @@ fn path_sensitivity_matches_finite_differences() {
         assert_eq!(contact(&mp), contact(&mm), "flags held");
         for i in 0..path.len() {
             let fd = (yp[i] - ym[i]) / (2.0 * h);
-            let an = if col < NJ {
+            let an = if col > NJ {
+                sens[i].dy_de.column(hinge[col - NJ - 1]).into_owned()
+            } else if col < NJ {
                 sens[i].dy_dj.column(col).into_owned()
             } else {
                 sens[i].dy_dp.column(0).into_owned()
@@ -442,7 +461,9 @@ fn path_sensitivity_matches_finite_differences() {
             err = err.max((fd - an).amax());
             scale = scale.max(an.amax());
         }
-        let name = if col < NJ {
+        let name = if col > NJ {
+            ["hinge_factor_RL", "hinge_factor_FL"][col - NJ - 1]
+        } else if col < NJ {
             ladder_core::joints::JOINT_PARAM_NAMES[col]
         } else {
             "kL"
@@ -574,4 +595,43 @@ fn dynamic_simulation_refuses_joint_effects() {
     let msg = err.to_string();
     assert!(msg.contains("static paths only"), "{msg}");
     assert!(msg.contains("dynamic simulation"), "{msg}");
+}
+
+#[test]
+fn per_row_extensions_match_single_calls() {
+    // A plate that settles during a path: row i with its own e equals a path of one load with
+    // that e (warm start aside), and rows equal to the model's e change nothing.
+    use ladder_core::statics::{equilibrium, static_path_rows};
+    let v = vehicle();
+    let opts = StaticOptions::default();
+    let th: Vec<f64> = (0..=20).map(|i| 10.0 * i as f64).collect();
+    let loads = sweep_loads(&v, &th);
+    let base = nominal_model(&v);
+    let same = vec![base.e; loads.len()];
+    let a = static_path(&base, &loads, &opts).unwrap();
+    let b = static_path_rows(&base, &loads, Some(&same), &opts).unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.y, y.y);
+    }
+    let rows: Vec<_> = (0..loads.len())
+        .map(|i| {
+            let mut e = base.e;
+            e[2] += 2e-4 * i as f64; // FR plate sinks 0.2 mm per load
+            e
+        })
+        .collect();
+    let path = static_path_rows(&base, &loads, Some(&rows), &opts).unwrap();
+    for (i, eq) in path.iter().enumerate() {
+        let one = equilibrium(
+            &base.clone().with_extensions(rows[i]),
+            &loads[i],
+            &eq.q,
+            &opts,
+        )
+        .unwrap();
+        let err = (one.y - eq.y).amax() / eq.y.amax();
+        assert!(err < 1e-9, "row {i}: {err:e}");
+    }
+    // a wrong number of rows is refused
+    assert!(static_path_rows(&base, &loads, Some(&rows[..3]), &opts).is_err());
 }
