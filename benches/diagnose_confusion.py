@@ -10,6 +10,7 @@ their locations, with every parameter within 20 %; clean cases must come out cle
     python benches/diagnose_confusion.py --quick         # a third of them
     python benches/diagnose_confusion.py --clean 20      # plus 20 random clean cases
     python benches/diagnose_confusion.py --only ramp     # cases whose name contains "ramp"
+    python benches/diagnose_confusion.py --families      # the families beyond the catalogue
 Writes benches/results/diagnose_confusion.md and .json.
 """
 
@@ -275,6 +276,170 @@ def cases() -> list[dict]:
     return out
 
 
+def family_cases() -> list[dict]:
+    """The families beyond the first catalogue (issue 11: per-location splits of the hinge and
+    tyre stiffness, a plate that settles during the test): each on two trucks, at three or more
+    sizes and locations, alone and beside a catalogue effect, some on realistic noise."""
+    out = []
+
+    def add(name, test, effects, vehicle="alpha", **opts):
+        out.append(
+            {"name": name, "vehicle": vehicle, "test": test, "effects": effects, "opts": opts}
+        )
+
+    coloured = {"white": 1.0, "ar": 1.0, "rho": 0.95}
+    # hinge_stiffness: one outrigger's hinge spring factor x kL
+    add("hinge FL x1.5", "sweep", [E("hinge_stiffness", location="FL", factor=1.5)], seed=301)
+    add(
+        "hinge RR x0.6 beta",
+        "sweep",
+        [E("hinge_stiffness", location="RR", factor=0.6)],
+        vehicle="beta",
+        seed=302,
+    )
+    add(
+        "hinge RL x2.5",
+        "sweep",
+        [E("hinge_stiffness", location="RL", factor=2.5)],
+        seed=303,
+        alpha_deg=40.0,
+        length=24.0,
+    )
+    add(
+        "hinge FR x0.7 ramp beta",
+        "liftoff",
+        [E("hinge_stiffness", location="FR", factor=0.7)],
+        vehicle="beta",
+        theta_deg=-150.0,
+        seed=304,
+    )
+    add(
+        "hinge FR x0.7 + incl offset",
+        "sweep",
+        [
+            E("hinge_stiffness", location="FR", factor=0.7),
+            E("sensor_offset", channel="psi2", value=3e-4),
+        ],
+        seed=305,
+    )
+    add(
+        "hinge RL x1.8 + slope beta",
+        "sweep",
+        [
+            E("hinge_stiffness", location="RL", factor=1.8),
+            E("ground_slope", slope_x=0.004, slope_y=-0.005),
+        ],
+        vehicle="beta",
+        seed=306,
+    )
+    add(
+        "hinge FL x1.6 coloured noise",
+        "sweep",
+        [E("hinge_stiffness", location="FL", factor=1.6)],
+        seed=307,
+        noise=coloured,
+    )
+    # tyre_stiffness: one tyre's spring factor x its axle's kW
+    add("tyre RR x0.6", "sweep", [E("tyre_stiffness", location="RR", factor=0.6)], seed=311)
+    add(
+        "tyre FL x1.6 beta",
+        "sweep",
+        [E("tyre_stiffness", location="FL", factor=1.6)],
+        vehicle="beta",
+        seed=312,
+    )
+    add(
+        "tyre FR x0.4",
+        "sweep",
+        [E("tyre_stiffness", location="FR", factor=0.4)],
+        seed=313,
+        alpha_deg=65.0,
+        length=30.0,
+    )
+    add(
+        "tyre RL x0.6 ramp",
+        "liftoff",
+        [E("tyre_stiffness", location="RL", factor=0.6)],
+        theta_deg=150.0,
+        seed=314,
+    )
+    add(
+        "tyre RL x0.7 + payload beta",
+        "sweep",
+        [E("tyre_stiffness", location="RL", factor=0.7), E("payload_error", value=90.0)],
+        vehicle="beta",
+        seed=315,
+    )
+    add(
+        "tyre FL x1.5 + soft ground RR",
+        "sweep",
+        [
+            E("tyre_stiffness", location="FL", factor=1.5),
+            E("soft_ground", location="RR", stiffness_factor=0.2),
+        ],
+        seed=316,
+    )
+    add(
+        "tyre RR x0.7 coloured noise beta",
+        "sweep",
+        [E("tyre_stiffness", location="RR", factor=0.7)],
+        vehicle="beta",
+        seed=317,
+        noise=coloured,
+    )
+    # setup_settling: a plate that sinks (+) or rises steadily
+    add("settling FR 5 um/s", "sweep", [E("setup_settling", location="FR", rate=5e-6)], seed=321)
+    add(
+        "settling RL 10 um/s beta",
+        "sweep",
+        [E("setup_settling", location="RL", rate=1e-5)],
+        vehicle="beta",
+        seed=322,
+    )
+    add(
+        "settling RR -3 um/s",
+        "sweep",
+        [E("setup_settling", location="RR", rate=-3e-6)],
+        seed=323,
+        alpha_deg=40.0,
+        length=24.0,
+    )
+    add(
+        "settling FL 20 um/s ramp",
+        "liftoff",
+        [E("setup_settling", location="FL", rate=2e-5)],
+        theta_deg=150.0,
+        seed=324,
+    )
+    add(
+        "settling FL 8 um/s + drift psi1 beta",
+        "sweep",
+        [
+            E("setup_settling", location="FL", rate=8e-6),
+            E("sensor_drift", channel="psi1", rate=5e-7),
+        ],
+        vehicle="beta",
+        seed=325,
+    )
+    add(
+        "settling RR 6 um/s + offset RR",
+        "sweep",
+        [
+            E("setup_settling", location="RR", rate=6e-6),
+            E("setup_offset", location="RR", value=0.003),
+        ],
+        seed=326,
+    )
+    add(
+        "settling RL 6 um/s coloured noise",
+        "sweep",
+        [E("setup_settling", location="RL", rate=6e-6)],
+        seed=327,
+        noise=coloured,
+    )
+    return out
+
+
 def random_clean(n: int, seed: int = 7) -> list[dict]:
     """n clean cases: random test kind, pose and stiffness (0.8..1.25 x nominal)."""
     rng = np.random.default_rng(seed)
@@ -415,6 +580,12 @@ def main(argv=None) -> int:
     ap.add_argument("--clean", type=int, default=0, metavar="N", help="add N random clean cases")
     ap.add_argument("--only", metavar="TEXT", help="cases whose name contains TEXT")
     ap.add_argument(
+        "--families",
+        action="store_true",
+        help="the families beyond the first catalogue instead (hinge_stiffness, "
+        "tyre_stiffness, setup_settling); writes diagnose_families.md",
+    )
+    ap.add_argument(
         "--out", default=str(BENCH / "results" / "diagnose_confusion"), help="output stem"
     )
     args = ap.parse_args(argv)
@@ -423,7 +594,9 @@ def main(argv=None) -> int:
         "alpha": sim.load_vehicle(ALPHA_TOML),
         "beta": sim.load_vehicle(inj.variant_vehicle(ALPHA_TOML, tmp, "beta")),
     }
-    todo = cases()
+    todo = family_cases() if args.families else cases()
+    if args.families and args.out == str(BENCH / "results" / "diagnose_confusion"):
+        args.out = str(BENCH / "results" / "diagnose_families")
     if args.quick:
         todo = todo[::3]
     todo += random_clean(args.clean)
