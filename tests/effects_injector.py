@@ -39,6 +39,14 @@ PLANT_EFFECTS = {
     "hinge_stiffness",
     "tyre_stiffness",
     "setup_settling",
+    "setup_creep",
+    "setup_slip",
+}
+#: a plate's set-up that changes during the test: its ground height at time s from the start
+TIMED_SETUP = {
+    "setup_settling": lambda e, s: e["rate"] * s,
+    "setup_creep": lambda e, s: e["value"] * (1.0 - np.exp(-s / e["tau"])),
+    "setup_slip": lambda e, s: np.where(s >= e["time"], e["value"], 0.0),  # a sharp step
 }
 SENSOR_EFFECTS = {"sensor_offset", "sensor_gain", "sensor_drift", "sensor_lag"}
 
@@ -203,16 +211,17 @@ def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
 def _plant_outputs(
     vehicle: sim.Vehicle, poses: np.ndarray, t: np.ndarray, p, effects: list[dict]
 ) -> np.ndarray:
-    """Model outputs (m, 16) along the poses at times t with the plant effects; a settling
-    plate (setup_settling) as a ground height under it that grows as rate (t - t[0])."""
+    """Model outputs (m, 16) along the poses at times t with the plant effects; a plate whose
+    set-up changes during the test (TIMED_SETUP) as a ground height under it that changes with
+    the time from t[0] (+ = pressed harder, as setup_offset)."""
     plant = [e for e in effects if e["effect"] in PLANT_EFFECTS]
     ext = _extensions(vehicle, plant)
-    settling = [e for e in plant if e["effect"] == "setup_settling"]
+    timed = [e for e in plant if e["effect"] in TIMED_SETUP]
     rows = None
-    if settling:
+    if timed:
         rows = np.repeat(ext.vector()[None, :], len(t), axis=0)
-        for e in settling:  # e[0..4]: ground height under plate m (docs/CONTRACT.md)
-            rows[:, _corner(e)] += e["rate"] * (t - t[0])
+        for e in timed:  # e[0..4]: ground height under plate m (docs/CONTRACT.md)
+            rows[:, _corner(e)] += TIMED_SETUP[e["effect"]](e, t - t[0])
     return np.asarray(sim.simulate_static(vehicle, poses, p, ext, ext_rows=rows).y)
 
 

@@ -41,6 +41,8 @@ INTERFACE_CATALOGUE = {
     "hinge_stiffness": ("factor",),
     "tyre_stiffness": ("factor",),
     "setup_settling": ("rate",),
+    "setup_creep": ("value", "tau"),
+    "setup_slip": ("value", "time"),
 }
 
 

@@ -53,8 +53,9 @@ class Column:
     #: fn's column is already what the logger wrote (a logger fault's own parameter): the
     #: logger faults' transforms are not applied to it again
     after_logger: bool = False
-    #: kind "e" only: de is a change per second from the recording's first row (Effects.ext_rate)
-    rate: bool = False
+    #: kind "e" only: e changes along de by shape(s) at s seconds from the recording's first row
+    #: (a time profile, Effects.ext_time)
+    shape: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 @dataclass
@@ -393,11 +394,95 @@ class SetupSettling(Candidate):
 
     def apply(self, eff, loc, theta, ctx):
         m = CORNERS.index(loc)
-        rate = eff.ext_rate.setdefault("ground_outrigger", np.zeros(4))
-        rate[m] += theta[0]
+        eff.ext_time += (("ground_outrigger", m, "linear", float(theta[0]), 0.0),)
 
     def columns(self, eff, loc, theta, ctx):
-        return [Column("e", de=ctx.de("ground_outrigger", CORNERS.index(loc)), rate=True)]
+        de = ctx.de("ground_outrigger", CORNERS.index(loc))
+        return [Column("e", de=de, shape=lambda s: s)]
+
+
+def _duration(ctx: Context) -> float:
+    return max(float(d.t[-1] - d.t[0]) for d in ctx.datas)
+
+
+class _TimedSetup(Candidate):
+    """A plate's set-up that changes during the test with a two-parameter time profile; the
+    location is (outrigger, start of the profile's second parameter), several starts per
+    outrigger scored in the one linearised pass, reported as the outrigger alone."""
+
+    kind = ""
+    names: tuple[str, ...] = ("value", "")
+
+    def applicable(self, ctx):
+        return ctx.quasi_static
+
+    def starts(self, ctx) -> list[float]:
+        raise NotImplementedError
+
+    def locations(self, ctx):
+        return [(c, b) for c in CORNERS for b in self.starts(ctx)]
+
+    def neutral(self, loc):
+        return np.array([0.0, loc[1]])
+
+    def apply(self, eff, loc, theta, ctx):
+        m = CORNERS.index(loc[0])
+        eff.ext_time += (("ground_outrigger", m, self.kind, float(theta[0]), float(theta[1])),)
+
+    def columns(self, eff, loc, theta, ctx):
+        from .model import profile_derivatives
+
+        de = ctx.de("ground_outrigger", CORNERS.index(loc[0]))
+        a, b = float(theta[0]), float(theta[1])
+        return [
+            Column("e", de=de, shape=lambda s, i=i: profile_derivatives(self.kind, s, a, b)[i])
+            for i in range(2)
+        ]
+
+    def location_json(self, loc):
+        return loc[0]
+
+    def label(self, loc):
+        return f"{self.effect}@{loc[0]}"
+
+
+class SetupCreep(_TimedSetup):
+    effect = "setup_creep"
+    family = "ground"
+    kind = "exp"
+    names = ("value", "tau")
+    description = (
+        "the plate settles towards value (m, + = pressed harder) with time constant tau (s): "
+        "dz_O shifted by -value (1 - exp(-t / tau))"
+    )
+
+    def starts(self, ctx):
+        return [_duration(ctx) / 20.0, _duration(ctx) / 5.0]
+
+    def bounds(self, loc, ctx):
+        return np.array([-np.inf, 0.5]), np.array([np.inf, 10.0 * _duration(ctx)])
+
+    def max_step(self, loc, theta):
+        return np.array([np.inf, 0.5 * abs(theta[1]) + 1.0])
+
+
+class SetupSlip(_TimedSetup):
+    effect = "setup_slip"
+    family = "ground"
+    kind = "step"
+    names = ("value", "time")
+    description = "the plate slips by value (m, + = lower) at one time (s from the first row)"
+
+    def starts(self, ctx):
+        # every 1/12 of the test: the refit moves the time up to 8 s an iteration from there
+        t = _duration(ctx)
+        return [t * (k + 0.5) / 12.0 for k in range(12)]
+
+    def bounds(self, loc, ctx):
+        return np.array([-np.inf, 0.0]), np.array([np.inf, _duration(ctx)])
+
+    def max_step(self, loc, theta):
+        return np.array([np.inf, 8.0])
 
 
 class GroundStep(Candidate):
@@ -842,6 +927,8 @@ def library() -> list[Candidate]:
         SensorLag(),
         SetupOffset(),
         SetupSettling(),
+        SetupCreep(),
+        SetupSlip(),
         GroundStep(),
         GroundSlope(),
         SoftGround(),

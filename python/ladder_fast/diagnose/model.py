@@ -106,9 +106,10 @@ class Effects:
     #: logger faults (logger_faults.py): transforms of the logged table after the sensor chain,
     #: each with view(v, data) and jacobian(dv, data); immutable, applied in order
     logger: tuple = ()
-    #: extensions that change linearly during a test: per sim.Extensions field, the change per
-    #: second from the recording's first row (a plate that settles: ground_outrigger)
-    ext_rate: dict[str, np.ndarray] = field(default_factory=dict)
+    #: extensions that change during a test, each (field, index, kind, a, b) with the time s
+    #: from the recording's first row: added to that sim.Extensions entry as
+    #: `profile_value(kind, s, a, b)` (a plate that settles, creeps or slips: ground_outrigger)
+    ext_time: tuple = ()
 
     def copy(self) -> Effects:
         return Effects(
@@ -122,7 +123,7 @@ class Effects:
             mode=self.mode,
             delay=dict(self.delay),
             logger=self.logger,
-            ext_rate={k: v.copy() for k, v in self.ext_rate.items()},
+            ext_time=self.ext_time,
         )
 
     def extensions(self) -> sim.Extensions:
@@ -141,21 +142,18 @@ class Effects:
     @property
     def time_varying(self) -> bool:
         """Some extension changes during the test (the static path then needs every row)."""
-        return any(np.any(v != 0.0) for v in self.ext_rate.values())
-
-    def rate_vector(self) -> np.ndarray:
-        """(NE,) change of the core's e per second, from ext_rate."""
-        out = np.zeros(len(self.e_vector()))
-        for name, sl in ext_layout().items():
-            if name in self.ext_rate:
-                out[sl] = self.ext_rate[name]
-        return out
+        return any(a != 0.0 for _, _, _, a, _ in self.ext_time)
 
     def e_rows(self, t: np.ndarray) -> np.ndarray | None:
         """(n, NE) e at each row of times t (from t[0]), or None when nothing changes."""
         if not self.time_varying:
             return None
-        return self.e_vector()[None, :] + (t - t[0])[:, None] * self.rate_vector()[None, :]
+        rows = np.repeat(self.e_vector()[None, :], len(t), axis=0)
+        layout = ext_layout()
+        s = t - t[0]
+        for name, index, kind, a, b in self.ext_time:
+            rows[:, layout[name].start + index] += profile_value(kind, s, a, b)
+        return rows
 
     @property
     def path_dependent(self) -> bool:
@@ -164,13 +162,53 @@ class Effects:
     def plant_key(self) -> bytes:
         lm = self.ladder_mode or (0.0, 0.0)
         um = self.mode or (0.0,) * 5
-        rate = self.rate_vector().tobytes() if self.time_varying else b""
+        timed = repr(self.ext_time).encode() if self.time_varying else b""
         return (
             self.e_vector().tobytes()
-            + rate
+            + timed
             + self.joint_vector().tobytes()
             + np.array([self.payload, *lm, *um]).tobytes()
         )
+
+
+#: time profiles of an extension that changes during a test (s: seconds from the first row)
+PROFILES = ("linear", "exp", "step")
+
+
+def step_width(b: float) -> float:
+    """Width (s) of the smooth step at time b: sharp against a test of minutes, smooth enough
+    for its time to be fitted by Gauss-Newton from a neighbouring start."""
+    return 2.0
+
+
+def profile_value(kind: str, s: np.ndarray, a: float, b: float) -> np.ndarray:
+    """The change of an extension at times s: linear a s (a per second); exp a (1 - e^-s/b)
+    (settles to a with time constant b); step a / (1 + e^-(s - b)/w) (a at time b)."""
+    if kind == "linear":
+        return a * s
+    if kind == "exp":
+        return a * -np.expm1(-s / b)
+    if kind == "step":
+        return a * _sigmoid((s - b) / step_width(b))
+    raise ValueError(f"unknown time profile {kind!r} (one of {', '.join(PROFILES)})")
+
+
+def profile_derivatives(kind: str, s: np.ndarray, a: float, b: float) -> list[np.ndarray]:
+    """d profile_value / d a and, for two-parameter kinds, d / d b."""
+    if kind == "linear":
+        return [s]
+    if kind == "exp":
+        e = np.exp(-s / b)
+        return [1.0 - e, -a * s / b**2 * e]
+    if kind == "step":
+        w = step_width(b)
+        g = _sigmoid((s - b) / w)
+        return [g, -a * g * (1.0 - g) / w]
+    raise ValueError(f"unknown time profile {kind!r}")
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
 
 
 # ---------------------------------------------------------------------------------------------

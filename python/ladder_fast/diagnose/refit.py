@@ -228,8 +228,11 @@ def column_block(
             else:
                 scale = 1.0 / max(float(np.max(np.abs(c.de))), 1e-300)
 
-                def perturb(pp, ee, dd, de=c.de, rate=c.rate):
-                    (_add_rate if rate else _add_e)(ee, de * dd)
+                if c.shape is not None:
+                    raise ValueError("a time profile needs the static path's sensitivities")
+
+                def perturb(pp, ee, dd, de=c.de):
+                    _add_e(ee, de * dd)
                     return pp, ee
 
                 dv[k] = pl.fd(p, eff, perturb, 1e-4 * scale).T
@@ -244,8 +247,8 @@ def column_block(
         for j in np.flatnonzero(de):
             if j < dye.shape[0]:
                 dv[k] += de[j] * dye[j]
-        if cols[k].rate:  # e changes by de per second: its effect grows with the time
-            dv[k] *= (d.t - d.t[0])[None, :]
+        if cols[k].shape is not None:  # e changes along de by shape(time from the first row)
+            dv[k] *= cols[k].shape(d.t - d.t[0])[None, :]
     if plant_idx:
         if len(plant_idx) == k_all:
             dv = sensor_jacobian(dv, eff, d)
@@ -268,15 +271,6 @@ def column_block(
     dvt = dv.transpose(1, 2, 0) * (-1.0 / d.sigma)[:, None, None]  # (17, n, k)
     jac = dvt.reshape(N_CH * n, k_all)[cells]
     return res, jac
-
-
-def _add_rate(eff: Effects, de: np.ndarray) -> None:
-    from .model import ext_layout
-
-    for name, sl in ext_layout().items():
-        if np.any(de[sl] != 0.0):
-            base = eff.ext_rate.get(name, np.zeros(sl.stop - sl.start))
-            eff.ext_rate[name] = base + de[sl]
 
 
 def _add_e(eff: Effects, de: np.ndarray) -> None:
