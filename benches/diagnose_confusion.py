@@ -437,6 +437,66 @@ def family_cases() -> list[dict]:
         seed=327,
         noise=coloured,
     )
+    # setup_creep: the plate settles towards value with a time constant
+    add(
+        "creep RL 3 mm tau 40 s",
+        "sweep",
+        [E("setup_creep", location="RL", value=0.003, tau=40.0)],
+        seed=331,
+    )
+    add(
+        "creep FR 2 mm tau 90 s beta",
+        "sweep",
+        [E("setup_creep", location="FR", value=0.002, tau=90.0)],
+        vehicle="beta",
+        seed=332,
+    )
+    add(
+        "creep FL -4 mm tau 20 s ramp",
+        "liftoff",
+        [E("setup_creep", location="FL", value=-0.004, tau=20.0)],
+        theta_deg=150.0,
+        seed=333,
+    )
+    add(
+        "creep RR 3 mm tau 60 s + gain FO_FL",
+        "sweep",
+        [
+            E("setup_creep", location="RR", value=0.003, tau=60.0),
+            E("sensor_gain", channel="FO_FL", value=1.04),
+        ],
+        seed=334,
+    )
+    # setup_slip: the plate slips at one time
+    add(
+        "slip FR 2 mm at 130 s",
+        "sweep",
+        [E("setup_slip", location="FR", value=0.002, time=130.0)],
+        seed=341,
+    )
+    add(
+        "slip RL -3 mm at 250 s beta",
+        "sweep",
+        [E("setup_slip", location="RL", value=-0.003, time=250.0)],
+        vehicle="beta",
+        seed=342,
+    )
+    add(
+        "slip RR 3 mm at 40 s ramp",
+        "liftoff",
+        [E("setup_slip", location="RR", value=0.003, time=40.0)],
+        theta_deg=-150.0,
+        seed=343,
+    )
+    add(
+        "slip FL 2 mm at 300 s + slope",
+        "sweep",
+        [
+            E("setup_slip", location="FL", value=0.002, time=300.0),
+            E("ground_slope", slope_x=-0.003, slope_y=0.004),
+        ],
+        seed=344,
+    )
     return out
 
 
@@ -583,7 +643,7 @@ def main(argv=None) -> int:
         "--families",
         action="store_true",
         help="the families beyond the first catalogue instead (hinge_stiffness, "
-        "tyre_stiffness, setup_settling); writes diagnose_families.md",
+        "tyre_stiffness, setup_settling, setup_creep, setup_slip); writes diagnose_families.md",
     )
     ap.add_argument(
         "--out", default=str(BENCH / "results" / "diagnose_confusion"), help="output stem"

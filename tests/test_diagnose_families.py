@@ -61,6 +61,12 @@ CASES = [
         [{"effect": "setup_settling", "location": "FL", "rate": 2e-5}],
         {"theta_deg": 150.0},
     ),
+    (
+        "beta",
+        "sweep",
+        [{"effect": "setup_creep", "location": "RL", "value": 0.003, "tau": 40.0}],
+        {},
+    ),
 ]
 
 
