@@ -567,6 +567,17 @@ def diagnose(
             )
         )
     findings.sort(key=lambda f: -f.delta_ic)
+    for f in findings:
+        alt = f.evidence.get("equivalent")
+        if alt:
+            where = f" at {alt['location']}" if alt["location"] is not None else ""
+            here = f" at {f.location}" if f.location is not None else ""
+            notes.append(
+                f"{f.effect}{here} and {alt['effect']}{where} "
+                f"({', '.join(f'{k} {v:.4g}' for k, v in alt['params'].items())}) fit about "
+                f"equally well (BIC {alt['delta_bic_gap']:.1f} apart): this recording hardly "
+                "tells them apart; a test that loads them differently would"
+            )
     # the noise as the final residual shows it, beside the declared one
     r_final = current.model.residual_maps(current.fit.z)
     noise_est = estimate_noise(r_final, datas)
@@ -907,6 +918,10 @@ def _backward(current: _Trial, ctx, plants, p_start, free, delta_min) -> tuple[_
     return current, notes
 
 
+#: two refitted alternatives closer than this in BIC are reported as equivalent
+EQUIVALENT_BIC = 10.0
+
+
 def _evidence(
     comp: Component,
     base_model: ExtendedModel,
@@ -940,6 +955,7 @@ def _evidence(
         )
     ]
     runner = None
+    equivalent = None
     if mine:
         rnd = mine[0]["round"]
         same_round = [r for r in others if r["round"] == rnd]
@@ -950,11 +966,28 @@ def _evidence(
                 "location": best["location"],
                 "delta_bic": best["delta_bic"],
             }
-    return {
+        # an alternative refitted in the same round that fits about as well: the recording
+        # cannot tell the two apart (e.g. a hinge and the ground under its plate act in series)
+        refit_mine = [r for r in mine if r["refitted"]]
+        refit_others = [r for r in same_round if r["refitted"] and r["effect"] != label]
+        if refit_mine and refit_others:
+            alt = max(refit_others, key=lambda r: r["delta_bic"])
+            gap = refit_mine[0]["delta_bic"] - alt["delta_bic"]
+            if gap < EQUIVALENT_BIC:
+                equivalent = {
+                    "effect": alt["effect"],
+                    "location": alt["location"],
+                    "params": alt["params"],
+                    "delta_bic_gap": gap,
+                }
+    out = {
         "channels": per,
         "delta_chi2_linear": mine[0]["delta_chi2_linear"] if mine else None,
         "runner_up": runner,
     }
+    if equivalent is not None:
+        out["equivalent"] = equivalent
+    return out
 
 
 def load_recordings(paths: Sequence[str | Path]) -> list[Recording]:
