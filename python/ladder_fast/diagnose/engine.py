@@ -15,7 +15,7 @@ import numpy as np
 from .. import sim
 from ..errors import InputError
 from ..recording import Recording, read_recording
-from .candidates import Candidate, Context, library
+from .candidates import CORNERS, Candidate, Context, library
 from .data import CHANNELS, RecordingData
 from .logger_faults import is_logger, prefer_logger, removes_structure, screen_logger
 from .model import Plant
@@ -385,6 +385,7 @@ def diagnose(
     ranking: list[dict] = []
     history: list[_Trial] = [current]
     delta_first: dict[str, float] = {}
+    rivals: dict[str, list[tuple[Component, np.ndarray]]] = {}
     nt_cur = nt0
     for round_ in range(max_effects):
         say(f"screening round {round_ + 1}", 0.2 + 0.3 * round_)
@@ -511,6 +512,14 @@ def diagnose(
                 )
                 break
         delta_first[best_row.component.label] = gain
+        # the close runners-up of this round: the later swap check tries them in its place
+        rivals[best_row.component.label] = [
+            (row.component, tr.model.thetas(tr.fit.z)[-1])
+            for row, tr in trials
+            if row.component.candidate.effect != best_row.component.candidate.effect
+            and not is_logger(row.component.candidate)
+            and current.bic - tr.bic >= (1.0 - RIVAL_SHARE) * gain
+        ][:2]
         current = best
         history.append(current)
         nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, current.model.nz)
@@ -521,6 +530,8 @@ def diagnose(
     if len(current.components) >= 2:
         current, dropped = _backward(current, ctx, plants, p_start, free, delta_bic_min)
         notes += dropped
+        # ... and is each the best of its round now that the other is in the model?
+        current = _swap_rivals(current, rivals, ctx, plants, p_start, free, notes)
         nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, current.model.nz)
 
     # a logger fault stays only when its own channels are left with noise
@@ -540,6 +551,8 @@ def diagnose(
             current = _Trial(current.components, model, lm_fit(model, current.fit.z))
             nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, model.nz)
             mismatch = locate(r_maps0, views0, datas, nt0)
+
+    current = _canonical_tyres(current, ctx, plants, p_start, free, veh, notes)
 
     # -- 3. findings ----------------------------------------------------------------------
     say("findings", 0.9)
@@ -918,6 +931,104 @@ def _backward(current: _Trial, ctx, plants, p_start, free, delta_min) -> tuple[_
     return current, notes
 
 
+def _wheel_axles(vehicle: sim.Vehicle) -> list[str]:
+    import tomllib
+
+    try:
+        with open(vehicle.path, "rb") as fh:
+            return [str(w.get("axle", "")) for w in tomllib.load(fh)["wheel"]]
+    except (OSError, KeyError, TypeError, tomllib.TOMLDecodeError):
+        return []
+
+
+def _canonical_tyres(current: _Trial, ctx, plants, p_start, free, veh, notes: list) -> _Trial:
+    """One tyre's factor f at wheel j, with its axle's stiffness kW identified alongside, fits
+    exactly as well as the factor 1/f at the other wheel of the axle with kW f: the recording
+    fixes only the ratio of the two tyres. Of the two, name the one that keeps the axle's
+    stiffness nearer the vehicle file's (the file is the prior knowledge the model has)."""
+    axles = _wheel_axles(veh)
+    if len(axles) != 4:
+        return current
+    comps = list(current.components)
+    thetas = [th.copy() for th in current.model.thetas(current.fit.z)]
+    p_fit, _ = current.model.unpack(current.fit.z)
+    p_new = p_fit.copy()
+    changed = False
+    for i, comp in enumerate(comps):
+        if comp.candidate.effect != "tyre_stiffness":
+            continue
+        j = CORNERS.index(comp.location)
+        mates = [k for k in range(4) if k != j and axles[k] == axles[j]]
+        name = {"rear": "kWR", "front": "kWF"}.get(axles[j])
+        if len(mates) != 1 or name not in free:
+            continue
+        mate = CORNERS[mates[0]]
+        if any(c.candidate.effect == "tyre_stiffness" and c.location == mate for c in comps):
+            continue
+        k = PARAM_NAMES.index(name)
+        ln_f = float(thetas[i][0])
+        nominal = float(veh.nominal_p[k])
+        notes.append(
+            f"tyre_stiffness: with {name} identified too, the recording fixes only the ratio of "
+            f"the {comp.location} and {mate} tyres; named at the tyre that keeps {name} nearer "
+            "the vehicle file's value"
+        )
+        if abs(math.log(p_new[k] * math.exp(ln_f) / nominal)) < abs(math.log(p_new[k] / nominal)):
+            comps[i] = Component(comp.candidate, mate)
+            thetas[i] = -thetas[i]
+            p_new[k] *= math.exp(ln_f)
+            changed = True
+    if not changed:
+        return current
+    model = ExtendedModel(ctx, plants, p_start, free, comps)
+    z0 = model.z0(thetas, p_new, current.model.delays(current.fit.z))
+    fit = lm_fit(model, z0)
+    # the two fit alike (exactly, but for the cubic terms and lift-offs): keep the swap unless
+    # its refit is materially worse
+    if fit.cost > current.fit.cost * (1 + 1e-4) + 1.0:
+        return current
+    return _Trial(comps, model, fit)
+
+
+#: a refitted candidate of the accepted effect's round within this share of its BIC gain is a
+#: rival: with the later effects in the model it may fit better (effects confound each other)
+RIVAL_SHARE = 0.02
+
+
+def _swap_rivals(current: _Trial, rivals, ctx, plants, p_start, free, notes: list) -> _Trial:
+    """With several effects accepted one after the other, the first was chosen while the
+    others were still missing: refit each close rival of its round in its place, beside the
+    others, and keep whichever fits best (a rival within EQUIVALENT_BIC is kept as evidence)."""
+    for comp in list(current.components):
+        for rival, rival_theta in rivals.get(comp.label, []):
+            if any(c.label == rival.label for c in current.components):
+                continue
+            comps = [rival if c is comp else c for c in current.components]
+            model = ExtendedModel(ctx, plants, p_start, free, comps)
+            thetas = current.model.thetas(current.fit.z)
+            th = [rival_theta if c is rival else thetas[i] for i, c in enumerate(comps)]
+            p_cur, _ = current.model.unpack(current.fit.z)
+            try:
+                fit = lm_fit(model, model.z0(th, p_cur, current.model.delays(current.fit.z)))
+            except (RuntimeError, ValueError):
+                continue
+            trial = _Trial(comps, model, fit)
+            if abs(trial.bic - current.bic) < EQUIVALENT_BIC:
+                notes.append(
+                    f"{comp.label} and {rival.label} fit about equally well beside the other "
+                    f"effects (BIC {abs(trial.bic - current.bic):.1f} apart): this recording "
+                    "hardly tells them apart"
+                )
+            if trial.bic < current.bic - 1e-9:
+                notes.append(
+                    f"{rival.label} in place of {comp.label}: beside the other effects it fits "
+                    f"better (BIC {current.bic - trial.bic:.1f} lower)"
+                )
+                current = trial
+                break
+    return current
+
+
 #: two refitted alternatives closer than this in BIC are reported as equivalent
 EQUIVALENT_BIC = 10.0
 
@@ -973,7 +1084,9 @@ def _evidence(
         if refit_mine and refit_others:
             alt = max(refit_others, key=lambda r: r["delta_bic"])
             gap = refit_mine[0]["delta_bic"] - alt["delta_bic"]
-            if gap < EQUIVALENT_BIC:
+            # (a negative gap: the rival led its round and was swapped out later, beside the
+            # other effects, by _swap_rivals, which says so)
+            if 0.0 <= gap < EQUIVALENT_BIC:
                 equivalent = {
                     "effect": alt["effect"],
                     "location": alt["location"],
