@@ -84,6 +84,10 @@ _LAZY: dict[str, str] = {
     "simulate_ladder_mode": "ladder_mode",
     "ImpulseComparison": "impulse",
     "impulse_test": "impulse",
+    # state-space models for controllers
+    "LinearModel": "linear_models",
+    "linearize": "linear_models",
+    "load_linear_model": "linear_models",
     # the studies' errors (all InputError subclasses)
     "PoseError": "sim",
     "IdentificationError": "identify",
@@ -150,6 +154,9 @@ __all__ = [
     "simulate_ladder_mode",
     "ImpulseComparison",
     "impulse_test",
+    "LinearModel",
+    "linearize",
+    "load_linear_model",
     "PoseError",
     "IdentificationError",
     "PreprocessError",
@@ -217,6 +224,7 @@ if TYPE_CHECKING:  # what a type checker sees; at run time __getattr__ loads the
         critical_load_batch,
         measured_critical_load,
     )
+    from .linear_models import LinearModel, linearize, load_linear_model
     from .modes import ModalResult, Mode, linearise, modal_analysis
     from .montecarlo import MonteCarloResult, Spread, SpreadError, parse_spread, run_montecarlo
     from .preprocess import PreprocessError

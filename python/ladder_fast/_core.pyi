@@ -34,6 +34,7 @@ __all__ = [
     "ladder_mode_frequency",
     "liftoff_bisection",
     "linearise",
+    "linearise_ladder",
     "pose_loads",
     "simulate_dynamic",
     "simulate_free",
@@ -272,6 +273,17 @@ def linearise(
     u: npt.NDArray[np.float64],
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
+) -> dict[str, object]: ...
+def linearise_ladder(
+    vehicle: Vehicle,
+    theta: float,
+    length: float,
+    payload: float,
+    alpha0: float,
+    coupling: str = "one-way",
+    p: npt.NDArray[np.float64] | None = None,
+    e: npt.NDArray[np.float64] | None = None,
+    freq_hz: float | None = None,
 ) -> dict[str, object]: ...
 def simulate_free(
     vehicle: Vehicle,

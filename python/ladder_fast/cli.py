@@ -938,4 +938,5 @@ from . import (  # noqa: E402, F401
     commands_dynamics,  # impulse, modes
     commands_identify,  # identify, sensitivity
     commands_liftoff,  # liftoff, montecarlo
+    commands_linear,  # linearize
 )

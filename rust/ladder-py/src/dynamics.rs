@@ -7,7 +7,9 @@ use ladder_core::ladder_mode::{
     simulate_ladder as core_simulate_ladder, simulate_load_table as core_table, tabulated_load,
     Coupling, ElevationCommand, LadderMode, NX_LADDER,
 };
-use ladder_core::modal::{free_response, linearise as core_linearise};
+use ladder_core::modal::{
+    free_response, linearise as core_linearise, linearise_ladder as core_linearise_ladder,
+};
 use ladder_core::model::VecX;
 use ladder_core::simulate::{ContactEvent, DynamicOptions, LoadSource};
 use ladder_eom::{NQ, NY};
@@ -71,6 +73,13 @@ fn command_of(
 
 fn matrix<'py>(py: Python<'py>, m: &ladder_core::model::MatQ) -> Bound<'py, PyArray2<f64>> {
     Array2::from_shape_fn((NQ, NQ), |(r, c)| m[(r, c)]).into_pyarray(py)
+}
+
+fn dense<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    m: &nalgebra::SMatrix<f64, R, C>,
+) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((R, C), |(r, c)| m[(r, c)]).into_pyarray(py)
 }
 
 /// First vertical bending frequency (Hz) of the vehicle's ladder set at length L (m).
@@ -319,6 +328,59 @@ fn linearise<'py>(
     d.set_item("M", matrix(py, &lin.mass))?;
     d.set_item("K", matrix(py, &lin.stiffness))?;
     d.set_item("D", matrix(py, &lin.damping))?;
+    d.set_item("dr_du", dense(py, &lin.input))?;
+    d.set_item("dy_dq", dense(py, &lin.output_q))?;
+    d.set_item("dy_dqd", dense(py, &lin.output_qd))?;
+    Ok(d)
+}
+
+/// The chassis with the elevation drive and the ladder mode linearised at the static
+/// equilibrium of elevation alpha0 (rad) at rest: dict with the chassis linearisation's keys
+/// (q, contact, y, M, K, D, dr_du, dy_dq, dy_dqd) and A (30 x 30), B (30,) for the
+/// elevation-rate command, C (17 x 30: the 16 outputs and the strain gauge, um/m), over the
+/// states q, qd, alpha, alphadot, eta, etadot. coupling "one-way" | "two-way"; `freq_hz`
+/// replaces the vehicle file's mode frequency at this length.
+#[pyfunction]
+#[pyo3(signature = (vehicle, theta, length, payload, alpha0, coupling="one-way", p=None, e=None, freq_hz=None))]
+#[allow(clippy::too_many_arguments)]
+fn linearise_ladder<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    theta: f64,
+    length: f64,
+    payload: f64,
+    alpha0: f64,
+    coupling: &str,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    freq_hz: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let coupling = Coupling::parse(coupling).map_err(to_py)?;
+    if coupling == Coupling::NoMode {
+        return Err(input_err(
+            "linearise_ladder: coupling must be \"one-way\" or \"two-way\"",
+        ));
+    }
+    let mode = ladder_of(vehicle, theta, length, payload, freq_hz)?;
+    let model = model_of(vehicle, p, e)?;
+    let lin = run_core(py, || {
+        core_linearise_ladder(&model, &mode, alpha0, coupling)
+    })?;
+    let c = &lin.chassis;
+    let d = PyDict::new(py);
+    d.set_item("q", c.q.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("contact", c.contact.to_vec())?;
+    d.set_item("y", c.y.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("M", matrix(py, &c.mass))?;
+    d.set_item("K", matrix(py, &c.stiffness))?;
+    d.set_item("D", matrix(py, &c.damping))?;
+    d.set_item("dr_du", dense(py, &c.input))?;
+    d.set_item("dy_dq", dense(py, &c.output_q))?;
+    d.set_item("dy_dqd", dense(py, &c.output_qd))?;
+    d.set_item("A", dense(py, &lin.a))?;
+    d.set_item("B", lin.b.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("C", dense(py, &lin.c))?;
+    d.set_item("freq_hz", mode.frequency_hz())?;
     Ok(d)
 }
 
@@ -374,6 +436,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_load_table, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_ladder, m)?)?;
     m.add_function(wrap_pyfunction!(linearise, m)?)?;
+    m.add_function(wrap_pyfunction!(linearise_ladder, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_free, m)?)?;
     Ok(())
 }
