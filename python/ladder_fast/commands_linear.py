@@ -41,7 +41,8 @@ alpha integrates the command, so A has an eigenvalue 0 there (no DC gain).
 
 The modes of A are listed as 'ladder-fast modes' gives them. An equilibrium within 0.01 N of
 a contact switch (an outrigger's force, or for a lifted one the force that would close its
-gap) is linearised but flagged: the linear model holds on one side of the switch only.
+gap) is linearised but flagged in "notes" ("grazing contact at FL: the linear model holds on
+one side only").
 
 --out MODEL.npz (numpy) or MODEL.mat (MATLAB, scipy.io.savemat) writes A, B, C, D, states,
 inputs, outputs (cell arrays in MATLAB), contact, x0, u0, y0 (operating point), pose, Ts (0 =
