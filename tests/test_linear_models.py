@@ -215,6 +215,76 @@ def test_discretize_matches_the_continuous_response(plain):
 
 
 # ---------------------------------------------------------------------------------------------
+# frequency response and zeros
+
+
+def test_frequency_response_at_dc_is_the_static_gain(plain):
+    h = plain.frequency_response([1e-7])[0]
+    gain = plain.dc_gain()
+    assert np.abs(h - gain).max() <= 1e-6 * np.abs(gain).max()
+
+
+def test_frequency_response_is_the_nonlinear_steady_oscillation(vehicle, plain):
+    """A 2 Hz moment Mx through the nonlinear dynamic model: after the transients, the
+    oscillation of every responding output has the amplitude and phase of H(j 2 pi 2 Hz)."""
+    f, amp = 2.0, 2000.0  # Hz, N m
+    t = np.arange(0.0, 12.0 + 1e-9, 0.002)
+    load = plain.u0 + np.outer(np.sin(2 * math.pi * f * t), [0.0, amp, 0.0])
+    poses = np.tile(IMPULSE_POSE, (len(t), 1))
+    nl = sim.simulate_dynamic(vehicle, t, poses, load=load, rtol=1e-9, atol=1e-12, h_max=0.01)
+    assert nl.events == []
+    last = t >= 8.0  # 8 whole periods; the slowest mode (3.6 Hz, zeta ~5 %) has decayed
+    w = 2 * math.pi * f
+    basis = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones(len(t))])
+    coef, *_ = np.linalg.lstsq(basis[last], nl.y[last] - plain.y0, rcond=None)
+    measured = coef[0] + 1j * coef[1]  # y ~ Im(H e^{jwt}) amp = amp (Re H sin + Im H cos)
+    h = plain.frequency_response([f])[0][:, 1] * amp
+    moving = np.abs(h) > 0
+    assert not np.abs(measured[~moving]).any()
+    err = np.abs(measured[moving] - h[moving]) / np.abs(h[moving])
+    assert err.max() <= 0.01, err
+
+
+def test_zeros_are_where_the_channel_vanishes(vehicle, plain):
+    n = plain.A.shape[0]
+    for out in ("FO_RR", "phi1", "psi3"):
+        i, j = plain.outputs.index(out), plain.inputs.index("Mx")
+
+        def h(s: complex, i=i, j=j) -> complex:
+            return complex(plain.C[i] @ np.linalg.solve(s * np.eye(n) - plain.A, plain.B[:, j]))
+
+        z = plain.zeros(out, "Mx")
+        assert len(z) >= 20
+        for zk in z:
+            # within the controller's band (below ~50 Hz) to 1e-6; above, where |H| is 1e-10
+            # of its DC value, the evaluation's rounding leaves 1e-3
+            tol = 1e-6 if abs(zk) < 300.0 else 1e-2
+            assert abs(h(zk)) <= tol * abs(h(zk * 1.01)), (out, zk)
+    assert len(plain.zeros("FO_RL", "Mx")) == 0  # RL lifted: the channel does not respond
+    with_mode = lf.linearize(vehicle, IMPULSE_POSE, with_mode=True)
+    # the strain sees the drive through -L alphaddot: a zero at s = 0
+    assert np.abs(with_mode.zeros("ladder_strain", "alpha_rate_cmd")).min() <= 1e-9
+
+
+def test_cli_plots_bode(shared_dir, tmp_path):
+    veh = str(shared_dir / "vehicles" / "alpha.toml")
+    res = _cli("linearize", "--vehicle", veh, "--pose", "90,45,24,90", "--with-mode", "--plots",
+               str(tmp_path / "figs"), "--json", str(tmp_path / "r.json"), "--quiet")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    d = json.loads((tmp_path / "r.json").read_text())
+    names = sorted(Path(p).name for p in d["plots"])
+    assert names == ["bode_alpha_rate_cmd.csv", "bode_alpha_rate_cmd.png"]
+    assert (tmp_path / "figs" / "bode_alpha_rate_cmd.png").stat().st_size > 10_000
+    table = np.genfromtxt(tmp_path / "figs" / "bode_alpha_rate_cmd.csv", delimiter=",", names=True)
+    f = table["freq_hz"]
+    # the strain gauge's gain peaks at the ladder mode (0.786 Hz at L = 24 m)
+    peak = f[np.argmax(table["ladder_strain_gain"])]
+    assert peak == pytest.approx(d["ladder_freq_hz"], rel=0.02)
+    zs = d["zeros"]["alpha_rate_cmd"]["ladder_strain"]
+    assert min(math.hypot(*z) for z in zs) <= 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
 # files and python-control
 
 

@@ -55,6 +55,7 @@ examples:
   ladder-fast linearize --vehicle alpha --pose 90,45,24,0 --json -
   ladder-fast linearize --vehicle alpha --pose 90,45,24,0 --out chassis.mat
   ladder-fast linearize --vehicle alpha --pose 90,45,24,90 --with-mode --out ladder.npz --dt 0.01
+  ladder-fast linearize --vehicle alpha --pose 90,45,24,90 --with-mode --plots figs   # Bode plots
 
   MATLAB:  m = load('chassis.mat'); sys = ss(m.A, m.B, m.C, m.D, 'StateName', m.states, ...
            'InputName', m.inputs, 'OutputName', m.outputs);
@@ -63,7 +64,12 @@ JSON keys: command, version, vehicle, wall_s, A, B, C, D (row lists), states, in
 (names), contact ({RR, RL, FR, FL}: in contact), modes (ascending: {freq_hz, damping_ratio,
 natural_freq_hz, shape}), overdamped (real eigenvalues, 1/s), with_mode, coupling,
 ladder_freq_hz, sample_time (null: continuous), pose ({theta_deg, alpha_deg, L, payload}),
-x0, u0, y0, notes, out, params.
+x0, u0, y0, notes, zeros ({input: {output: [[re, im], ...]}}: the transmission zeros in 1/s
+of each channel of the continuous model, Im >= 0; a non-minimal realisation, so the zeros
+include the modes a channel cannot see, e.g. alpha's 0), out, plots, params.
+--plots DIR: per input bode_INPUT.png (gain and phase to the outrigger and tyre forces, the
+inclinations and with the mode the strain gauge) and bode_INPUT.csv (freq_hz, then NAME_gain
+and NAME_phase_deg per output), of the continuous model, 0.01 .. 200 Hz.
 """
 
 
@@ -96,7 +102,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(ctx: Context) -> dict:
-    from .linear_models import SUFFIXES, linearize
+    from .linear_models import SUFFIXES, linearize, write_bode, zeros_json
     from .modes import PoseError
 
     args = ctx.args
@@ -127,10 +133,12 @@ def _run(ctx: Context) -> dict:
         model = linearize(vehicle, pose, p, with_mode=args.with_mode, coupling=args.coupling)
     except PoseError as exc:
         raise InputError(f"--pose {args.pose}: {exc}") from None
+    continuous = model
     if args.dt is not None:
         model = model.discretize(args.dt)
     if args.out:
         model.save(args.out, "--out")
+    plots = write_bode(continuous, args.plots) if args.plots else []
 
     theta, alpha, length, payload = model.pose
     lifted = [k for k, v in zip(OUTRIGGERS, model.contact, strict=True) if not v]
@@ -158,11 +166,15 @@ def _run(ctx: Context) -> dict:
         ctx.say(f"note: {note}")
     if args.out:
         ctx.say(f"model: {args.out}")
+    for path in plots:
+        ctx.say(f"plot: {path}")
     return {
         "vehicle": vehicle.name,
         "vehicle_file": str(vehicle_path),
         **model.to_dict(),
+        "zeros": zeros_json(continuous),
         "out": args.out,
+        "plots": [str(x) for x in plots],
         "params": dict(zip(PARAM_NAMES, p.tolist(), strict=True)),
         "params_file": args.params,
     }

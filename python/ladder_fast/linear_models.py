@@ -17,13 +17,17 @@ from .modes import Mode, check_pose, fixed_base_frequency, state_space_modes
 from .sim import CORNERS, Q_NAMES, Y_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
 
 __all__ = [
+    "BODE_FREQ_HZ",
     "GRAZING_N",
     "LOAD_INPUTS",
     "MODE_INPUT",
     "LinearModel",
+    "bode_table",
     "load_linear_model",
     "linearize",
     "state_names",
+    "write_bode",
+    "zeros_json",
 ]
 
 #: An equilibrium whose outrigger force (or, lifted, the force that would close its gap) is
@@ -92,6 +96,44 @@ class LinearModel:
     def poles(self) -> np.ndarray:
         """Eigenvalues of A (1/s; discrete: of the transition matrix)."""
         return np.linalg.eigvals(self.A)
+
+    def frequency_response(self, freq_hz) -> np.ndarray:
+        """H(j 2 pi f) = C (j 2 pi f I - A)^-1 B + D at the frequencies (Hz) of a continuous
+        model: (n_f, n_outputs, n_inputs), complex, in output units per input unit."""
+        if self.sample_time is not None:
+            raise ValueError("frequency_response: the model is discrete; use the continuous one")
+        f = np.atleast_1d(np.asarray(freq_hz, dtype=np.float64))
+        n = self.A.shape[0]
+        out = np.empty((len(f), self.C.shape[0], self.B.shape[1]), dtype=complex)
+        for k, fk in enumerate(f):
+            out[k] = self.C @ np.linalg.solve(2j * math.pi * fk * np.eye(n) - self.A, self.B)
+            out[k] += self.D
+        return out
+
+    def zeros(self, output: str, input: str) -> np.ndarray:
+        """Transmission zeros (1/s, complex) of the channel input -> output (continuous model):
+        the finite generalised eigenvalues s of [[A, b], [c, d]] - s [[I, 0], [0, 0]], sorted by
+        modulus. Empty for a channel that does not respond (a lifted outrigger's force)."""
+        from scipy.linalg import eigvals
+
+        i, j = self.outputs.index(output), self.inputs.index(input)
+        b, c, d = self.B[:, j], self.C[i], self.D[i, j]
+        n = self.A.shape[0]
+        if not c.any() and d == 0:
+            return np.zeros(0, dtype=complex)
+        big = np.zeros((n + 1, n + 1))
+        big[:n, :n], big[:n, n], big[n, :n], big[n, n] = self.A, b, c, d
+        e = np.zeros_like(big)
+        e[:n, :n] = np.eye(n)
+        # the pencil is scaled (c and b in their own units can be 1e5 apart from A)
+        sb = float(np.abs(b).max()) or 1.0
+        sc = float(np.abs(c).max()) or 1.0
+        big[:n, n] /= sb
+        big[n, :] /= sc
+        z = eigvals(big, e)
+        scale = max(1.0, float(np.abs(np.linalg.eigvals(self.A)).max()))
+        z = z[np.isfinite(z) & (np.abs(z) < 1e6 * scale)]
+        return z[np.argsort(np.abs(z), kind="stable")]
 
     def discretize(self, dt: float) -> LinearModel:
         """The zero-order-hold discretisation at sample time dt (s): A_d = e^(A dt),
@@ -203,6 +245,101 @@ class LinearModel:
                 cells = {k: np.asarray(v, dtype=object).reshape(-1, 1) for k, v in names.items()}
                 savemat(tmp, {**data, **cells}, oned_as="column")
         return p
+
+
+#: Default frequencies (Hz) of the Bode data: 0.01 .. 200 Hz, log-spaced (the chassis modes
+#: reach about 160 Hz, the ladder's lies below 3 Hz).
+BODE_FREQ_HZ = np.logspace(-2.0, math.log10(200.0), 600)
+
+#: The outputs a Bode figure shows: the outrigger forces (what decides lift-off), the sensors
+#: (inclinometers and, with the mode, the strain gauge) and the tyre forces.
+_BODE_GROUPS = (
+    ("outrigger forces", ("FO_",), "N"),
+    ("tyre forces", ("FW_",), "N"),
+    ("inclinations", ("phi", "psi"), "rad"),
+    ("ladder strain", ("ladder_strain",), "um/m"),
+)
+
+
+def bode_table(model: LinearModel, freq_hz=None) -> dict[str, dict[str, np.ndarray]]:
+    """{input: {"freq_hz", then per output: NAME_gain (output units per input unit), and
+    NAME_phase_deg (unwrapped)}} of a continuous model."""
+    f = BODE_FREQ_HZ if freq_hz is None else np.asarray(freq_hz, dtype=np.float64)
+    h = model.frequency_response(f)
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for j, inp in enumerate(model.inputs):
+        cols: dict[str, np.ndarray] = {"freq_hz": f}
+        for i, name in enumerate(model.outputs):
+            cols[f"{name}_gain"] = np.abs(h[:, i, j])
+            cols[f"{name}_phase_deg"] = np.degrees(np.unwrap(np.angle(h[:, i, j])))
+        out[inp] = cols
+    return out
+
+
+def write_bode(model: LinearModel, folder: str | os.PathLike, freq_hz=None) -> list[Path]:
+    """Per input: bode_INPUT.csv (the `bode_table` columns) and bode_INPUT.png (gain and phase
+    of the outrigger forces, tyre forces, inclinations and, with the mode, the strain gauge, the
+    modes' frequencies marked) in folder; written atomically. Returns the paths."""
+    from .io_safe import atomic_write
+    from .plots import new_figure, save_png
+
+    folder = Path(folder)
+    written: list[Path] = []
+    tables = bode_table(model, freq_hz)
+    mode_f = [m.freq_hz for m in model.modes]
+    for inp, cols in tables.items():
+        names = list(cols)
+        rows = np.column_stack([cols[k] for k in names])
+        text = ",".join(names) + "\n" + "\n".join(",".join(f"{v:.10g}" for v in r) for r in rows)
+        written.append(atomic_write(folder / f"bode_{inp}.csv", text + "\n", "--plots"))
+        groups = [
+            (title, [o for o in model.outputs if o.startswith(prefixes)], unit)
+            for title, prefixes, unit in _BODE_GROUPS
+        ]
+        groups = [g for g in groups if any(cols[f"{o}_gain"].any() for o in g[1])]
+        fig = new_figure((4.2 * len(groups), 6.0))
+        axes = fig.subplots(2, len(groups), sharex=True, squeeze=False)
+        f = cols["freq_hz"]
+        in_unit = "rad/s" if inp == "alpha_rate_cmd" else ("N" if inp == "Fz" else "N m")
+        for g, (title, outs, unit) in enumerate(groups):
+            mag, ph = axes[0, g], axes[1, g]
+            for o in outs:
+                if cols[f"{o}_gain"].any():
+                    mag.loglog(f, cols[f"{o}_gain"], lw=0.9, label=o)
+                    ph.semilogx(f, cols[f"{o}_phase_deg"], lw=0.9, label=o)
+            for fm in mode_f:
+                if f[0] <= fm <= f[-1]:
+                    mag.axvline(fm, color="0.8", lw=0.5, zorder=0)
+            mag.set_title(f"{inp} -> {title}", fontsize="small")
+            mag.set_ylabel(f"gain ({unit} per {in_unit})", fontsize="x-small")
+            ph.set_ylabel("phase (deg)", fontsize="x-small")
+            ph.set_xlabel("frequency (Hz)", fontsize="x-small")
+            mag.legend(fontsize="xx-small", ncol=2)
+            for ax in (mag, ph):
+                ax.tick_params(labelsize="x-small")
+                ax.grid(True, which="major", lw=0.3)
+        flags = zip(CORNERS, model.contact, strict=True)
+        fig.suptitle(
+            f"Bode: {inp} to the outputs (grey: the modes of A); contact "
+            + " ".join(f"{c}={'on' if v else 'off'}" for c, v in flags)
+            + (f"; {model.notes[0]}" if model.notes else ""),
+            fontsize="small",
+        )
+        fig.tight_layout()
+        written.append(save_png(fig, folder / f"bode_{inp}.png"))
+    return written
+
+
+def zeros_json(model: LinearModel) -> dict[str, dict[str, list[list[float]]]]:
+    """{input: {output: [[re, im], ...]}}: the transmission zeros (1/s) of every channel of a
+    continuous model, Im >= 0 only (the others are their conjugates)."""
+    out: dict[str, dict[str, list[list[float]]]] = {}
+    for inp in model.inputs:
+        out[inp] = {}
+        for o in model.outputs:
+            z = model.zeros(o, inp)
+            out[inp][o] = [[float(v.real), float(v.imag)] for v in z if v.imag >= -1e-12]
+    return out
 
 
 def mode_json(m: Mode) -> dict:
