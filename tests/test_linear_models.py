@@ -449,3 +449,26 @@ def test_cli_bad_input(shared_dir, tmp_path, args, names):
     assert res.stdout == ""
     assert veh.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["alpha.toml"]  # nothing written
+
+
+BAD_API_POSES = [
+    ((90.0, 45.0, 24.0, 90.0), "look like degrees"),
+    ((math.pi / 2, math.pi / 4, 40.0, 90.0), "L = 40 m outside the vehicle's range"),
+    ((math.pi / 2, math.radians(80.0), 24.0, 0.0), "alpha = 80 deg"),
+    ((math.pi / 2, math.pi / 4, 24.0, -1.0), "payload = -1 kg"),
+]
+
+
+@pytest.mark.parametrize("with_mode", [False, True], ids=["plain", "with-mode"])
+@pytest.mark.parametrize(("pose", "says"), BAD_API_POSES, ids=[s for _, s in BAD_API_POSES])
+def test_api_refuses_bad_poses(vehicle, pose, says, with_mode):
+    with pytest.raises(lf.PoseError, match=says):
+        lf.linearize(vehicle, pose, with_mode=with_mode)
+
+
+def test_api_refuses_a_bad_file_suffix_and_sample_time(plain, tmp_path):
+    with pytest.raises(lf.InputError, match="model.txt: unknown suffix '.txt'"):
+        plain.save(tmp_path / "model.txt")
+    with pytest.raises(ValueError, match="must be a finite number > 0"):
+        plain.discretize(0.0)
+    assert list(tmp_path.iterdir()) == []
