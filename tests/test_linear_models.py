@@ -65,6 +65,32 @@ def test_names_shapes_and_operating_point(vehicle, plain):
     assert plain.notes == []
 
 
+def test_a_b_c_are_the_derivatives_of_the_equations(vehicle, plain):
+    """Central differences of xdot(x, u) and y(x) (the core's evaluate_state on the branch of
+    the equilibrium) reproduce A, B and C: the generated Jacobians are the model's own."""
+    x0, u0, flags = plain.x0, plain.u0, plain.contact
+
+    def f(x, u):
+        d = _core.evaluate_state(vehicle.core, x, u, flags, vehicle.nominal_p, None)
+        return np.asarray(d["xdot"]), np.asarray(d["y"])
+
+    a_fd, c_fd = np.zeros_like(plain.A), np.zeros_like(plain.C)
+    for k in range(26):
+        h = 1e-7 if k < 13 else 1e-5  # m or rad; m/s or rad/s
+        e = np.zeros(26)
+        e[k] = h
+        (xp, yp), (xm, ym) = f(x0 + e, u0), f(x0 - e, u0)
+        a_fd[:, k], c_fd[:, k] = (xp - xm) / (2 * h), (yp - ym) / (2 * h)
+    b_fd = np.zeros_like(plain.B)
+    for k in range(3):
+        h = 1.0  # N, N m (xdot is affine in u)
+        e = np.zeros(3)
+        e[k] = h
+        b_fd[:, k] = (f(x0, u0 + e)[0] - f(x0, u0 - e)[0]) / (2 * h)
+    for exact, fd in ((plain.A, a_fd), (plain.B, b_fd), (plain.C, c_fd)):
+        assert np.abs(exact - fd).max() <= 1e-6 * np.abs(exact).max()
+
+
 @pytest.mark.parametrize("pose", [IMPULSE_POSE, TWO_LIFTED_POSE], ids=["RL-lifted", "two-lifted"])
 def test_eigenvalues_of_a_are_the_modes(vehicle, pose):
     model = lf.linearize(vehicle, pose)
