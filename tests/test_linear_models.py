@@ -436,6 +436,18 @@ def test_cli_json_and_files(vehicle, shared_dir, tmp_path, plain):
     assert d["sample_time"] == 0.01 and load_linear_model(out2).sample_time == 0.01
 
 
+def test_cli_flags_a_grazing_contact(vehicle, shared_dir):
+    theta, alpha = math.radians(90.0), math.radians(45.0)  # what --pose 90,45,.. gives
+    loaded, _ = _grazing_length(vehicle, theta, alpha, 90.0, sim.CORNERS.index("RL"))
+    veh = str(shared_dir / "vehicles" / "alpha.toml")
+    res = _cli("linearize", "--vehicle", veh, "--pose", f"90,45,{loaded!r},90", "--json", "-")
+    assert res.returncode == 0, res.stderr
+    d = json.loads(res.stdout)
+    assert d["notes"] == ["grazing contact at RL: the linear model holds on one side only"]
+    assert d["contact"]["RL"] is True and abs(d["y0"][1]) <= GRAZING_N
+    assert "note: grazing contact at RL" in res.stderr  # the summary goes to stderr with --json -
+
+
 def test_cli_help_documents_the_command():
     res = _cli("linearize", "--help")
     assert res.returncode == 0

@@ -237,7 +237,8 @@ class LinearModel:
         }
         with atomic_path(p, label, InputError) as tmp:
             if p.suffix.lower() == ".npz":
-                np.savez(tmp, **data, **{k: np.asarray(v, dtype=str) for k, v in names.items()})
+                arrays: dict[str, Any] = {k: np.asarray(v, dtype=str) for k, v in names.items()}
+                np.savez(tmp, **data, **arrays)
             else:
                 from scipy.io import savemat
 
@@ -398,6 +399,14 @@ def _grazing_notes(vehicle: Vehicle, lin: dict, u: np.ndarray, p: np.ndarray, ex
     return notes
 
 
+def _arrays(d: dict[str, Any]) -> dict[str, Any]:
+    """The core's linearisation dict: matrices and vectors as arrays, contact as a list."""
+    return {
+        k: (list(v) if k == "contact" else float(v) if k == "freq_hz" else np.asarray(v))
+        for k, v in d.items()
+    }
+
+
 def linearize(
     vehicle: Vehicle,
     pose,
@@ -428,8 +437,7 @@ def linearize(
     notes: list[str] = []
     freq: float | None = None
     if not with_mode:
-        d = _core.linearise(vehicle.core, u, pv, ev)
-        lin = {k: (list(v) if k == "contact" else np.asarray(v)) for k, v in d.items()}
+        lin = _arrays(_core.linearise(vehicle.core, u, pv, ev))
         n = len(Q_NAMES)
         M, K, Dm = lin["M"], lin["K"], lin["D"]
         a = np.block(
@@ -452,14 +460,12 @@ def linearize(
                 f"two-way: fixed-base ladder frequency {ladder_hz:.4f} Hz, calibrated so the "
                 "coupled ladder mode has the vehicle file's frequency"
             )
-        d = _core.linearise_ladder(
-            vehicle.core, theta, length, payload, alpha, coupling, pv, ev, ladder_hz
+        lin = _arrays(
+            _core.linearise_ladder(
+                vehicle.core, theta, length, payload, alpha, coupling, pv, ev, ladder_hz
+            )
         )
-        lin = {
-            k: (list(v) if k == "contact" else v if k == "freq_hz" else np.asarray(v))
-            for k, v in d.items()
-        }
-        freq = float(d["freq_hz"])  # type: ignore[arg-type]
+        freq = float(lin["freq_hz"])
         a, b, c = lin["A"], np.asarray(lin["B"]).reshape(-1, 1), lin["C"]
         states, inputs = state_names(True), list(MODE_INPUT)
         outputs = list(Y_NAMES) + MODE_OUTPUT
