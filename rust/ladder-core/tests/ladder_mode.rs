@@ -259,3 +259,60 @@ fn bad_input_is_an_error_not_a_panic() {
     assert!(r.is_err());
     assert!(Coupling::parse("sideways").is_err());
 }
+
+#[test]
+fn linearise_ladder_is_the_ode_about_the_equilibrium_at_rest() {
+    use ladder_core::modal::{linearise, linearise_ladder, NY_LADDER};
+    let (v, m, _, alpha0) = impulse();
+    let model = Model::new(&v.vehicle_data(), v.nominal_p());
+    for coupling in [Coupling::OneWay, Coupling::TwoWay] {
+        let lin = linearise_ladder(&model, &m, alpha0, coupling).unwrap();
+        // the chassis part is the plain linearisation at the same load
+        let plain = linearise(&model, &m.static_load(alpha0)).unwrap();
+        assert_eq!(lin.chassis.q, plain.q);
+        assert_eq!(lin.chassis.contact, plain.contact);
+        let mut x0 = VecXL::zeros();
+        for k in 0..13 {
+            x0[k] = lin.chassis.q[k];
+        }
+        x0[I_ALPHA] = alpha0;
+        let ode = |rate: f64, x: &VecXL| {
+            let sys = LadderChassisOde {
+                model: &model,
+                ladder: &m,
+                coupling,
+                rate,
+            };
+            sys.rhs(0.0, x, lin.chassis.contact)
+        };
+        // an equilibrium: f(x0, 0) = 0
+        assert!(ode(0.0, &x0).amax() <= 1e-8, "{coupling:?}");
+        // A = df/dx by central differences, B = df/dr (f is affine in r)
+        for c in 0..NX_LADDER {
+            let h = if c < 13 { 1e-7 } else { 1e-6 };
+            let mut a = x0;
+            let mut b = x0;
+            a[c] += h;
+            b[c] -= h;
+            let fd = (ode(0.0, &a) - ode(0.0, &b)) / (2.0 * h);
+            for r in 0..NX_LADDER {
+                let scale = lin.a.row(r).amax().max(1e-12);
+                assert!(
+                    (fd[r] - lin.a[(r, c)]).abs() <= 1e-5 * scale,
+                    "{coupling:?}: A[{r}, {c}]: fd {} vs {}",
+                    fd[r],
+                    lin.a[(r, c)]
+                );
+            }
+        }
+        let fb = ode(1.0, &x0) - ode(0.0, &x0);
+        assert!(
+            (fb - lin.b).amax() <= 1e-9 * lin.b.amax(),
+            "{coupling:?}: B"
+        );
+        // C: the chassis outputs' Jacobian and the strain gauge on eta
+        assert_eq!(lin.c.nrows(), NY_LADDER);
+        assert_eq!(lin.c[(NY_LADDER - 1, I_ETA)], m.strain_per_deflection);
+        assert_eq!(lin.c[(0, 0)], plain.output_q[(0, 0)]);
+    }
+}
