@@ -399,10 +399,16 @@ def screen_logger(current, ctx: Context, plants, p_start, free, comps, delta_min
                 continue
             if not np.all(np.isfinite(r)):
                 continue
-            d = np.sqrt(np.maximum(np.einsum("ij,ij->j", jac, jac), 1e-300))
-            step = np.linalg.lstsq(jac / d, -r, rcond=1e-10)[0]
-            res = r + (jac / d) @ step
-            reach = min(float(res @ res), float(r @ r))
+            # one Gauss-Newton step from the small Gram matrix of the scaled columns (the tall
+            # least-squares solve of every fault was a third of the screening's time)
+            gram = jac.T @ jac
+            b = jac.T @ r
+            d = np.sqrt(np.maximum(np.diag(gram), 1e-300))
+            gs = gram / np.outer(d, d)
+            step = np.linalg.lstsq(gs, -b / d, rcond=1e-10)[0]
+            rr = float(r @ r)
+            reach = min(rr + 2.0 * float(step @ (b / d)) + float(step @ gs @ step), rr)
+            reach = max(reach, 0.0)
             gain = current.fit.cost - reach - (comp.n + k_extra) * log_n
             if gain > delta_min:
                 th_lin = th + (step / d)[model.k0 + sum(model.sizes[:-1]) :][: comp.n]
