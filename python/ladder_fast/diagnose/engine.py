@@ -599,6 +599,11 @@ def diagnose(
         verdict = "clean" if nt0.consistent or not left else "unexplained"
         if verdict == "unexplained":
             notes.append("structured residual that no candidate explains")
+    if verdict == "unexplained":
+        # what is left, located at an element and described by its shape (characterise.py)
+        t_c = time.perf_counter()
+        findings.append(_unexplained(current, left, notes))
+        timings["characterise"] = time.perf_counter() - t_c
     p_after_vec, _ = current.model.unpack(current.fit.z)
     before = _summary(base_model, base_fit)
     after = _summary(current.model, current.fit)
@@ -638,7 +643,9 @@ def diagnose(
         }
     diag.extra["information_criterion"] = (
         "BIC = chi^2 + k ln n (chi^2 of the readings in units of their sensor noise, k fitted "
-        "parameters, n readings); delta_ic = BIC without the effect (refitted) minus BIC with it"
+        "parameters, n readings); delta_ic = BIC without the effect (refitted) minus BIC with it; "
+        "for `unexplained`: the chi^2 its shape fit removes (the fit's parameters free) minus "
+        "its k ln n"
     )
     diag.extra["sampling_delay_s"] = current.model.delays(current.fit.z)
     if any(d.test == "liftoff" for d in datas):
@@ -648,6 +655,29 @@ def diagnose(
             diag, base_model, base_fit.z, current.model, current.fit.z
         )
     return diag
+
+
+def _unexplained(current: _Trial, left: list[str], notes: list[str]) -> Finding:
+    """The finding `unexplained`: where the residual left sits and what it looks like."""
+    from .characterise import characterise
+
+    try:
+        got = characterise(current.model, current.fit, left)
+    except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+        notes.append(f"the residual left could not be characterised: {exc}")
+        got = {
+            "location": left[0] if left else None,
+            "delta_ic": math.nan,
+            "evidence": {"shape": {"reading": "no simple shape"}, "channels": list(left)},
+        }
+    return Finding(
+        effect="unexplained",
+        location=got["location"],
+        params={},
+        ci95={},
+        delta_ic=got["delta_ic"],
+        evidence=got["evidence"],
+    )
 
 
 def _drop_unclean_logger(current: _Trial, ctx, plants, p_start, free, nt: NoiseTest):

@@ -15,7 +15,7 @@ from .data import CHANNELS, N_CH
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["diagnosis_figures", "plain", "plot_diagnosis", "text_report"]
+__all__ = ["diagnosis_figures", "plain", "plot_diagnosis", "shape_figures", "text_report"]
 
 
 def plain(obj):
@@ -60,6 +60,24 @@ def _loc(location) -> str:
     return str(location)
 
 
+def _shape_text(f) -> str:
+    """One line on the shape of an `unexplained` finding."""
+    sh = f.evidence.get("shape", {})
+    terms = "; ".join(
+        f"{b['term']} {_fmt(b['coef'])} {b.get('unit', '')} (95 % [{_fmt(b['ci95'][0])}, "
+        f"{_fmt(b['ci95'][1])}])"
+        for b in sh.get("basis", [])
+        if b["term"] != "const"
+    )
+    r2 = sh.get("r2")
+    return (
+        f"{sh.get('quantity', 'the residual')} against {sh.get('variable', '?')} looks like "
+        f"{sh.get('reading', 'no simple shape')}"
+        + (f" (r2 {r2:.2f})" if r2 is not None else "")
+        + (f": {terms}" if terms else "")
+    )
+
+
 def text_report(d) -> str:
     """The human summary: verdict, the located mismatch, findings with intervals, the fit per
     channel before and after, and the notes."""
@@ -92,6 +110,9 @@ def text_report(d) -> str:
             f"{k} = {_fmt(v)} (95 % [{_fmt(f.ci95[k][0])}, {_fmt(f.ci95[k][1])}])"
             for k, v in f.params.items()
         )
+        if f.effect == "unexplained":
+            lines.append(f"  unexplained at {_loc(f.location)}: {_shape_text(f)}")
+            continue
         gain = f"BIC lower by {f.delta_ic:.1f}" if math.isfinite(f.delta_ic) else "logger fault"
         lines.append(f"  {f.effect} at {_loc(f.location)}: {ps}; {gain}")
         ru = f.evidence.get("runner_up")
@@ -261,10 +282,68 @@ def diagnosis_figures(d) -> Iterator[tuple[str, Figure]]:
         yield f"{data.name}_diagnose_residual", fig
 
 
+#: Display scale and unit of the shape figure's quantities.
+_SHAPE_DISPLAY = {"rad": (1e3, "mrad"), "m": (1e3, "mm"), "N": (1e-3, "kN"), "N m": (1e-3, "kN m")}
+
+
+def shape_figures(d) -> Iterator[tuple[str, Figure]]:
+    """Per finding `unexplained` (numbered from 1): the equivalent extra force or torque at its
+    element against its variable (binned points with their standard deviation, by loading
+    direction), the fitted shape with its 95 % band, titled with the element and the reading.
+    Yields (NAME_diagnose_unexplained_K, Figure)."""
+    from ..plots import new_figure
+
+    stem = d.recordings[0] if d.recordings else "diagnose"
+    found = [f for f in d.findings if f.effect == "unexplained"]
+    for k, f in enumerate(found, start=1):
+        sh = f.evidence.get("shape", {})
+        pts, cur = sh.get("points"), sh.get("curve")
+        if not pts or not pts.get("x"):
+            continue
+        xs, xu = _SHAPE_DISPLAY.get(sh.get("x_unit", ""), (1.0, sh.get("x_unit", "")))
+        fs, fu = _SHAPE_DISPLAY.get(sh.get("unit", ""), (1.0, sh.get("unit", "")))
+        fig = new_figure((8, 5))
+        ax = fig.add_subplot(1, 1, 1)
+        names = {1: "loading", -1: "unloading", 0: ""}
+        for dr, colour in ((1, "C0"), (-1, "C1"), (0, "C2")):
+            sel = [i for i, v in enumerate(pts["direction"]) if v == dr]
+            if sel:
+                x = np.array(pts["x"])[sel] * xs
+                y = np.array(pts["f"])[sel] * fs
+                e = 1.96 * np.array(pts["sd"])[sel] * fs
+                label = f"residual as {sh.get('quantity', 'extra')} {names[dr]}".strip()
+                ax.errorbar(x, y, e, fmt=".", ms=4, lw=0.6, color=colour, alpha=0.8, label=label)
+            sel = [i for i, v in enumerate(cur["direction"]) if v == dr]
+            if sel:
+                x = np.array(cur["x"])[sel] * xs
+                order = np.argsort(x)
+                lo = np.array(cur["lo"])[sel][order] * fs
+                hi = np.array(cur["hi"])[sel][order] * fs
+                fit = np.array(cur["f"])[sel][order] * fs
+                label = f"fitted shape {names[dr]}".strip()
+                ax.plot(x[order], fit, "-", color=colour, lw=1.2, label=label)
+                ax.fill_between(x[order], lo, hi, color=colour, alpha=0.2, lw=0)
+        terms = ", ".join(b["term"] for b in sh.get("basis", []) if b["term"] != "const")
+        ax.set_xlabel(f"{sh.get('x_label', sh.get('variable', ''))} ({xu})")
+        ax.set_ylabel(f"{sh.get('quantity', 'extra')} ({fu})")
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize="small", frameon=False)
+        ax.set_title(
+            f"unexplained at {sh.get('element', _loc(f.location))}: looks like "
+            f"{sh.get('reading', '?')} (r2 {sh.get('r2', float('nan')):.2f}; "
+            f"terms: {terms or 'none'})",
+            fontsize="medium",
+        )
+        yield f"{stem}_diagnose_unexplained_{k}", fig
+
+
 def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
-    """Write the figures of `diagnosis_figures` into outdir as PNG; returns the paths."""
+    """Write the figures of `diagnosis_figures` and `shape_figures` into outdir as PNG (through
+    io_safe.save_figure); returns the paths."""
     from ..plots import save_png
 
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    return [save_png(fig, outdir / f"{stem}.png", dpi=90) for stem, fig in diagnosis_figures(d)]
+    out = [save_png(fig, outdir / f"{stem}.png", dpi=90) for stem, fig in diagnosis_figures(d)]
+    out += [save_png(fig, outdir / f"{stem}.png", dpi=90) for stem, fig in shape_figures(d)]
+    return out

@@ -1,0 +1,255 @@
+"""When nothing fits, characterise: a residual outside the catalogue comes out as a finding
+`unexplained` at the right element with the shape of its extra force; the shape fit
+(diagnose.characterise) reads linear / cubic / play / friction / settling series right.
+
+The recordings with physics outside the catalogue are made here, apart from the diagnosis: the
+simulator solves every pose (on a 1 s grid, interpolated between) with the ground height under
+one plate or tyre that the extra force asks for (an extra force f in parallel with a contact
+spring k is a ground higher by f / k), then the sensor model of ladder_fast.sensors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from effects_injector import make_sweep, sensors_for, sweep_poses, variant_vehicle
+from ladder_fast import sim
+from ladder_fast.diagnose import diagnose
+from ladder_fast.diagnose.characterise import READINGS, shape_of_series
+from ladder_fast.recording import read_recording
+from ladder_fast.sensors import synthesize_recording
+
+CORNERS = ("RR", "RL", "FR", "FL")
+
+# ---------------------------------------------------------------------------------------------
+# The shape fit on series with a known shape
+
+
+def _series(seed: int = 1):
+    """A deflection that goes up and down as a sweep loads an outrigger (rad), over 360 s."""
+    t = np.linspace(0.0, 360.0, 1801)
+    x = -3e-3 * (0.55 + 0.45 * np.sin(2 * np.pi * t / 180.0))
+    return t, x, np.random.default_rng(seed)
+
+
+def _coef(shape: dict, term: str) -> dict:
+    hits = [b for b in shape["basis"] if b["term"] == term]
+    assert hits, shape["basis"]
+    return hits[0]
+
+
+SD = 50.0  # N m: the noise of the series
+
+
+@pytest.mark.parametrize(
+    "kind, reading",
+    [
+        ("linear", "a stiffness change"),
+        ("cubic", "stiffening"),
+        ("play_one_sided", "play"),
+        ("friction", "friction"),
+        ("ramp", "settling"),
+        ("step", "a step in time"),
+    ],
+)
+def test_shape_reading_and_size(kind, reading):
+    t, x, rng = _series()
+    if kind == "linear":
+        f, term, true = 2.0e6 * x, "linear", 2.0e6  # a hinge 2e6 N m/rad stiffer
+    elif kind == "cubic":
+        f, term, true = 5.0e12 * x**3, "cubic", 5.0e12
+    elif kind == "play_one_sided":
+        # the spring 2e6 N m/rad acts only beyond a knee: the extra is missing below it
+        f, term, true = -2.0e6 * np.maximum(-1.5e-3 - x, 0.0), "kink_below", -2.0e6
+    elif kind == "friction":
+        f, term, true = 800.0 * np.sign(np.gradient(x, t)), "direction", 800.0
+    elif kind == "ramp":
+        f, term, true = 5.0 * t, "ramp", 5.0 * 360.0
+    else:
+        f, term, true = np.where(t > 130.0, 600.0, 0.0), "step", 600.0
+    shape = shape_of_series(f + rng.normal(0.0, SD, len(t)), x, t, SD, unit="N m", xunit="rad")
+    assert shape["reading"] == reading, shape["basis"]
+    got = _coef(shape, term)
+    assert got["coef"] == pytest.approx(true, rel=0.10), got
+    lo, hi = got["ci95"]
+    assert lo <= got["coef"] <= hi and hi - lo < 0.2 * abs(true)
+    assert shape["r2"] > 0.9
+    if kind == "play_one_sided":
+        assert got["knee"] == pytest.approx(-1.5e-3, rel=0.10)
+    if kind == "ramp":
+        assert got["rate_per_s"] == pytest.approx(5.0, rel=0.10)
+    if kind == "step":
+        assert got["at_fraction_of_test"] * 360.0 == pytest.approx(130.0, abs=5.0)
+    # the plot's points and curve, binned along the variable
+    assert len(shape["points"]["x"]) == len(shape["curve"]["x"]) > 10
+    assert shape["variable"] == ("time" if kind in ("ramp", "step") else "deflection")
+
+
+def test_symmetric_dead_zone_is_play():
+    """A deflection of both signs, a spring acting only beyond |x| > 1e-3."""
+    t = np.linspace(0.0, 360.0, 1801)
+    x = 3e-3 * np.sin(2 * np.pi * t / 120.0)
+    f = 2.0e6 * (x - np.clip(x, -1e-3, 1e-3))
+    rng = np.random.default_rng(2)
+    shape = shape_of_series(f + rng.normal(0.0, SD, len(t)), x, t, SD)
+    assert shape["reading"] == "play"
+    got = _coef(shape, "deadzone")
+    assert got["coef"] == pytest.approx(2.0e6, rel=0.10)
+    assert got["half_width"] == pytest.approx(1e-3, rel=0.10)
+
+
+def test_friction_loop_beside_a_stiffness_change():
+    """A loop between loading directions on top of a linear change: friction dominates."""
+    t, x, rng = _series(3)
+    f = 900.0 * np.sign(np.gradient(x, t)) + 5.0e4 * x
+    shape = shape_of_series(f + rng.normal(0.0, SD, len(t)), x, t, SD)
+    assert shape["reading"] == "friction"
+    assert _coef(shape, "direction")["coef"] == pytest.approx(900.0, rel=0.10)
+    assert {-1, 1} <= set(shape["points"]["direction"])  # the two branches of the loop
+
+
+def test_no_simple_shape_is_said_so():
+    """An oscillation in time modulated by the deflection: nothing in the basis."""
+    t, x, rng = _series(4)
+    f = 1000.0 * np.tanh((x + 1.5e-3) / 5e-4) * np.sin(t / 20.0)
+    shape = shape_of_series(f + rng.normal(0.0, SD, len(t)), x, t, SD)
+    assert shape["reading"] == "no simple shape"
+    assert shape["r2"] < 0.6
+
+
+def test_pure_noise_has_no_terms():
+    t, x, rng = _series(5)
+    shape = shape_of_series(rng.normal(0.0, SD, len(t)), x, t, SD)
+    assert [b["term"] for b in shape["basis"]] == ["const"]
+    assert shape["reading"] == "no simple shape"
+
+
+def test_readings_cover_every_term():
+    assert set(READINGS.values()) == {
+        "a stiffness change",
+        "stiffening",
+        "play",
+        "friction",
+        "settling",
+        "a step in time",
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# End to end: recordings with physics outside the catalogue
+
+
+def _sweep_with_ground(vehicle, field: str, index: int, height, *, seed: int, name: str):
+    """A sweep (as effects_injector.make_sweep) whose ground under plate or tyre `index`
+    (field "ground_outrigger" / "ground_wheel") is height(t, y_nominal) (m) at each time: every
+    pose of a 1 s grid solved with its own ground, the change interpolated onto the model's
+    0.02 s grid."""
+    t_log = np.round(np.arange(0.0, 360.0 + 1e-9, 0.1), 6)
+    t_fine = np.round(np.arange(0.0, 360.0 + 1e-9, 0.02), 6)
+    alpha = math.radians(55.0)
+    poses_log = sweep_poses(t_log, alpha, 29.0, 180.0)
+    poses_fine = sweep_poses(t_fine, alpha, 29.0, 180.0)
+    y = np.asarray(sim.simulate_static(vehicle, poses_fine).y)
+    t_c = np.arange(0.0, 360.0 + 1e-9, 1.0)
+    poses_c = sweep_poses(t_c, alpha, 29.0, 180.0)
+    dy = np.zeros((len(t_c), 16))
+    for k in range(len(t_c)):
+        y0 = np.asarray(sim.simulate_static(vehicle, poses_c[k : k + 1]).y)[0]
+        ground = np.zeros(4)
+        ground[index] = height(t_c[k], y0)
+        ext = sim.Extensions(**{field: ground})
+        dy[k] = np.asarray(sim.simulate_static(vehicle, poses_c[k : k + 1], None, ext).y)[0] - y0
+    for i in range(16):
+        y[:, i] += np.interp(t_fine, t_c, dy[:, i])
+    sensors = sensors_for(vehicle, 0.1)
+    rng = np.random.default_rng(seed)
+    return synthesize_recording(
+        name,
+        t_log,
+        poses_log,
+        y,
+        sensors,
+        vehicle=vehicle.name,
+        test="sweep",
+        t_y=t_fine,
+        scale_phase=float(rng.uniform(0.0, sensors.scale_period)),
+        incl_sample_period=float(vehicle.sensors["incl_period"]),
+        rng=rng,
+        notes=f"tests/test_diagnose_characterise.py: extra {field}[{index}]",
+    )
+
+
+def _unexplained(d) -> list:
+    return [f for f in d.findings if f.effect == "unexplained"]
+
+
+def test_plate_force_sigmoid_in_its_load_is_unexplained_at_that_outrigger(shared_dir, tmp_path):
+    """Plate FR (alpha): an extra force that is a sigmoid of the plate's load (a ground that
+    gives way in a band of loads: no catalogue effect), zero when unloaded."""
+    vehicle = sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
+    k_g = float(vehicle.nominal_p[1])
+    m = CORNERS.index("FR")
+
+    def height(t, y0):
+        load = y0[m]
+        f = 2500.0 * (np.tanh((load - 30e3) / 6e3) + np.tanh(30e3 / 6e3))
+        return f / k_g if load > 0 else 0.0
+
+    rec = _sweep_with_ground(vehicle, "ground_outrigger", m, height, seed=11, name="sigmoid_FR")
+    d = diagnose(rec, vehicle)
+    assert d.verdict == "unexplained", d.summary()
+    found = _unexplained(d)
+    assert len(found) == 1, d.summary()
+    f = found[0]
+    assert f.location == "outrigger FR", f.evidence
+    js = d.to_json()["findings"][-1]
+    assert js["effect"] == "unexplained" and js["params"] == {} and js["ci95"] == {}
+    shape = js["evidence"]["shape"]
+    assert shape["element"] == "outrigger FR" and shape["quantity"] == "extra hinge torque"
+    assert shape["points"]["x"] and shape["curve"]["x"]
+    assert f.delta_ic > 10.0
+    # the figure of the shape
+    from ladder_fast.diagnose.report import plot_diagnosis
+
+    paths = plot_diagnosis(d, tmp_path)
+    shape_png = [p for p in paths if p.name.endswith("_unexplained_1.png")]
+    assert shape_png and shape_png[0].stat().st_size > 5000
+
+
+def test_tyre_force_quadratic_in_time_on_another_truck_is_unexplained_at_that_wheel(
+    shared_dir, tmp_path
+):
+    """Wheel RL of a heavier, longer truck: the tyre loses force quadratically in time (a slow
+    leak that speeds up), up to 3 kN at the end of the sweep."""
+    path = variant_vehicle(shared_dir / "vehicles" / "alpha.toml", tmp_path, "gamma")
+    vehicle = sim.load_vehicle(path)
+    j = CORNERS.index("RL")
+    k_w = float(vehicle.nominal_p[8])
+
+    def height(t, y0):
+        return -3000.0 * (t / 360.0) ** 2 / k_w
+
+    rec = _sweep_with_ground(vehicle, "ground_wheel", j, height, seed=12, name="leak_RL")
+    d = diagnose(rec, vehicle)
+    assert d.verdict == "unexplained", d.summary()
+    found = _unexplained(d)
+    assert len(found) == 1 and found[0].location == "wheel RL", found[0].evidence
+    shape = found[0].evidence["shape"]
+    assert shape["variable"] == "time", shape
+
+
+@pytest.mark.parametrize("name", ["alpha_liftoff_p120", "alpha_liftoff_p150"])
+def test_clean_and_catalogue_recordings_have_no_unexplained_finding(name, shared_dir, keys):
+    d = diagnose(read_recording(shared_dir / "recordings" / f"{name}.json"))
+    assert d.verdict == ("clean" if keys[name]["clean"] else "explained"), d.summary()
+    assert not _unexplained(d)
+
+
+def test_explained_sweep_has_no_unexplained_finding(shared_dir):
+    """A catalogue effect on a generated sweep: explained, no `unexplained` beside it."""
+    vehicle = sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
+    rec = make_sweep(vehicle, [{"effect": "setup_offset", "location": "RL", "value": 0.003}])
+    d = diagnose(rec, vehicle)
+    assert d.verdict == "explained", d.summary()
+    assert not _unexplained(d)
