@@ -4,8 +4,7 @@
 
 The recordings with physics outside the catalogue are made here, apart from the diagnosis: the
 simulator solves every pose (on a 1 s grid, interpolated between) with the ground height under
-one plate or tyre that the extra force asks for (an extra force f in parallel with a contact
-spring k is a ground higher by f / k), then the sensor model of ladder_fast.sensors."""
+one plate or tyre that the effect asks for, then the sensor model of ladder_fast.sensors."""
 
 from __future__ import annotations
 
@@ -184,19 +183,18 @@ def _unexplained(d) -> list:
     return [f for f in d.findings if f.effect == "unexplained"]
 
 
-def test_plate_force_sigmoid_in_its_load_is_unexplained_at_that_outrigger(shared_dir, tmp_path):
-    """Plate FR (alpha): an extra force that is a sigmoid of the plate's load (a ground that
-    gives way in a band of loads: no catalogue effect), zero when unloaded."""
+def test_plate_giving_way_in_a_band_of_loads_is_unexplained_at_that_outrigger(shared_dir, tmp_path):
+    """Plate FR (alpha): the ground under it gives way by up to 1.5 mm, a sigmoid of the
+    plate's load around 30 kN (a layer that yields above a load, then bottoms out: no catalogue
+    effect, soft_ground is linear), nothing when unloaded."""
     vehicle = sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
-    k_g = float(vehicle.nominal_p[1])
     m = CORNERS.index("FR")
 
     def height(t, y0):
         load = y0[m]
-        f = 2500.0 * (np.tanh((load - 30e3) / 6e3) + np.tanh(30e3 / 6e3))
-        return f / k_g if load > 0 else 0.0
+        return -1.5e-3 * 0.5 * (1.0 + np.tanh((load - 30e3) / 5e3)) if load > 0 else 0.0
 
-    rec = _sweep_with_ground(vehicle, "ground_outrigger", m, height, seed=11, name="sigmoid_FR")
+    rec = _sweep_with_ground(vehicle, "ground_outrigger", m, height, seed=11, name="yield_FR")
     d = diagnose(rec, vehicle)
     assert d.verdict == "unexplained", d.summary()
     found = _unexplained(d)
@@ -241,7 +239,8 @@ def test_tyre_force_quadratic_in_time_on_another_truck_is_unexplained_at_that_wh
 
 @pytest.mark.parametrize("name", ["alpha_liftoff_p120", "alpha_liftoff_p150"])
 def test_clean_and_catalogue_recordings_have_no_unexplained_finding(name, shared_dir, keys):
-    d = diagnose(read_recording(shared_dir / "recordings" / f"{name}.json"))
+    vehicle = sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
+    d = diagnose(read_recording(shared_dir / "recordings" / f"{name}.json"), vehicle)
     assert d.verdict == ("clean" if keys[name]["clean"] else "explained"), d.summary()
     assert not _unexplained(d)
 

@@ -189,29 +189,56 @@ FAMILIES = (
 )
 
 
+# Products of tall matrices go through einsum, not BLAS: a threaded BLAS on a busy machine
+# takes seconds for a (30000 x 40) Gram matrix that einsum forms in milliseconds.
+
+
+def _gram(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a^T b for tall a (N, k), b (N, m) or (N,)."""
+    return np.einsum("ij,i...->j...", a, b)
+
+
+def _times(q: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """q x for tall q (N, k), x (k, m) or (k,)."""
+    return np.einsum("ij,j...->i...", q, x)
+
+
+def _orthonormal(base: np.ndarray | None) -> np.ndarray | None:
+    """An orthonormal basis of the columns' span (None for none): twice through the Gram
+    matrix's eigenvectors (directions below 1e-10 of the largest eigenvalue dropped)."""
+    if base is None or base.ndim != 2 or not base.shape[1]:
+        return None
+    q = base / np.maximum(np.sqrt(np.einsum("ij,ij->j", base, base)), 1e-300)
+    for _ in range(2):
+        lam, v = np.linalg.eigh(_gram(q, q))
+        keep = lam > 1e-10 * max(float(lam.max()), 1e-300)
+        if not keep.any():
+            return None
+        q = _times(q, v[:, keep] / np.sqrt(lam[keep]))
+    return q
+
+
 class _Problem:
     """y (N,) ~ carrier (N,) * f(rows[cell]) + base columns, in noise units."""
 
-    def __init__(self, y, carrier, cell_rows, rows: _Rows, base: np.ndarray | None = None):
+    def __init__(self, y, carrier, cell_rows, rows: _Rows, base: np.ndarray | None = None, q=None):
         self.y_raw = np.asarray(y, dtype=np.float64)
         self.carrier = np.asarray(carrier, dtype=np.float64)
         self.cell_rows = np.asarray(cell_rows, dtype=int)
         self.rows = rows
         self.base_raw = base
-        self.q = None
-        if base is not None and base.shape[1]:
-            bn = base / np.maximum(np.linalg.norm(base, axis=0), 1e-300)
-            q, rr = np.linalg.qr(bn)
-            self.q = q[:, np.abs(np.diag(rr)) > 1e-10]
+        self.q = q if q is not None else _orthonormal(base)
         self.y = self.proj(self.y_raw)
         self.n = len(self.y)
         self.log_n = math.log(max(self.n, 2))
         self.scale = max(float(np.max(np.abs(rows.x))), 1e-300)
+        self.cands: tuple | None = None  # the grid terms' projected columns (_candidates)
+        self._smooth: list[np.ndarray] | None = None
 
     def proj(self, c: np.ndarray) -> np.ndarray:
         if self.q is None:
             return c
-        return c - self.q @ (self.q.T @ c)
+        return c - _times(self.q, _gram(self.q, c))
 
     def raw(self, values: np.ndarray) -> np.ndarray:
         return self.carrier * values[self.cell_rows]
@@ -222,22 +249,58 @@ class _Problem:
     def chi2(self, cols: list[np.ndarray]) -> tuple[float, np.ndarray]:
         if not cols:
             return float(self.y @ self.y), np.zeros(0)
+        # normal equations of the scaled columns (k is small, N large: an SVD of the tall
+        # matrix costs fifty times more); rank deficiency through the small system's lstsq
         a = np.column_stack(cols)
-        c = np.linalg.lstsq(a, self.y, rcond=1e-10)[0]
-        e = self.y - a @ c
-        return float(e @ e), c
+        d = np.sqrt(np.maximum(np.einsum("ij,ij->j", a, a), 1e-300))
+        a = a / d
+        g = _gram(a, a)
+        h = _gram(a, self.y)
+        cs = np.linalg.lstsq(g, h, rcond=1e-12)[0]
+        cost = float(self.y @ self.y - 2.0 * cs @ h + cs @ g @ cs)
+        return max(cost, 0.0), cs / d
 
     def smooth_cols(self) -> list[np.ndarray]:
-        """The general smooth function: cosines in time and in the deflection."""
-        tr = self.rows.t_rel / self.rows.span
-        x = self.rows.x
-        span = max(float(np.ptp(x)), 1e-300)
-        ux = (x - float(np.min(x))) / span
-        out = []
-        for k in range(1, K_SMOOTH + 1):
-            out.append(self.col(np.cos(math.pi * k * tr)))
-            out.append(self.col(np.cos(math.pi * k * ux)))
-        return out
+        """The general function (see _general_values) without its constant, projected."""
+        if self._smooth is None:
+            v = _general_values(self.rows)[:, 1:]
+            self._smooth = list(self.proj(self.carrier[:, None] * v[self.cell_rows]).T)
+        return self._smooth
+
+
+def _general_values(rows: _Rows) -> np.ndarray:
+    """(rows, m) a general function of an element's variables: a constant, K_SMOOTH cosines
+    in time and in the deflection, and the sign of the loading rate (a loop)."""
+    tr = rows.t_rel / rows.span
+    span = max(float(np.ptp(rows.x)), 1e-300)
+    ux = (rows.x - float(np.min(rows.x))) / span
+    k = np.arange(1, K_SMOOTH + 1)
+    out = [
+        np.ones((len(tr), 1)),
+        np.cos(math.pi * np.outer(tr, k)),
+        np.cos(math.pi * np.outer(ux, k)),
+    ]
+    if np.any(rows.rate > 0) and np.any(rows.rate < 0):
+        out.append(rows.rate[:, None])
+    return np.hstack(out)
+
+
+def _general_gain(y_perp: np.ndarray, q, carrier, cell_rows, rows: _Rows) -> float:
+    """The chi^2 a general function of an element's variables removes from y_perp (the
+    residual, orthogonal to the base q), the base free: on the cells the element reaches only
+    (a channel reaches a tenth of them)."""
+    nz = np.flatnonzero(carrier)
+    if not len(nz):
+        return 0.0
+    b = carrier[nz, None] * _general_values(rows)[cell_rows[nz]]
+    g = _gram(b, b)
+    if q is not None:
+        qb = _gram(q[nz], b)
+        g = g - _gram(qb, qb)
+    h = _gram(b, y_perp[nz])
+    d = np.sqrt(np.maximum(np.diag(g), 1e-300))
+    sol = np.linalg.lstsq(g / np.outer(d, d), h / d, rcond=1e-10)[0]
+    return float(sol @ (h / d))
 
 
 @dataclass
@@ -251,33 +314,39 @@ class _Term:
         return 1 + (self.param is not None)
 
 
-def _candidates(pb: _Problem, skip: set[str]) -> list[_Term]:
-    return [
-        _Term(fam, param, v)
-        for fam in FAMILIES
-        if fam not in skip
-        for param, v in _family_values(pb.rows, fam, pb.scale)
-    ]
+def _candidates(pb: _Problem, skip: set[str]) -> tuple[list[_Term], np.ndarray, np.ndarray]:
+    """Every grid term of the families not in skip, with their projected columns (N, m) and
+    the squared norms of the raw columns (computed once per problem)."""
+    if pb.cands is None:
+        terms = [
+            _Term(fam, param, v)
+            for fam in FAMILIES
+            for param, v in _family_values(pb.rows, fam, pb.scale)
+        ]
+        raw = pb.carrier[:, None] * np.column_stack([t.values for t in terms])[pb.cell_rows]
+        raw2 = np.einsum("ij,ij->j", raw, raw)
+        pb.cands = (terms, pb.proj(raw), raw2)
+    terms, cols, raw2 = pb.cands
+    keep = [i for i, t in enumerate(terms) if t.family not in skip]
+    return [terms[i] for i in keep], cols[:, keep], raw2[keep]
 
 
-def _best_added(pb: _Problem, cols: list[np.ndarray], cands: list[_Term]):
-    """(chi^2 drop, term) of the candidate that lowers chi^2 most on top of cols."""
-    a = np.column_stack(cols)
-    qa, rr = np.linalg.qr(a)
-    d = np.abs(np.diag(rr))
-    qa = qa[:, d > 1e-10 * max(float(np.max(d)), 1e-300)]
-    y_perp = pb.y - qa @ (qa.T @ pb.y)
-    if not cands:
+def _best_added(pb: _Problem, cols: list[np.ndarray], cands, s2: float):
+    """(chi^2 drop, term) of the candidate that lowers BIC most on top of cols (chi^2 in units
+    of s2)."""
+    terms, b, raw2 = cands
+    if not terms:
         return None
-    b = np.column_stack([pb.col(t.values) for t in cands])
-    raw2 = np.einsum("ij,ij->j", b, b)
-    b = b - qa @ (qa.T @ b)
+    a = np.column_stack(cols)
+    qa = _orthonormal(a)
+    y_perp = pb.y - _times(qa, _gram(qa, pb.y))
+    b = b - _times(qa, _gram(qa, b))
     nb = np.einsum("ij,ij->j", b, b)
     ok = nb > 1e-10 * np.maximum(raw2, 1e-300)
-    gain = np.where(ok, (b.T @ y_perp) ** 2 / np.where(ok, nb, 1.0), -np.inf)
-    score = gain - np.array([t.k for t in cands]) * pb.log_n
+    gain = np.where(ok, _gram(b, y_perp) ** 2 / np.where(ok, nb, 1.0), -np.inf)
+    score = gain / s2 - np.array([t.k for t in terms]) * pb.log_n
     i = int(np.argmax(score))
-    return float(gain[i]), cands[i]
+    return float(gain[i]), terms[i]
 
 
 def _polish(pb: _Problem, term: _Term, others: list[np.ndarray]) -> _Term:
@@ -299,7 +368,6 @@ def _select(pb: _Problem) -> tuple[list[_Term], float]:
     (the constant first) and s2."""
     const = _Term("const", None, np.ones(len(pb.rows.x)))
     general = [pb.col(const.values)] + pb.smooth_cols()
-    general += [pb.col(v) for _, v in _family_values(pb.rows, "direction", pb.scale)]
     chi2_gen, _ = pb.chi2(general)
     s2 = max(1.0, chi2_gen / max(pb.n - len(general), 1))
     chosen = [const]
@@ -313,7 +381,7 @@ def _select(pb: _Problem) -> tuple[list[_Term], float]:
 
     for _ in range(MAX_TERMS):
         cols = cols_of(chosen)
-        got = _best_added(pb, cols, _candidates(pb, {t.family for t in chosen}))
+        got = _best_added(pb, cols, _candidates(pb, {t.family for t in chosen}), s2)
         if got is None or got[0] / s2 - got[1].k * pb.log_n < DELTA_BIC:
             break
         chosen.append(_polish(pb, got[1], cols))
@@ -322,7 +390,7 @@ def _select(pb: _Problem) -> tuple[list[_Term], float]:
         improved = False
         for i in range(1, len(chosen)):
             rest = chosen[:i] + chosen[i + 1 :]
-            got = _best_added(pb, cols_of(rest), _candidates(pb, {t.family for t in rest}))
+            got = _best_added(pb, cols_of(rest), _candidates(pb, {t.family for t in rest}), s2)
             if got is None:
                 continue
             new = _polish(pb, got[1], cols_of(rest))
@@ -347,7 +415,7 @@ def _term_json(
     t: _Term, c: float, sd: float, scale: float, unit: str, xunit: str, span: float
 ) -> dict:
     """A term's coefficient in physical units with its 95 % interval."""
-    if t.family in ("linear", "kink_above", "kink_below", "deadzone"):
+    if t.family in ("linear", "kink_above", "kink_below", "deadzone", "saturation"):
         f, per = 1.0 / scale, f"{unit}/{xunit}"
     elif t.family == "cubic":
         f, per = 1.0 / scale**3, f"{unit}/{xunit}^3"
@@ -394,13 +462,12 @@ def fit_shape(pb: _Problem, unit: str = "", xunit: str = "", variable: str = "de
     if cols:
         a = np.column_stack(cols)
         infl = max(s2, cost / max(pb.n - a.shape[1], 1))
-        cov = np.linalg.pinv(a.T @ a) * infl
+        cov = np.linalg.pinv(_gram(a, a)) * infl
     else:
         cov = np.zeros((0, 0))
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     # what a general smooth function of the element's variables removes (the shape's terms in)
     general = cols + [pb.col(np.ones(len(pb.rows.x)))] + pb.smooth_cols()
-    general += [pb.col(v) for _, v in _family_values(pb.rows, "direction", pb.scale)]
     cost_gen, _ = pb.chi2(general)
     c_const, _ = pb.chi2(cols[:first])
     removable = c_const - cost_gen
@@ -454,9 +521,10 @@ def _plot_data(pb: _Problem, terms: list[_Term], c: np.ndarray, cov: np.ndarray,
     cov = cov if cov.size else np.zeros((1, 1))
     raw = pb.carrier[:, None] * g[pb.cell_rows]
     r_adj = pb.y_raw.copy()
-    if pb.base_raw is not None and pb.base_raw.shape[1]:
-        a_base = np.linalg.lstsq(pb.base_raw, pb.y_raw - raw @ c, rcond=1e-10)[0]
-        r_adj = pb.y_raw - pb.base_raw @ a_base
+    if pb.q is not None:
+        # the base's share of the joint fit: the projection of what the shape leaves
+        rest = pb.y_raw - _times(raw, c)
+        r_adj = pb.y_raw - _times(pb.q, _gram(pb.q, rest))
     w = np.bincount(pb.cell_rows, weights=pb.carrier**2, minlength=n_rows)
     s = np.bincount(pb.cell_rows, weights=pb.carrier * r_adj, minlength=n_rows)
     have = w > 1e-12 * max(float(np.max(w)), 1e-300)
@@ -667,14 +735,13 @@ def characterise(model, fit, channels: list[str]) -> dict:
     elements, cell_rows, row_seg = _elements(model, fit.z, channels)
     t_all = np.concatenate([pl.data.t for pl in model.plants])
     best = None
+    q = _orthonormal(base)
+    y_perp = r - _times(q, _gram(q, r)) if q is not None else r
     for el in elements:
         rows = _rows(el.x, t_all, row_seg)
-        pb = _Problem(r, el.carrier, cell_rows, rows, base)
-        general = [pb.col(np.ones(len(el.x)))] + pb.smooth_cols()
-        c2, _ = pb.chi2(general)
-        gain = float(pb.y @ pb.y) - c2
+        gain = _general_gain(y_perp, q, el.carrier, cell_rows, rows)
         if best is None or gain > best[0]:
-            best = (gain, el, pb)
+            best = (gain, el, rows)
     ev_channels = list(channels)
     if best is None:
         return {
@@ -682,7 +749,8 @@ def characterise(model, fit, channels: list[str]) -> dict:
             "delta_ic": math.nan,
             "evidence": {"shape": {"reading": "no simple shape"}, "channels": ev_channels},
         }
-    _, el, pb = best
+    _, el, rows = best
+    pb = _Problem(r, el.carrier, cell_rows, rows, base, q)
     shape = fit_shape(pb, el.unit, el.x_unit, el.variable)
     delta_ic = shape["delta_chi2"] - shape["k"] * pb.log_n
     out = _public(shape)
