@@ -346,7 +346,9 @@ def make_recording(case: dict, vehicles: dict) -> tuple:
 
 def judge(case: dict, d) -> dict:
     truth = {_label(e["effect"], _key_location(e)): e for e in case["effects"]}
-    found = {_label(f.effect, f.location): f for f in d.findings}
+    # the finding `unexplained` (what is left, located and described) names no effect: judged
+    # as before it came, by the effects found
+    found = {_label(f.effect, f.location): f for f in d.findings if f.effect != "unexplained"}
     params_ok = True
     for lab, e in truth.items():
         if lab in found:

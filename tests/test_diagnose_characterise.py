@@ -49,6 +49,7 @@ SD = 50.0  # N m: the noise of the series
         ("play_one_sided", "play"),
         ("friction", "friction"),
         ("ramp", "settling"),
+        ("ramp2", "settling"),
         ("step", "a step in time"),
     ],
 )
@@ -65,6 +66,8 @@ def test_shape_reading_and_size(kind, reading):
         f, term, true = 800.0 * np.sign(np.gradient(x, t)), "direction", 800.0
     elif kind == "ramp":
         f, term, true = 5.0 * t, "ramp", 5.0 * 360.0
+    elif kind == "ramp2":  # a settling that speeds up
+        f, term, true = 900.0 * (t / 360.0) ** 2, "ramp2", 900.0
     else:
         f, term, true = np.where(t > 130.0, 600.0, 0.0), "step", 600.0
     shape = shape_of_series(f + rng.normal(0.0, SD, len(t)), x, t, SD, unit="N m", xunit="rad")
@@ -82,7 +85,7 @@ def test_shape_reading_and_size(kind, reading):
         assert got["at_fraction_of_test"] * 360.0 == pytest.approx(130.0, abs=5.0)
     # the plot's points and curve, binned along the variable
     assert len(shape["points"]["x"]) == len(shape["curve"]["x"]) > 10
-    assert shape["variable"] == ("time" if kind in ("ramp", "step") else "deflection")
+    assert shape["variable"] == ("time" if kind in ("ramp", "ramp2", "step") else "deflection")
 
 
 def test_symmetric_dead_zone_is_play():
@@ -139,19 +142,29 @@ def test_readings_cover_every_term():
 # End to end: recordings with physics outside the catalogue
 
 
+#: The test sweeps turn at 4 deg/s (0 -> 360 -> 0 deg in 180 s): half the rows of the
+#: identification sweep, to keep the diagnoses short.
+RATE_DEG = 4.0
+DURATION = 720.0 / RATE_DEG
+
+
 def _sweep_with_ground(vehicle, field: str, index: int, height, *, seed: int, name: str):
-    """A sweep (as effects_injector.make_sweep) whose ground under plate or tyre `index`
-    (field "ground_outrigger" / "ground_wheel") is height(t, y_nominal) (m) at each time: every
-    pose of a 1 s grid solved with its own ground, the change interpolated onto the model's
-    0.02 s grid."""
-    t_log = np.round(np.arange(0.0, 360.0 + 1e-9, 0.1), 6)
-    t_fine = np.round(np.arange(0.0, 360.0 + 1e-9, 0.02), 6)
+    """A sweep (as effects_injector.make_sweep, at RATE_DEG) whose ground under plate or tyre
+    `index` (field "ground_outrigger" / "ground_wheel") is height(t, y_nominal) (m) at each
+    time: every pose of a 0.5 s grid solved with its own ground, the change interpolated onto
+    the model's 0.02 s grid."""
+    t_log = np.round(np.arange(0.0, DURATION + 1e-9, 0.1), 6)
+    t_fine = np.round(np.arange(0.0, DURATION + 1e-9, 0.02), 6)
     alpha = math.radians(55.0)
-    poses_log = sweep_poses(t_log, alpha, 29.0, 180.0)
-    poses_fine = sweep_poses(t_fine, alpha, 29.0, 180.0)
+
+    def poses(t):
+        return sweep_poses(t, alpha, 29.0, 180.0, rate_deg=RATE_DEG)
+
+    poses_log = poses(t_log)
+    poses_fine = poses(t_fine)
     y = np.asarray(sim.simulate_static(vehicle, poses_fine).y)
-    t_c = np.arange(0.0, 360.0 + 1e-9, 1.0)
-    poses_c = sweep_poses(t_c, alpha, 29.0, 180.0)
+    t_c = np.arange(0.0, DURATION + 1e-9, 0.5)
+    poses_c = poses(t_c)
     dy = np.zeros((len(t_c), 16))
     for k in range(len(t_c)):
         y0 = np.asarray(sim.simulate_static(vehicle, poses_c[k : k + 1]).y)[0]
@@ -207,6 +220,8 @@ def test_plate_giving_way_in_a_band_of_loads_is_unexplained_at_that_outrigger(sh
     assert shape["element"] == "outrigger FR" and shape["quantity"] == "extra hinge torque"
     assert shape["points"]["x"] and shape["curve"]["x"]
     assert f.delta_ic > 10.0
+    line = "unexplained at outrigger FR: extra hinge torque against deflection looks like "
+    assert line + shape["reading"] in d.summary()
     # the figure of the shape
     from ladder_fast.diagnose.report import plot_diagnosis
 
@@ -226,7 +241,7 @@ def test_tyre_force_quadratic_in_time_on_another_truck_is_unexplained_at_that_wh
     k_w = float(vehicle.nominal_p[8])
 
     def height(t, y0):
-        return -3000.0 * (t / 360.0) ** 2 / k_w
+        return -3000.0 * (t / DURATION) ** 2 / k_w
 
     rec = _sweep_with_ground(vehicle, "ground_wheel", j, height, seed=12, name="leak_RL")
     d = diagnose(rec, vehicle)

@@ -13,7 +13,8 @@ residual is projected on that direction, scaled to the element's own quantity:
   modelled value.
 The basis: the element's deflection (linear: a stiffness change; cubic: stiffening; a kink or a
 dead zone: play; the sign of its loading rate: friction, a loop between loading directions) and
-time (a ramp, a step, an exponential: settling), over a constant.
+time (a ramp, a ramp that speeds up (quadratic), an exponential: settling; a step), over a
+constant.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ READINGS = {
     "saturation": "play",
     "direction": "friction",
     "ramp": "settling",
+    "ramp2": "settling",
     "step": "a step in time",
     "exp": "settling",
 }
@@ -53,6 +55,7 @@ TERM_VARIABLE = {
     "saturation": "x",
     "direction": "x",
     "ramp": "time",
+    "ramp2": "time",
     "step": "time",
     "exp": "time",
 }
@@ -67,6 +70,9 @@ R2_MIN = 0.6
 K_SMOOTH = 12
 #: Grid points of the knee of a kink / dead zone, of a step's time.
 GRID = 16
+#: A column whose part off the fit's own Jacobian is below this share of its squared norm is
+#: held by the fit already (e.g. a constant at a corner where a set-up offset was accepted).
+ABSORBED = 1e-8
 #: Bins of the plotted points along the variable.
 BINS = 40
 _Z95 = 1.959963984540054
@@ -136,6 +142,8 @@ def _family_values(rows: _Rows, family: str, scale: float) -> list[tuple[float |
         return [(float(a) * scale, _kink(u, a, family)) for a in widths if a > 0]
     if family == "ramp":
         return [(None, tr)]
+    if family == "ramp2":
+        return [(None, tr**2)]
     if family == "step":
         return [(float(a), (tr > a).astype(float)) for a in q]
     if family == "exp":
@@ -184,6 +192,7 @@ FAMILIES = (
     "saturation",
     "direction",
     "ramp",
+    "ramp2",
     "step",
     "exp",
 )
@@ -244,7 +253,15 @@ class _Problem:
         return self.carrier * values[self.cell_rows]
 
     def col(self, values: np.ndarray) -> np.ndarray:
-        return self.proj(self.raw(values))
+        return self.proj_cols(self.raw(values)[:, None])[:, 0]
+
+    def proj_cols(self, raw: np.ndarray) -> np.ndarray:
+        """Columns (N, m) projected off the base; a column the base holds (within rounding)
+        becomes zero, not a unit-scaled rounding error."""
+        out = self.proj(raw)
+        keep = np.einsum("ij,ij->j", out, out) > ABSORBED * np.einsum("ij,ij->j", raw, raw)
+        out[:, ~keep] = 0.0
+        return out
 
     def chi2(self, cols: list[np.ndarray]) -> tuple[float, np.ndarray]:
         if not cols:
@@ -264,7 +281,7 @@ class _Problem:
         """The general function (see _general_values) without its constant, projected."""
         if self._smooth is None:
             v = _general_values(self.rows)[:, 1:]
-            self._smooth = list(self.proj(self.carrier[:, None] * v[self.cell_rows]).T)
+            self._smooth = list(self.proj_cols(self.carrier[:, None] * v[self.cell_rows]).T)
         return self._smooth
 
 
@@ -294,10 +311,15 @@ def _general_gain(y_perp: np.ndarray, q, carrier, cell_rows, rows: _Rows) -> flo
         return 0.0
     b = carrier[nz, None] * _general_values(rows)[cell_rows[nz]]
     g = _gram(b, b)
+    raw2 = np.diag(g).copy()
     if q is not None:
         qb = _gram(q[nz], b)
         g = g - _gram(qb, qb)
-    h = _gram(b, y_perp[nz])
+    keep = np.diag(g) > ABSORBED * np.maximum(raw2, 1e-300)  # not what the base holds
+    if not keep.any():
+        return 0.0
+    g = g[np.ix_(keep, keep)]
+    h = _gram(b[:, keep], y_perp[nz])
     d = np.sqrt(np.maximum(np.diag(g), 1e-300))
     sol = np.linalg.lstsq(g / np.outer(d, d), h / d, rcond=1e-10)[0]
     return float(sol @ (h / d))
@@ -325,7 +347,7 @@ def _candidates(pb: _Problem, skip: set[str]) -> tuple[list[_Term], np.ndarray, 
         ]
         raw = pb.carrier[:, None] * np.column_stack([t.values for t in terms])[pb.cell_rows]
         raw2 = np.einsum("ij,ij->j", raw, raw)
-        pb.cands = (terms, pb.proj(raw), raw2)
+        pb.cands = (terms, pb.proj_cols(raw), raw2)
     terms, cols, raw2 = pb.cands
     keep = [i for i, t in enumerate(terms) if t.family not in skip]
     return [terms[i] for i in keep], cols[:, keep], raw2[keep]
@@ -339,10 +361,12 @@ def _best_added(pb: _Problem, cols: list[np.ndarray], cands, s2: float):
         return None
     a = np.column_stack(cols)
     qa = _orthonormal(a)
-    y_perp = pb.y - _times(qa, _gram(qa, pb.y))
-    b = b - _times(qa, _gram(qa, b))
+    y_perp = pb.y
+    if qa is not None:  # None: every column so far is held by the base
+        y_perp = pb.y - _times(qa, _gram(qa, pb.y))
+        b = b - _times(qa, _gram(qa, b))
     nb = np.einsum("ij,ij->j", b, b)
-    ok = nb > 1e-10 * np.maximum(raw2, 1e-300)
+    ok = nb > ABSORBED * np.maximum(raw2, 1e-300)
     gain = np.where(ok, _gram(b, y_perp) ** 2 / np.where(ok, nb, 1.0), -np.inf)
     score = gain / s2 - np.array([t.k for t in terms]) * pb.log_n
     i = int(np.argmax(score))
@@ -437,6 +461,8 @@ def _term_json(
         out["at_fraction_of_test"] = t.param
     if t.family == "exp":
         out["tau_fraction_of_test"] = t.param
+    if t.family == "ramp2":
+        out["per"] = "test duration squared"
     if t.family == "ramp":
         out["per"] = "test duration"
         out["rate_per_s"] = c / span
