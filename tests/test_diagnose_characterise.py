@@ -16,7 +16,7 @@ from effects_injector import make_sweep, sensors_for, sweep_poses, variant_vehic
 from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
 from ladder_fast.diagnose.characterise import READINGS, shape_of_series
-from ladder_fast.recording import read_recording
+from ladder_fast.recording import COLUMNS, read_recording
 from ladder_fast.sensors import synthesize_recording
 
 CORNERS = ("RR", "RL", "FR", "FL")
@@ -250,6 +250,10 @@ def test_tyre_force_quadratic_in_time_on_another_truck_is_unexplained_at_that_wh
     assert len(found) == 1 and found[0].location == "wheel RL", found[0].evidence
     shape = found[0].evidence["shape"]
     assert shape["variable"] == "time", shape
+    # the catalogue took a constant (ground_step) and a drift of that tyre's scale; what is
+    # left, with the fit's parameters free beside it, is the whole quadratic: -3 kN at the end
+    assert shape["reading"] == "settling", shape["basis"]
+    assert _coef(shape, "ramp2")["coef"] == pytest.approx(-3000.0, rel=0.10), shape["basis"]
 
 
 @pytest.mark.parametrize("name", ["alpha_liftoff_p120", "alpha_liftoff_p150"])
@@ -267,3 +271,21 @@ def test_explained_sweep_has_no_unexplained_finding(shared_dir):
     d = diagnose(rec, vehicle)
     assert d.verdict == "explained", d.summary()
     assert not _unexplained(d)
+
+
+def test_step_in_one_inclinometer_is_a_step_in_that_channel(shared_dir):
+    """A sensor-only pattern (phi2 reads 4.6e-4 rad more from t = 200 s: no catalogue effect
+    has this shape) sits at the channel, its shape a step in time of that size, at that time."""
+    vehicle = sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
+    rec = make_sweep(vehicle, [], seed=5)
+    j = COLUMNS.index("phi2")
+    rec.data[:, j] += np.where(rec.data[:, 0] > 200.0, 4.6e-4, 0.0)  # NaN cells stay NaN
+    d = diagnose(rec, vehicle)
+    assert d.verdict == "unexplained", d.summary()
+    found = _unexplained(d)
+    assert len(found) == 1 and found[0].location == "phi2", found[0].evidence
+    shape = found[0].evidence["shape"]
+    assert shape["kind"] == "channel" and shape["reading"] == "a step in time", shape["basis"]
+    step = _coef(shape, "step")
+    assert step["coef"] == pytest.approx(4.6e-4, rel=0.10)
+    assert step["at_fraction_of_test"] * 360.0 == pytest.approx(200.0, abs=5.0)
