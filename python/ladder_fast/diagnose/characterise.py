@@ -163,23 +163,28 @@ def _kink(u: np.ndarray, a: float, family: str) -> np.ndarray:
     return u - clip if family == "deadzone" else clip
 
 
-def _refine(rows: _Rows, family: str, scale: float, a: float) -> list[tuple[float, np.ndarray]]:
-    """Values of a grid family at parameters around a (a finer grid)."""
+def _refine(
+    rows: _Rows, family: str, scale: float, a: float, width: float = 1.0
+) -> list[tuple[float, np.ndarray]]:
+    """Values of a grid family at parameters around a (a finer grid over +-width of the
+    first grid's spacing)."""
     u = rows.x / scale
     if family.startswith("kink") or family in ("deadzone", "saturation"):
         ref = np.abs(u) if family in ("deadzone", "saturation") else u
-        step = float(np.ptp(ref)) / GRID
+        step = width * float(np.ptp(ref)) / GRID
         grid = np.linspace(a / scale - step, a / scale + step, 11)
         if family in ("deadzone", "saturation"):
             grid = grid[grid > 0]
         return [(float(g) * scale, _kink(u, g, family)) for g in grid]
     if family == "step":
         tr = rows.t_rel / rows.span
-        grid = np.clip(np.linspace(a - 0.06, a + 0.06, 13), 0.0, 1.0)
+        step = width * 0.9 / (GRID - 1)
+        grid = np.clip(np.linspace(a - step, a + step, 13), 0.0, 1.0)
         return [(float(g), (tr > g).astype(float)) for g in grid]
     if family == "exp":
         tr = rows.t_rel / rows.span
-        return [(float(g), 1.0 - np.exp(-tr / g)) for g in a * np.geomspace(0.6, 1.6, 9)]
+        f = 1.6**width
+        return [(float(g), 1.0 - np.exp(-tr / g)) for g in a * np.geomspace(1 / f, f, 9)]
     return []
 
 
@@ -378,10 +383,11 @@ def _polish(pb: _Problem, term: _Term, others: list[np.ndarray]) -> _Term:
     if term.param is None:
         return term
     best, _ = pb.chi2(others + [pb.col(term.values)])
-    for param, v in _refine(pb.rows, term.family, pb.scale, term.param):
-        c2, _ = pb.chi2(others + [pb.col(v)])
-        if c2 < best:
-            best, term = c2, _Term(term.family, param, v)
+    for width in (1.0, 1.0 / 6.0, 1.0 / 36.0):  # three ever finer grids
+        for param, v in _refine(pb.rows, term.family, pb.scale, term.param, width):
+            c2, _ = pb.chi2(others + [pb.col(v)])
+            if c2 < best:
+                best, term = c2, _Term(term.family, param, v)
     return term
 
 
