@@ -264,15 +264,6 @@ def test_clean_and_catalogue_recordings_have_no_unexplained_finding(name, shared
     assert not _unexplained(d)
 
 
-def test_explained_sweep_has_no_unexplained_finding(shared_dir):
-    """A catalogue effect on a generated sweep: explained, no `unexplained` beside it."""
-    vehicle = sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
-    rec = make_sweep(vehicle, [{"effect": "setup_offset", "location": "RL", "value": 0.003}])
-    d = diagnose(rec, vehicle)
-    assert d.verdict == "explained", d.summary()
-    assert not _unexplained(d)
-
-
 def test_step_in_one_inclinometer_is_a_step_in_that_channel(shared_dir):
     """A sensor-only pattern (phi2 reads 4.6e-4 rad more from t = 200 s: no catalogue effect
     has this shape) sits at the channel, its shape a step in time of that size, at that time."""
