@@ -150,9 +150,9 @@ DURATION = 720.0 / RATE_DEG
 
 def _sweep_with_ground(vehicle, field: str, index: int, height, *, seed: int, name: str):
     """A sweep (as effects_injector.make_sweep, at RATE_DEG) whose ground under plate or tyre
-    `index` (field "ground_outrigger" / "ground_wheel") is height(t, y_nominal) (m) at each
-    time: every pose of a 0.5 s grid solved with its own ground, the change interpolated onto
-    the model's 0.02 s grid."""
+    `index` (field "ground_outrigger" / "ground_wheel") is height(t, solve) (m) at each time,
+    solve(h) the static result (y, q) of that pose with that ground: every pose of a 0.5 s
+    grid solved with its own ground, the change interpolated onto the model's 0.02 s grid."""
     t_log = np.round(np.arange(0.0, DURATION + 1e-9, 0.1), 6)
     t_fine = np.round(np.arange(0.0, DURATION + 1e-9, 0.02), 6)
     alpha = math.radians(55.0)
@@ -167,11 +167,15 @@ def _sweep_with_ground(vehicle, field: str, index: int, height, *, seed: int, na
     poses_c = poses(t_c)
     dy = np.zeros((len(t_c), 16))
     for k in range(len(t_c)):
-        y0 = np.asarray(sim.simulate_static(vehicle, poses_c[k : k + 1]).y)[0]
-        ground = np.zeros(4)
-        ground[index] = height(t_c[k], y0)
-        ext = sim.Extensions(**{field: ground})
-        dy[k] = np.asarray(sim.simulate_static(vehicle, poses_c[k : k + 1], None, ext).y)[0] - y0
+        pose = poses_c[k : k + 1]
+
+        def solve(h, pose=pose):
+            ground = np.zeros(4)
+            ground[index] = h
+            return sim.simulate_static(vehicle, pose, None, sim.Extensions(**{field: ground}))
+
+        y0 = np.asarray(solve(0.0).y)[0]
+        dy[k] = np.asarray(solve(height(t_c[k], solve)).y)[0] - y0
     for i in range(16):
         y[:, i] += np.interp(t_fine, t_c, dy[:, i])
     sensors = sensors_for(vehicle, 0.1)
@@ -203,8 +207,8 @@ def test_plate_giving_way_in_a_band_of_loads_is_unexplained_at_that_outrigger(sh
     vehicle = sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
     m = CORNERS.index("FR")
 
-    def height(t, y0):
-        load = y0[m]
+    def height(t, solve):
+        load = float(solve(0.0).y[0, m])
         return -1.5e-3 * 0.5 * (1.0 + np.tanh((load - 30e3) / 5e3)) if load > 0 else 0.0
 
     rec = _sweep_with_ground(vehicle, "ground_outrigger", m, height, seed=11, name="yield_FR")
@@ -240,7 +244,7 @@ def test_tyre_force_quadratic_in_time_on_another_truck_is_unexplained_at_that_wh
     j = CORNERS.index("RL")
     k_w = float(vehicle.nominal_p[8])
 
-    def height(t, y0):
+    def height(t, solve):
         return -3000.0 * (t / DURATION) ** 2 / k_w
 
     rec = _sweep_with_ground(vehicle, "ground_wheel", j, height, seed=12, name="leak_RL")
@@ -254,6 +258,38 @@ def test_tyre_force_quadratic_in_time_on_another_truck_is_unexplained_at_that_wh
     # left, with the fit's parameters free beside it, is the whole quadratic: -3 kN at the end
     assert shape["reading"] == "settling", shape["basis"]
     assert _coef(shape, "ramp2")["coef"] == pytest.approx(-3000.0, rel=0.10), shape["basis"]
+
+
+def test_hinge_torque_saturating_in_its_deflection_is_unexplained_at_that_outrigger(
+    shared_dir, tmp_path
+):
+    """Hinge FL of a wider truck: an extra torque 20 kN m tanh(dbeta / 1 mrad) in the sense of
+    its spring (as stiff again near zero, then a constant: a preloaded stop; no catalogue
+    effect). On the static path an extra hinge torque tau moves the foot's rest position by
+    length cos(beta0) tau / kL (MODEL.md sec. 3: the foot is at pivot + length d_m): the same
+    as a ground that much higher under the plate, solved to a fixed point in dbeta."""
+    path = variant_vehicle(
+        shared_dir / "vehicles" / "alpha.toml", tmp_path, "delta", track_factor=1.15
+    )
+    vehicle = sim.load_vehicle(path)
+    m = CORNERS.index("FL")
+    lever = 2.6 * math.cos(math.radians(32.0))  # the variant's outrigger length, beta0
+    k_l = float(vehicle.nominal_p[0])
+
+    def height(t, solve):
+        h = 0.0
+        for _ in range(4):
+            dbeta = float(solve(h).q[0, m])
+            h = lever * 2.0e4 * math.tanh(dbeta / 1e-3) / k_l * -1.0
+        return h
+
+    rec = _sweep_with_ground(vehicle, "ground_outrigger", m, height, seed=13, name="stop_FL")
+    d = diagnose(rec, vehicle)
+    assert d.verdict == "unexplained", d.summary()
+    found = _unexplained(d)
+    assert len(found) == 1 and found[0].location == "outrigger FL", found[0].evidence
+    shape = found[0].evidence["shape"]
+    assert shape["quantity"] == "extra hinge torque" and shape["variable"] == "deflection"
 
 
 @pytest.mark.parametrize("name", ["alpha_liftoff_p120", "alpha_liftoff_p150"])
