@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from effects_injector import make_sweep, sensors_for, sweep_poses, variant_vehicle
+from effects_injector import sensors_for, sweep_poses, variant_vehicle
 from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
 from ladder_fast.diagnose.characterise import READINGS, shape_of_series
@@ -301,12 +301,13 @@ def test_clean_and_catalogue_recordings_have_no_unexplained_finding(name, shared
 
 
 def test_step_in_one_inclinometer_is_a_step_in_that_channel(shared_dir):
-    """A sensor-only pattern (phi2 reads 4.6e-4 rad more from t = 200 s: no catalogue effect
+    """A sensor-only pattern (phi2 reads 4.6e-4 rad more from t = 100 s: no catalogue effect
     has this shape) sits at the channel, its shape a step in time of that size, at that time."""
     vehicle = sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
-    rec = make_sweep(vehicle, [], seed=5)
+    rec = _sweep_with_ground(vehicle, "ground_outrigger", 0, lambda t, solve: 0.0, seed=5,
+                             name="step_phi2")  # fmt: skip
     j = COLUMNS.index("phi2")
-    rec.data[:, j] += np.where(rec.data[:, 0] > 200.0, 4.6e-4, 0.0)  # NaN cells stay NaN
+    rec.data[:, j] += np.where(rec.data[:, 0] > 100.0, 4.6e-4, 0.0)  # NaN cells stay NaN
     d = diagnose(rec, vehicle)
     assert d.verdict == "unexplained", d.summary()
     found = _unexplained(d)
@@ -315,4 +316,4 @@ def test_step_in_one_inclinometer_is_a_step_in_that_channel(shared_dir):
     assert shape["kind"] == "channel" and shape["reading"] == "a step in time", shape["basis"]
     step = _coef(shape, "step")
     assert step["coef"] == pytest.approx(4.6e-4, rel=0.10)
-    assert step["at_fraction_of_test"] * 360.0 == pytest.approx(200.0, abs=5.0)
+    assert step["at_fraction_of_test"] * DURATION == pytest.approx(100.0, abs=3.0)
