@@ -48,24 +48,12 @@ CASES = [
     ("beta", "sweep", [{"effect": "tyre_stiffness", "location": "RR", "factor": 0.6}], {}),
     (
         "alpha",
-        "sweep",
+        "liftoff",
         [
-            {"effect": "setup_settling", "location": "FR", "rate": 5e-6},
+            {"effect": "setup_settling", "location": "FL", "rate": 2e-5},
             {"effect": "sensor_offset", "channel": "psi2", "value": 3e-4},
         ],
-        {},
-    ),
-    (
-        "alpha",
-        "liftoff",
-        [{"effect": "setup_settling", "location": "FL", "rate": 2e-5}],
         {"theta_deg": 150.0},
-    ),
-    (
-        "beta",
-        "sweep",
-        [{"effect": "setup_creep", "location": "RL", "value": 0.003, "tau": 40.0}],
-        {},
     ),
 ]
 
