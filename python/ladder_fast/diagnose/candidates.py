@@ -445,6 +445,15 @@ class _TimedSetup(Candidate):
     def label(self, loc):
         return f"{self.effect}@{loc[0]}"
 
+    def simpler(self, loc, theta) -> list:
+        """The nested one-parameter effects this profile reduces to at its limits: a constant
+        set-up offset (a creep far faster, a slip at the very start) and a steady settling (a
+        creep far slower than the test)."""
+        out = [(SetupOffset(), loc[0], np.array([theta[0]]))]
+        if self.kind == "exp":
+            out.append((SetupSettling(), loc[0], np.array([theta[0] / max(theta[1], 1e-9)])))
+        return out
+
 
 class SetupCreep(_TimedSetup):
     effect = "setup_creep"

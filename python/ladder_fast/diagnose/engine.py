@@ -552,6 +552,7 @@ def diagnose(
             nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, model.nz)
             mismatch = locate(r_maps0, views0, datas, nt0)
 
+    current = _simplify(current, ctx, plants, p_start, free, notes)
     current = _canonical_tyres(current, ctx, plants, p_start, free, veh, notes)
 
     # -- 3. findings ----------------------------------------------------------------------
@@ -1043,7 +1044,13 @@ def _swap_rivals(current: _Trial, rivals, ctx, plants, p_start, free, notes: lis
             except (RuntimeError, ValueError):
                 continue
             trial = _Trial(comps, model, fit)
-            if abs(trial.bic - current.bic) < EQUIVALENT_BIC:
+            nested = (
+                comp.candidate.effect.startswith("setup_")
+                and rival.candidate.effect.startswith("setup_")
+                and comp.candidate.location_json(comp.location)
+                == rival.candidate.location_json(rival.location)
+            )  # time profiles of one plate's set-up: _simplify picks among them
+            if abs(trial.bic - current.bic) < EQUIVALENT_BIC and not nested:
                 notes.append(
                     f"{comp.label} and {rival.label} fit about equally well beside the other "
                     f"effects (BIC {abs(trial.bic - current.bic):.1f} apart): this recording "
@@ -1053,6 +1060,40 @@ def _swap_rivals(current: _Trial, rivals, ctx, plants, p_start, free, notes: lis
                 notes.append(
                     f"{rival.label} in place of {comp.label}: beside the other effects it fits "
                     f"better (BIC {current.bic - trial.bic:.1f} lower)"
+                )
+                current = trial
+                break
+    return current
+
+
+def _simplify(current: _Trial, ctx, plants, p_start, free, notes: list) -> _Trial:
+    """An effect with a time profile at one of its limits (a creep far faster or slower than
+    the test, a slip at its start) is the nested simpler effect with one parameter fewer:
+    refit that in its place and keep it when BIC says so."""
+    for comp in list(current.components):
+        simpler = getattr(comp.candidate, "simpler", None)
+        if simpler is None:
+            continue
+        i = current.components.index(comp)
+        theta = current.model.thetas(current.fit.z)[i]
+        for cand, loc, th in simpler(comp.location, theta):
+            new = Component(cand, loc)
+            if any(c.label == new.label for c in current.components):
+                continue
+            comps = [new if c is comp else c for c in current.components]
+            model = ExtendedModel(ctx, plants, p_start, free, comps)
+            thetas = current.model.thetas(current.fit.z)
+            ths = [th if c is new else thetas[k] for k, c in enumerate(comps)]
+            p_cur, _ = current.model.unpack(current.fit.z)
+            try:
+                fit = lm_fit(model, model.z0(ths, p_cur, current.model.delays(current.fit.z)))
+            except (RuntimeError, ValueError):
+                continue
+            trial = _Trial(comps, model, fit)
+            if trial.bic < current.bic:
+                notes.append(
+                    f"{comp.label} reduces to {new.label} (one parameter fewer, BIC "
+                    f"{current.bic - trial.bic:.1f} lower)"
                 )
                 current = trial
                 break
