@@ -483,15 +483,43 @@ class SetupSlip(_TimedSetup):
     description = "the plate slips by value (m, + = lower) at one time (s from the first row)"
 
     def starts(self, ctx):
-        # every 1/12 of the test: the refit moves the time up to 8 s an iteration from there
-        t = _duration(ctx)
-        return [t * (k + 0.5) / 12.0 for k in range(12)]
+        return [0.0]  # one location per outrigger: the time comes from `start`
+
+    def neutral(self, loc):
+        return np.array([np.nan, np.nan])  # no useful linearisation: `start` finds the time
+
+    def start(self, loc, ctx, current) -> list[np.ndarray]:
+        """The step's time and size from the current residual: the readings' sensitivity to
+        that plate's set-up, switched on from time ts, fitted for every ts at once by cumulative
+        sums over the rows (the best one-column least-squares fit, linearised)."""
+        from .refit import column_block
+
+        p, eff = current.model.unpack(current.fit.z)
+        col = Column("e", de=ctx.de("ground_outrigger", CORNERS.index(loc[0])))
+        best = None
+        for pl in current.model.plants:
+            d = pl.data
+            try:
+                res, jac = column_block(pl, p, eff, [col])
+            except (RuntimeError, ValueError):
+                continue
+            n = len(d.t)
+            rows = np.asarray(d.cells) % n
+            c = -jac[:, 0]
+            a = np.cumsum(np.bincount(rows, res * c, minlength=n)[::-1])[::-1]
+            b = np.cumsum(np.bincount(rows, c * c, minlength=n)[::-1])[::-1]
+            gain = np.where(b > 0, a * a / np.maximum(b, 1e-300), 0.0)
+            gain[0] = 0.0  # a step at the first row is a set-up offset
+            k = int(np.argmax(gain))
+            if best is None or gain[k] > best[0]:
+                best = (gain[k], a[k] / b[k], 0.5 * float(d.t[k - 1] + d.t[k]) - float(d.t[0]))
+        return [] if best is None else [np.array([best[1], best[2]])]
 
     def bounds(self, loc, ctx):
         return np.array([-np.inf, 0.0]), np.array([np.inf, _duration(ctx)])
 
     def max_step(self, loc, theta):
-        return np.array([np.inf, 8.0])
+        return np.array([np.inf, 0.2])
 
 
 class GroundStep(Candidate):

@@ -176,9 +176,9 @@ PROFILES = ("linear", "exp", "step")
 
 
 def step_width(b: float) -> float:
-    """Width (s) of the smooth step at time b: sharp against a test of minutes, smooth enough
-    for its time to be fitted by Gauss-Newton from a neighbouring start."""
-    return 2.0
+    """Width (s) of the smooth step at time b: sharp against the logger's 0.1 s (the time is
+    found by a scan, `SetupSlip.start`, and only refined by the refit)."""
+    return 0.02
 
 
 def profile_value(kind: str, s: np.ndarray, a: float, b: float) -> np.ndarray:
