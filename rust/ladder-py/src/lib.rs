@@ -770,3 +770,52 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     liftoff::register(m)?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs `f` in the test binary's embedded interpreter with the worktree's package first on
+    /// sys.path (`import ladder_fast.errors` loads no native code).
+    pub(crate) fn with_python<R>(f: impl FnOnce(Python<'_>) -> R) -> R {
+        Python::initialize();
+        Python::attach(|py| {
+            let package = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python");
+            py.import("sys")
+                .and_then(|sys| sys.getattr("path"))
+                .and_then(|path| path.call_method1("insert", (0, package)))
+                .expect("sys.path");
+            f(py)
+        })
+    }
+
+    fn class_of(py: Python<'_>, e: PyErr) -> String {
+        let t = e.get_type(py);
+        format!(
+            "{}.{}",
+            t.module().expect("module"),
+            t.name().expect("name")
+        )
+    }
+
+    #[test]
+    fn core_errors_raise_the_classes_of_ladder_fast_errors() {
+        with_python(|py| {
+            let input = LadderError::Input { msg: "x".into() };
+            assert_eq!(class_of(py, to_py(input)), "ladder_fast.errors.InputError");
+            let file = LadderError::File {
+                file: "a.toml".into(),
+                msg: "x".into(),
+            };
+            assert_eq!(class_of(py, to_py(file)), "ladder_fast.errors.VehicleError");
+            let failed = LadderError::Integrator {
+                t: 1.0,
+                msg: "x".into(),
+            };
+            assert_eq!(
+                class_of(py, to_py(failed)),
+                "ladder_fast.errors.SimulationError"
+            );
+        });
+    }
+}
