@@ -44,6 +44,84 @@ def test_core_errors_pickle_with_class_and_message(vehicle):
     assert type(again) is errors.VehicleError and str(again) == str(info.value)
 
 
+_U_TIPS = [-3e4, 1e9, 1e9]  # N, N m: no equilibrium (the vehicle tips)
+_NOT_CONVERGED = (
+    "static equilibrium did not converge in 60 Newton iterations for load u = "
+    "[-30000.0, 1000000000.0, 1000000000.0]"
+)
+_T2 = np.array([0.0, 1.0])
+
+
+def _zero_kl(v):
+    p = v.nominal_p.copy()
+    p[0] = 0.0
+    return p
+
+
+# (id, call of _core on the vehicle, class, the exact message): the one mapping of the core's
+# errors onto ladder_fast.errors (ladder-py error.rs), each variant's text unchanged.
+CORE_ERRORS = [
+    (
+        "input",
+        lambda v: _core.simulate_load_table(v, np.array([0, np.nan]), np.zeros((2, 3)), _T2),
+        errors.InputError,
+        "invalid input: t[1] = NaN is not finite",
+    ),
+    (
+        "input_coupling",
+        lambda v: _core.simulate_ladder(v, 0.3, 20.0, 0.0, _T2, _T2 * 0, 0.5, _T2, "sideways"),
+        errors.InputError,
+        'invalid input: coupling "sideways": expected "none", "one-way" or "two-way"',
+    ),
+    (
+        "argument",
+        lambda v: _core.static_path(v, np.array([[-3e4, 0, 0]]), p=_zero_kl(v)),
+        errors.InputError,
+        "stiffness p[0] (kL) must be finite and > 0, got 0",
+    ),
+    (
+        "joints_in_dynamics",
+        lambda v: _core.simulate_dynamic(
+            v, _T2, np.zeros((2, 4)), _T2, joints=np.array([1.0, 0, 0, 0, 1e5, 0, 0, 0, 0])
+        ),
+        errors.InputError,
+        "invalid input: joint friction and joint play are supported in static paths only, "
+        "not in the dynamic simulation",
+    ),
+    (
+        "no_equilibrium",
+        lambda v: _core.static_path(v, np.array([_U_TIPS])),
+        errors.SimulationError,
+        "load 0 of the path: " + _NOT_CONVERGED,
+    ),
+    (
+        "no_start_equilibrium",
+        lambda v: _core.simulate_load_table(v, _T2, np.array([_U_TIPS] * 2), _T2),
+        errors.SimulationError,
+        "static equilibrium: " + _NOT_CONVERGED,
+    ),
+    (
+        "no_linearisation_point",
+        lambda v: _core.linearise(v, np.array(_U_TIPS)),
+        errors.SimulationError,
+        "static equilibrium: " + _NOT_CONVERGED,
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "call, cls, message", [c[1:] for c in CORE_ERRORS], ids=[c[0] for c in CORE_ERRORS]
+)
+def test_core_errors_map_onto_the_hierarchy(vehicle, call, cls, message):
+    with pytest.raises(errors.LadderError) as info:
+        call(vehicle.core)
+    assert type(info.value) is cls
+    assert str(info.value) == message
+    # Bad input is never a SimulationError and a failure never an InputError.
+    other = errors.SimulationError if cls is errors.InputError else errors.InputError
+    assert not isinstance(info.value, other)
+
+
 def _t(n=5, end=4.0):
     return np.linspace(0.0, end, n)
 

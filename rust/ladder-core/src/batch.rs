@@ -3,9 +3,10 @@
 //! A batch never fails as a whole for one bad sample: each sample is checked as the single call
 //! checks its arguments and carries its own status.
 
+use crate::error::{LadderError, Result};
 use crate::joints::JointEffects;
 use crate::model::{check_extensions, check_stiffness, Model};
-use crate::statics::{static_path, Equilibrium, StaticFailure, StaticOptions};
+use crate::statics::{static_path, Equilibrium, StaticOptions};
 use ladder_eom::{NE, NP};
 use rayon::prelude::*;
 use std::panic::AssertUnwindSafe;
@@ -40,7 +41,7 @@ pub fn static_path_batch(
     p_sets: &[[f64; NP]],
     e_sets: Option<&[[f64; NE]]>,
     opts: &StaticOptions,
-) -> Vec<Result<Vec<Equilibrium>, StaticFailure>> {
+) -> Vec<Result<Vec<Equilibrium>>> {
     static_path_batch_joints(base, loads, p_sets, e_sets, None, opts)
 }
 
@@ -53,33 +54,30 @@ pub fn static_path_batch_joints(
     e_sets: Option<&[[f64; NE]]>,
     j_sets: Option<&[JointEffects]>,
     opts: &StaticOptions,
-) -> Vec<Result<Vec<Equilibrium>, StaticFailure>> {
+) -> Vec<Result<Vec<Equilibrium>>> {
     p_sets
         .par_iter()
         .enumerate()
         .map(|(i, p)| {
-            let fail = |msg: String| Err(StaticFailure { msg });
             // Each row is checked as the single call checks its arguments.
-            if let Err(msg) = check_stiffness(p) {
-                return fail(msg);
-            }
+            check_stiffness(p)?;
             let mut model = base.clone();
             model.p = *p;
             if let Some(e) = e_sets {
-                if let Err(msg) = check_extensions(&e[i]) {
-                    return fail(msg);
-                }
+                check_extensions(&e[i])?;
                 model.e = e[i];
             }
             if let Some(j) = j_sets {
-                if let Err(err) = j[i].validate() {
-                    return fail(err.to_string());
-                }
+                j[i].validate()?;
                 model.joints = j[i];
             }
             // A panic in one row (a bug) fails that row only.
             std::panic::catch_unwind(AssertUnwindSafe(|| static_path(&model, loads, opts)))
-                .unwrap_or_else(|panic| fail(format!("internal error: {}", panic_message(&panic))))
+                .unwrap_or_else(|panic| {
+                    Err(LadderError::Internal {
+                        msg: format!("internal error: {}", panic_message(&panic)),
+                    })
+                })
         })
         .collect()
 }

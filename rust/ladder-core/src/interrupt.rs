@@ -30,7 +30,7 @@ pub fn requested() -> bool {
 /// `Err(LadderError::Interrupted)` when a stop has been requested.
 pub fn check() -> Result<()> {
     if requested() {
-        Err(LadderError::Interrupted)
+        Err(LadderError::Interrupted { at: None })
     } else {
         Ok(())
     }

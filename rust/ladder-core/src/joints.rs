@@ -33,7 +33,7 @@
 
 use crate::error::LadderError;
 use crate::model::{MatQ, Model, VecQ};
-use crate::statics::{static_path, Equilibrium, StaticFailure, StaticOptions};
+use crate::statics::{static_path, Equilibrium, StaticOptions};
 use ladder_eom::{NE, NP, NQ, NY};
 use nalgebra::SMatrix;
 
@@ -326,7 +326,7 @@ pub fn path_sensitivity(
     model: &Model,
     loads: &[[f64; 3]],
     opts: &StaticOptions,
-) -> Result<(Vec<Equilibrium>, Vec<PathSensitivity>), StaticFailure> {
+) -> Result<(Vec<Equilibrium>, Vec<PathSensitivity>), LadderError> {
     let path = static_path(model, loads, opts)?;
     let j = &model.joints;
     let kl = model.p[0];
@@ -337,11 +337,11 @@ pub fn path_sensitivity(
     let mut out = Vec::with_capacity(path.len());
     for (i, (eq, u)) in path.iter().zip(loads).enumerate() {
         if crate::interrupt::requested() {
-            return Err(StaticFailure {
-                msg: format!("interrupted at load {i} of the path"),
+            return Err(LadderError::Interrupted {
+                at: Some(format!("load {i} of the path")),
             });
         }
-        let singular = || StaticFailure {
+        let singular = || LadderError::NoEquilibrium {
             msg: format!("load {i} of the path: singular stiffness matrix in the sensitivity"),
         };
         let mut k = model.static_stiffness(&eq.q, u, &eq.contact);

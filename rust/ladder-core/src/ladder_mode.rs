@@ -632,7 +632,7 @@ pub fn simulate_ladder(
     }
     let u0 = ladder.static_load(alpha0);
     let eq = equilibrium(model, &u0, &VecQ::zeros(), &StaticOptions::default())
-        .map_err(|e| LadderError::Statics { msg: e.msg })?;
+        .map_err(LadderError::at_start)?;
     let mut x = VecXL::zeros();
     x.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
     x[I_ALPHA] = alpha0;
@@ -730,7 +730,7 @@ pub fn simulate_load_table(
     }
     let (u0, _) = load.load(t0);
     let eq = equilibrium(model, &u0, &VecQ::zeros(), &StaticOptions::default())
-        .map_err(|e| LadderError::Statics { msg: e.msg })?;
+        .map_err(LadderError::at_start)?;
     let mut x0 = VecX::zeros();
     x0.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
     let sys = ChassisOde { model, load };

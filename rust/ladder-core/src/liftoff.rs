@@ -360,7 +360,7 @@ pub fn critical_load(
             let (u0, _) = load_and_rate(ladder, pose, l_lo);
             let start = match equilibrium_from(model, &u0, &q_ref, &s, &opts.statics) {
                 Ok(eq) => eq,
-                Err(f) => return Liftoff::failed(format!("at L = {l_lo} m: {}", f.msg), 0),
+                Err(f) => return Liftoff::failed(format!("at L = {l_lo} m: {f}"), 0),
             };
             match start.contact.iter().position(|c| !c) {
                 Some(m) => {
@@ -536,8 +536,8 @@ pub fn critical_load_batch_into(
                     continue;
                 }
                 // Each sample is checked as the single call checks its arguments.
-                if let Err(msg) = check_stiffness(&sample.p).and(check_extensions(&sample.e)) {
-                    *slot = Liftoff::failed(msg, 0);
+                if let Err(e) = check_stiffness(&sample.p).and(check_extensions(&sample.e)) {
+                    *slot = Liftoff::failed(e.to_string(), 0);
                     continue;
                 }
                 model.p = sample.p;

@@ -1,5 +1,7 @@
 //! Load of the ladder set on the swing bearing from its pose (MODEL.md sec. 6) and pose histories.
 
+use crate::error::LadderError;
+
 /// Gravity as MODEL.md fixes it (m/s^2).
 pub const GRAVITY: f64 = 9.81;
 
@@ -100,24 +102,27 @@ pub struct PoseHistory {
 impl PoseHistory {
     /// `t` strictly increasing, finite, at least 2 and at most `time_axis::MAX_SAMPLES` times
     /// spanning at most `time_axis::MAX_DURATION`; one finite pose per time.
-    pub fn new(t: Vec<f64>, poses: Vec<Pose>) -> Result<PoseHistory, String> {
+    /// Errors are `LadderError::Argument` (the message names the pose history or `t`).
+    pub fn new(t: Vec<f64>, poses: Vec<Pose>) -> crate::error::Result<PoseHistory> {
+        let bad = |msg: String| Err(LadderError::Argument { msg });
         if t.len() != poses.len() {
-            return Err(format!(
+            return bad(format!(
                 "pose history needs as many poses as times (got {} times, {} poses)",
                 t.len(),
                 poses.len()
             ));
         }
+        // The time axis's message without its "invalid input: " prefix.
         crate::time_axis::check("t", &t, 2, crate::time_axis::Order::Strict).map_err(
             |e| match e {
-                crate::LadderError::Input { msg } => msg,
-                e => e.to_string(),
+                LadderError::Input { msg } => LadderError::Argument { msg },
+                e => e,
             },
         )?;
         for (i, p) in poses.iter().enumerate() {
             let v = [p.theta, p.alpha, p.length, p.payload];
             if v.iter().any(|x| !x.is_finite()) {
-                return Err(format!("pose history has a non-finite value at row {i}"));
+                return bad(format!("pose history has a non-finite value at row {i}"));
             }
         }
         Ok(PoseHistory { t, poses })

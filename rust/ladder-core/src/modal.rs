@@ -38,7 +38,7 @@ pub fn linearise(model: &Model, u: &[f64; 3]) -> Result<Linearisation> {
         });
     }
     let eq = equilibrium(model, u, &VecQ::zeros(), &StaticOptions::default())
-        .map_err(|e| LadderError::Statics { msg: e.msg })?;
+        .map_err(LadderError::at_start)?;
     Ok(linearise_at(model, &eq.q, &eq.contact, u))
 }
 

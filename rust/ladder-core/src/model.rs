@@ -1,6 +1,7 @@
 //! The chassis model: generated equations (ladder-eom) bound to one vehicle, stiffness set and
 //! model extensions, in nalgebra types.
 
+use crate::error::LadderError;
 use crate::joints::JointEffects;
 use ladder_eom::{NE, NG, NP, NQ, NU, NY};
 use nalgebra::{SMatrix, SVector};
@@ -34,20 +35,24 @@ pub const Y_NAMES: [&str; NY] = [
 /// Why a stiffness set p cannot be used, naming the parameter: every value must be finite
 /// and > 0 (a zero or negative spring has no equilibrium). The single calls and every row of a
 /// batch are checked alike.
-pub fn check_stiffness(p: &[f64; NP]) -> Result<(), String> {
+pub fn check_stiffness(p: &[f64; NP]) -> crate::error::Result<()> {
     match p.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
-        Some(i) => Err(format!(
-            "stiffness p[{i}] ({}) must be finite and > 0, got {}",
-            PARAM_NAMES[i], p[i]
-        )),
+        Some(i) => Err(LadderError::Argument {
+            msg: format!(
+                "stiffness p[{i}] ({}) must be finite and > 0, got {}",
+                PARAM_NAMES[i], p[i]
+            ),
+        }),
         None => Ok(()),
     }
 }
 
 /// Why an extension vector e cannot be used: every value must be finite.
-pub fn check_extensions(e: &[f64; NE]) -> Result<(), String> {
+pub fn check_extensions(e: &[f64; NE]) -> crate::error::Result<()> {
     match e.iter().position(|x| !x.is_finite()) {
-        Some(i) => Err(format!("extension e[{i}] must be finite, got {}", e[i])),
+        Some(i) => Err(LadderError::Argument {
+            msg: format!("extension e[{i}] must be finite, got {}", e[i]),
+        }),
         None => Ok(()),
     }
 }

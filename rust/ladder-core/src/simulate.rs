@@ -283,7 +283,7 @@ pub fn simulate(
     time_axis::check_output_times(t0, t_out)?;
     let (u0, _) = load.load(t0);
     let eq = equilibrium(model, &u0, &VecQ::zeros(), &StaticOptions::default())
-        .map_err(|e| LadderError::Statics { msg: e.msg })?;
+        .map_err(LadderError::at_start)?;
     let mut x0 = VecX::zeros();
     x0.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
     let sys = ChassisOde { model, load };

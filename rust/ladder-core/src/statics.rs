@@ -1,6 +1,7 @@
 //! Static equilibrium with unilateral outrigger contacts: active-set Newton, warm-started along
 //! a path of loads (MODEL.md sec. 4, "Static equilibrium").
 
+use crate::error::{LadderError, Result};
 use crate::model::{Contact, MatQ, Model, VecQ, VecY};
 use nalgebra::SMatrix;
 
@@ -34,18 +35,6 @@ impl Default for StaticOptions {
     }
 }
 
-/// Why a static solve failed.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StaticFailure {
-    pub msg: String,
-}
-
-impl std::fmt::Display for StaticFailure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.msg)
-    }
-}
-
 /// Residual r(q, 0, u) and stiffness Jacobian dr/dq for fixed flags, with the joint torques of
 /// `model.joints` for the slip `z` of the previous equilibrium (skipped without joint effects).
 fn residual_and_jacobian(
@@ -75,7 +64,7 @@ pub fn equilibrium_from(
     q0: &VecQ,
     s0: &Contact,
     opts: &StaticOptions,
-) -> Result<Equilibrium, StaticFailure> {
+) -> Result<Equilibrium> {
     equilibrium_with_slip(model, u, q0, s0, &[0.0; 4], opts)
 }
 
@@ -94,7 +83,7 @@ pub fn equilibrium_with_slip(
     s0: &Contact,
     z_prev: &[f64; 4],
     opts: &StaticOptions,
-) -> Result<Equilibrium, StaticFailure> {
+) -> Result<Equilibrium> {
     let joints = !model.joints.is_none();
     let mut q = *q0;
     let mut s = *s0;
@@ -107,16 +96,19 @@ pub fn equilibrium_with_slip(
             iterations += 1;
             let (r, k) = residual_and_jacobian(model, &q, u, &s, z_prev);
             if !r.iter().all(|x| x.is_finite()) {
-                return Err(StaticFailure {
+                return Err(LadderError::NoEquilibrium {
                     msg: format!("static residual is not finite (load u = {u:?})"),
                 });
             }
-            let dq = k.lu().solve(&(-r)).ok_or_else(|| StaticFailure {
-                msg: format!(
+            let dq = k
+                .lu()
+                .solve(&(-r))
+                .ok_or_else(|| LadderError::NoEquilibrium {
+                    msg: format!(
                     "stiffness matrix is singular with contact flags {s:?}: the support cannot \
                      carry load u = {u:?}"
                 ),
-            })?;
+                })?;
             let lam = if joints {
                 model.joints.kink_step(&q, &dq, z_prev)
             } else {
@@ -171,7 +163,7 @@ pub fn equilibrium_with_slip(
             s = s_new;
         }
     }
-    Err(StaticFailure {
+    Err(LadderError::NoEquilibrium {
         msg: format!(
             "static equilibrium did not converge in {} Newton iterations for load u = {:?}",
             opts.max_iterations, u
@@ -185,7 +177,7 @@ pub fn equilibrium(
     u: &[f64; 3],
     q0: &VecQ,
     opts: &StaticOptions,
-) -> Result<Equilibrium, StaticFailure> {
+) -> Result<Equilibrium> {
     equilibrium_from(model, u, q0, &[true; 4], opts)
 }
 
@@ -195,11 +187,8 @@ pub fn static_path(
     model: &Model,
     loads: &[[f64; 3]],
     opts: &StaticOptions,
-) -> Result<Vec<Equilibrium>, StaticFailure> {
-    model
-        .joints
-        .validate()
-        .map_err(|e| StaticFailure { msg: e.to_string() })?;
+) -> Result<Vec<Equilibrium>> {
+    model.joints.validate()?;
     let mut out = Vec::with_capacity(loads.len());
     let mut q = VecQ::zeros();
     let mut s = [true; 4];
@@ -207,12 +196,14 @@ pub fn static_path(
     for (i, u) in loads.iter().enumerate() {
         // Ctrl-C (see `interrupt`): one equilibrium takes about a millisecond.
         if crate::interrupt::requested() {
-            return Err(StaticFailure {
-                msg: format!("interrupted at load {i} of the path"),
+            return Err(LadderError::Interrupted {
+                at: Some(format!("load {i} of the path")),
             });
         }
-        let eq = equilibrium_with_slip(model, u, &q, &s, &z, opts).map_err(|e| StaticFailure {
-            msg: format!("load {i} of the path: {}", e.msg),
+        let eq = equilibrium_with_slip(model, u, &q, &s, &z, opts).map_err(|e| {
+            LadderError::NoEquilibrium {
+                msg: format!("load {i} of the path: {e}"),
+            }
         })?;
         q = eq.q;
         s = eq.contact;
@@ -246,9 +237,9 @@ pub fn output_sensitivity(
     model: &Model,
     eq: &Equilibrium,
     u: &[f64; 3],
-) -> Result<OutputSensitivity, StaticFailure> {
+) -> Result<OutputSensitivity> {
     if !model.joints.is_none() {
-        return Err(StaticFailure {
+        return Err(LadderError::Argument {
             msg: "output_sensitivity holds no slip history: with joint friction or play use \
                   joints::path_sensitivity"
                 .into(),
@@ -257,12 +248,11 @@ pub fn output_sensitivity(
     let zero = VecQ::zeros();
     let j = model.static_parameter_jacobian(&eq.q, u, &eq.contact);
     let lu = model.static_stiffness(&eq.q, u, &eq.contact).lu();
-    let dq_dp = lu.solve(&(-j.dp)).ok_or_else(|| StaticFailure {
+    let singular = || LadderError::NoEquilibrium {
         msg: "singular stiffness matrix in the sensitivity".into(),
-    })?;
-    let dq_de = lu.solve(&(-j.de)).ok_or_else(|| StaticFailure {
-        msg: "singular stiffness matrix in the sensitivity".into(),
-    })?;
+    };
+    let dq_dp = lu.solve(&(-j.dp)).ok_or_else(singular)?;
+    let dq_de = lu.solve(&(-j.de)).ok_or_else(singular)?;
     let oj = model.outputs_jacobian(&eq.q, &zero, &eq.contact);
     Ok(OutputSensitivity {
         dy_dp: oj.dq * dq_dp + oj.dp,

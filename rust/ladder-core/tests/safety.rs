@@ -56,7 +56,9 @@ fn bad_time_axes_are_input_errors() {
             length: 20.0,
             payload: 0.0,
         };
-        let msg = PoseHistory::new(t.clone(), vec![pose; t.len()]).unwrap_err();
+        let err = PoseHistory::new(t.clone(), vec![pose; t.len()]).unwrap_err();
+        assert!(matches!(err, LadderError::Argument { .. }), "{err:?}");
+        let msg = err.to_string();
         assert!(msg.contains(want), "{msg} lacks {want}");
     }
     let v = Vehicle::from_toml_str(&vehicle_text(), "alpha.toml").unwrap();
@@ -103,7 +105,9 @@ fn batch_rows_fail_alone_with_their_reason() {
                 let one = static_path(&m, &loads, &StaticOptions::default()).unwrap();
                 assert_eq!(path[1].y, one[1].y, "row {i}");
             }
-            (Err(f), w) if !w.is_empty() => assert!(f.msg.contains(w), "row {i}: {}", f.msg),
+            (Err(f @ LadderError::Argument { msg }), w) if !w.is_empty() => {
+                assert!(msg.contains(w), "row {i}: {f}")
+            }
             (r, w) => panic!("row {i}: expected {w:?}, got {r:?}"),
         }
     }

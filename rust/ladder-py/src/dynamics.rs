@@ -1,6 +1,6 @@
 //! Bindings of the dynamic-excitation features: ladder mode, tabulated-load runs, linearisation.
 
-use crate::{fixed, input_err, model_of, rows, run_core, to_py, PyVehicle};
+use crate::{fixed, input_err, model_of, rows, run_core, PyVehicle};
 use ladder_core::integrator::Stats;
 use ladder_core::ladder_mode::{
     elevation_acceleration, ladder_history as core_history, mode_frequency_hz,
@@ -49,24 +49,29 @@ fn events_list(events: &[ContactEvent]) -> Vec<(f64, usize, bool)> {
 }
 
 fn ladder_of(
+    py: Python<'_>,
     vehicle: &PyVehicle,
     theta: f64,
     length: f64,
     payload: f64,
     freq_hz: Option<f64>,
 ) -> PyResult<LadderMode> {
-    let m = LadderMode::from_vehicle(&vehicle.inner, theta, length, payload).map_err(to_py)?;
-    match freq_hz {
-        Some(f) => m.with_frequency(f).map_err(to_py),
-        None => Ok(m),
-    }
+    run_core(py, || {
+        let m = LadderMode::from_vehicle(&vehicle.inner, theta, length, payload)?;
+        match freq_hz {
+            Some(f) => m.with_frequency(f),
+            None => Ok(m),
+        }
+    })
 }
 
 fn command_of(
+    py: Python<'_>,
     t_cmd: PyReadonlyArray1<'_, f64>,
     rate: PyReadonlyArray1<'_, f64>,
 ) -> PyResult<ElevationCommand> {
-    ElevationCommand::new(t_cmd.as_slice()?.to_vec(), rate.as_slice()?.to_vec()).map_err(to_py)
+    let (t_cmd, rate) = (t_cmd.as_slice()?.to_vec(), rate.as_slice()?.to_vec());
+    run_core(py, || ElevationCommand::new(t_cmd, rate))
 }
 
 fn matrix<'py>(py: Python<'py>, m: &ladder_core::model::MatQ) -> Bound<'py, PyArray2<f64>> {
@@ -95,7 +100,7 @@ fn ladder_coupling_row<'py>(
     payload: f64,
     alpha: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let m = ladder_of(vehicle, theta, length, payload, None)?;
+    let m = ladder_of(py, vehicle, theta, length, payload, None)?;
     Ok(m.coupling_vector(alpha)
         .as_slice()
         .to_vec()
@@ -124,8 +129,8 @@ fn ladder_history<'py>(
     t0: Option<f64>,
     freq_hz: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mode = ladder_of(vehicle, theta, length, payload, freq_hz)?;
-    let cmd = command_of(t_cmd, rate_cmd)?;
+    let mode = ladder_of(py, vehicle, theta, length, payload, freq_hz)?;
+    let cmd = command_of(py, t_cmd, rate_cmd)?;
     let t = t.as_slice()?.to_vec();
     if t.is_empty() {
         return Err(input_err("ladder_history needs at least one time"));
@@ -206,8 +211,9 @@ fn simulate_load_table<'py>(
             t.len()
         )));
     }
-    ladder_core::time_axis::check("t", &t, 2, ladder_core::time_axis::Order::Strict)
-        .map_err(to_py)?;
+    run_core(py, || {
+        ladder_core::time_axis::check("t", &t, 2, ladder_core::time_axis::Order::Strict)
+    })?;
     let t_out = t_out.as_slice()?.to_vec();
     let stops = match tstops {
         Some(s) => s.as_slice()?.to_vec(),
@@ -271,12 +277,13 @@ fn simulate_ladder<'py>(
     h_max: f64,
     freq_hz: Option<f64>,
 ) -> PyResult<LadderArrays<'py>> {
-    let mode = ladder_of(vehicle, theta, length, payload, freq_hz)?;
-    let cmd = command_of(t_cmd, rate_cmd)?;
-    let coupling = Coupling::parse(coupling).map_err(to_py)?;
+    let mode = ladder_of(py, vehicle, theta, length, payload, freq_hz)?;
+    let cmd = command_of(py, t_cmd, rate_cmd)?;
+    let coupling = run_core(py, || Coupling::parse(coupling))?;
     let t_out = t_out.as_slice()?.to_vec();
-    ladder_core::time_axis::check("t_out", &t_out, 1, ladder_core::time_axis::Order::Sorted)
-        .map_err(to_py)?;
+    run_core(py, || {
+        ladder_core::time_axis::check("t_out", &t_out, 1, ladder_core::time_axis::Order::Sorted)
+    })?;
     let t0 = t0.unwrap_or(t_out[0]);
     let model = model_of(vehicle, p, e)?;
     let opts = options(rtol, atol, h_max)?;

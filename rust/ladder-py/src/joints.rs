@@ -5,7 +5,7 @@
 //! Joint array layout (9,): [friction_torque RR RL FR FL (N m), stick_stiffness (N m/rad),
 //! play RR RL FR FL (rad)]; a batch takes one row per set (k, 9).
 
-use crate::{fixed, input_err, model_of, raw_rows, rows, run_core, to_py, PyVehicle};
+use crate::{fixed, input_err, model_of, raw_rows, rows, run_core, PyVehicle};
 use ladder_core::joints::{path_sensitivity, JointEffects, JOINT_PARAM_NAMES, NJ};
 use ladder_core::model::Model;
 use ladder_core::statics::{static_path as core_static_path, StaticOptions};
@@ -172,9 +172,13 @@ fn static_path_joint_sensitivity<'py>(
 }
 
 /// Error for a joint array given to a simulation that does not model joint effects.
-pub(crate) fn require_no_joints(j: Option<PyReadonlyArray1<'_, f64>>, what: &str) -> PyResult<()> {
+pub(crate) fn require_no_joints(
+    py: Python<'_>,
+    j: Option<PyReadonlyArray1<'_, f64>>,
+    what: &str,
+) -> PyResult<()> {
     match joints_of(j)? {
-        Some(j) => j.require_none(what).map_err(to_py),
+        Some(j) => run_core(py, || j.require_none(what)),
         None => Ok(()),
     }
 }

@@ -6,95 +6,18 @@ use ladder_core::batch::{static_path_batch_joints, with_workers};
 use ladder_core::load::{LadderLoad, Pose, PoseHistory};
 use ladder_core::model::{Model, VecQ, VecX};
 use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
-use ladder_core::statics::StaticFailure;
 use ladder_core::statics::{output_sensitivity, static_path as core_static_path, StaticOptions};
 use ladder_core::{time_axis, LadderError, Vehicle};
 use ladder_eom::{NE, NP, NQ, NY};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyDict, PyType};
+use pyo3::types::PyDict;
 use std::panic::AssertUnwindSafe;
 use std::sync::{Condvar, Mutex};
 
-/// The exception classes of `ladder_fast.errors` (looked up once): the binding raises the very
-/// classes the Python side raises, so `except ladder_fast.errors.LadderError` catches every
-/// error of the core and its exceptions pickle.
-static ERRORS: PyOnceLock<[Py<PyType>; 4]> = PyOnceLock::new();
-
-const VEHICLE: usize = 0;
-const INPUT: usize = 1;
-const SIMULATION: usize = 2;
-const BASE: usize = 3;
-
-fn load_errors(py: Python<'_>) -> PyResult<[Py<PyType>; 4]> {
-    let module = py.import("ladder_fast.errors")?;
-    let class = |name: &str| -> PyResult<Py<PyType>> {
-        Ok(module.getattr(name)?.cast_into::<PyType>()?.unbind())
-    };
-    Ok([
-        class("VehicleError")?,
-        class("InputError")?,
-        class("SimulationError")?,
-        class("LadderError")?,
-    ])
-}
-
-pub(crate) fn raise(kind: usize, msg: String) -> PyErr {
-    Python::attach(|py| match ERRORS.get_or_try_init(py, || load_errors(py)) {
-        Ok(errs) => PyErr::from_type(errs[kind].bind(py).clone(), msg),
-        Err(e) => e,
-    })
-}
-
-/// The one conversion point from core errors into Python exceptions.
-pub(crate) fn to_py(e: LadderError) -> PyErr {
-    let msg = e.to_string();
-    match e {
-        LadderError::Vehicle { .. } | LadderError::File { .. } => raise(VEHICLE, msg),
-        LadderError::Input { .. } => raise(INPUT, msg),
-        _ => raise(SIMULATION, msg),
-    }
-}
-
-pub(crate) fn sim_err(msg: impl Into<String>) -> PyErr {
-    raise(SIMULATION, msg.into())
-}
-
-pub(crate) fn input_err(msg: impl Into<String>) -> PyErr {
-    raise(INPUT, msg.into())
-}
-
-/// An error of a core function, as a Python exception.
-pub(crate) trait CoreError: Send {
-    fn into_py(self) -> PyErr;
-}
-
-impl CoreError for LadderError {
-    fn into_py(self) -> PyErr {
-        to_py(self)
-    }
-}
-
-impl CoreError for StaticFailure {
-    fn into_py(self) -> PyErr {
-        sim_err(self.msg)
-    }
-}
-
-/// A failure the binding describes itself (a SimulationError).
-impl CoreError for String {
-    fn into_py(self) -> PyErr {
-        sim_err(self)
-    }
-}
-
-impl CoreError for std::convert::Infallible {
-    fn into_py(self) -> PyErr {
-        match self {}
-    }
-}
+mod error;
+pub(crate) use error::{input_err, to_py};
 
 /// How often the calling thread looks for a pending signal (Ctrl-C) while the core works.
 const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(40);
@@ -107,10 +30,10 @@ const WORKER_STACK: usize = 64 << 20;
 /// handlers in between (they run only on the main thread). A handler's exception (Ctrl-C:
 /// KeyboardInterrupt) asks the core to stop (`ladder_core::interrupt`, polled at every step or
 /// sample), waits for it and is then raised. A panic in the core (a bug) becomes a
-/// SimulationError with its message, core errors their Python classes.
-pub(crate) fn run_core<T: Send, E: CoreError>(
+/// SimulationError with its message, core errors their Python classes (`error::to_py`).
+pub(crate) fn run_core<T: Send>(
     py: Python<'_>,
-    f: impl FnOnce() -> Result<T, E> + Send,
+    f: impl FnOnce() -> Result<T, LadderError> + Send,
 ) -> PyResult<T> {
     let done = (Mutex::new(false), Condvar::new());
     let outcome = std::thread::scope(|scope| {
@@ -125,7 +48,11 @@ pub(crate) fn run_core<T: Send, E: CoreError>(
             });
         let worker = match worker {
             Ok(w) => w,
-            Err(e) => return Err(sim_err(format!("cannot start the core's thread: {e}"))),
+            Err(e) => {
+                return Err(to_py(LadderError::Internal {
+                    msg: format!("cannot start the core's thread: {e}"),
+                }))
+            }
         };
         let mut signal: Option<PyErr> = None;
         loop {
@@ -156,17 +83,19 @@ pub(crate) fn run_core<T: Send, E: CoreError>(
     })?;
     match outcome {
         Ok(Ok(Ok(v))) => Ok(v),
-        Ok(Ok(Err(e))) => Err(e.into_py()),
-        Ok(Err(panic)) | Err(panic) => Err(sim_err(format!(
-            "internal error in the core (a bug, please report it): {}",
-            panic_message(&*panic)
-        ))),
+        Ok(Ok(Err(e))) => Err(to_py(e)),
+        Ok(Err(panic)) | Err(panic) => Err(to_py(LadderError::Internal {
+            msg: format!(
+                "internal error in the core (a bug, please report it): {}",
+                panic_message(&*panic)
+            ),
+        })),
     }
 }
 
 /// `run_core` for a core function that cannot fail.
 pub(crate) fn run_core_ok<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
-    run_core(py, || Ok::<T, std::convert::Infallible>(f()))
+    run_core(py, || Ok(f()))
 }
 
 /// A vehicle file, parsed and validated by the core.
@@ -364,7 +293,7 @@ pub(crate) fn model_of(
         Some(p) => fixed::<NP>(p.as_slice()?, "p")?,
         None => vehicle.inner.nominal_p(),
     };
-    ladder_core::model::check_stiffness(&p).map_err(input_err)?;
+    ladder_core::model::check_stiffness(&p).map_err(to_py)?;
     let mut model = Model::new(&vehicle.inner.vehicle_data(), p);
     if let Some(e) = e {
         model = model.with_extensions(fixed::<NE>(e.as_slice()?, "e")?);
@@ -499,7 +428,7 @@ fn static_path_batch_y<'py>(
                 }
                 msgs.push(String::new());
             }
-            Err(f) => msgs.push(f.msg.clone()),
+            Err(f) => msgs.push(f.to_string()),
         }
     }
     Ok((y.into_pyarray(py), ok.into_pyarray(py), msgs))
@@ -546,7 +475,7 @@ fn static_path_sensitivity<'py>(
             .zip(&loads)
             .map(|(eq, u)| output_sensitivity(&model, eq, u))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok::<_, StaticFailure>((path, sens))
+        Ok((path, sens))
     })?;
     let (path, sens) = result;
     let n = path.len();
@@ -606,10 +535,12 @@ fn simulate_dynamic<'py>(
     load: Option<PyReadonlyArray2<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<DynamicArrays<'py>> {
-    joints::require_no_joints(joints, "the dynamic simulation")?;
+    joints::require_no_joints(py, joints, "the dynamic simulation")?;
     let t = t.as_slice()?.to_vec();
     let t_out = t_out.as_slice()?.to_vec();
-    time_axis::check("t", &t, 2, time_axis::Order::Strict).map_err(to_py)?;
+    run_core(py, || {
+        time_axis::check("t", &t, 2, time_axis::Order::Strict)
+    })?;
     let model = model_of(vehicle, p, e)?;
     let source = match load {
         // A tabulated load u(t) (n, 3) at the times t replaces the static load model.
@@ -626,11 +557,12 @@ fn simulate_dynamic<'py>(
         }
         None => {
             let poses = rows::<4>(&poses, "poses")?;
-            let history = PoseHistory::new(
-                t.clone(),
-                poses.iter().map(|r| Pose::from_slice(r)).collect(),
-            )
-            .map_err(input_err)?;
+            let history = run_core(py, || {
+                PoseHistory::new(
+                    t.clone(),
+                    poses.iter().map(|r| Pose::from_slice(r)).collect(),
+                )
+            })?;
             LoadSource::Poses {
                 history,
                 ladder: LadderLoad::from_vehicle(&vehicle.inner),
@@ -703,11 +635,10 @@ fn evaluate_state<'py>(
     let (m, xdot, y, (t, v), dqdd_dp, dy_dp) = run_core(py, || {
         let m = model.mass_matrix(&q);
         let jr = model.rhs_jacobian(&q, &qd, &u, &contact);
-        let dqdd_dp = m
-            .lu()
-            .solve(&jr.dp)
-            .ok_or_else(|| "mass matrix is singular".to_string())?;
-        Ok::<_, String>((
+        let dqdd_dp = m.lu().solve(&jr.dp).ok_or_else(|| LadderError::Singular {
+            what: "mass matrix".into(),
+        })?;
+        Ok((
             m,
             model.xdot(&xv, &u, &contact),
             model.outputs(&q, &qd, &contact),
@@ -749,11 +680,9 @@ mod liftoff;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    let errs = ERRORS.get_or_try_init(py, || load_errors(py))?;
-    m.add("VehicleError", errs[VEHICLE].bind(py))?;
-    m.add("InputError", errs[INPUT].bind(py))?;
-    m.add("SimulationError", errs[SIMULATION].bind(py))?;
-    m.add("LadderError", errs[BASE].bind(py))?;
+    for name in error::CLASSES {
+        m.add(name, error::class(py, name)?)?;
+    }
     m.add("PARAM_NAMES", ladder_core::model::PARAM_NAMES.to_vec())?;
     m.add("Q_NAMES", ladder_core::model::Q_NAMES.to_vec())?;
     m.add("Y_NAMES", ladder_core::model::Y_NAMES.to_vec())?;
@@ -769,53 +698,4 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     joints::register(m)?;
     liftoff::register(m)?;
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Runs `f` in the test binary's embedded interpreter with the worktree's package first on
-    /// sys.path (`import ladder_fast.errors` loads no native code).
-    pub(crate) fn with_python<R>(f: impl FnOnce(Python<'_>) -> R) -> R {
-        Python::initialize();
-        Python::attach(|py| {
-            let package = concat!(env!("CARGO_MANIFEST_DIR"), "/../../python");
-            py.import("sys")
-                .and_then(|sys| sys.getattr("path"))
-                .and_then(|path| path.call_method1("insert", (0, package)))
-                .expect("sys.path");
-            f(py)
-        })
-    }
-
-    fn class_of(py: Python<'_>, e: PyErr) -> String {
-        let t = e.get_type(py);
-        format!(
-            "{}.{}",
-            t.module().expect("module"),
-            t.name().expect("name")
-        )
-    }
-
-    #[test]
-    fn core_errors_raise_the_classes_of_ladder_fast_errors() {
-        with_python(|py| {
-            let input = LadderError::Input { msg: "x".into() };
-            assert_eq!(class_of(py, to_py(input)), "ladder_fast.errors.InputError");
-            let file = LadderError::File {
-                file: "a.toml".into(),
-                msg: "x".into(),
-            };
-            assert_eq!(class_of(py, to_py(file)), "ladder_fast.errors.VehicleError");
-            let failed = LadderError::Integrator {
-                t: 1.0,
-                msg: "x".into(),
-            };
-            assert_eq!(
-                class_of(py, to_py(failed)),
-                "ladder_fast.errors.SimulationError"
-            );
-        });
-    }
 }
