@@ -2,12 +2,12 @@
 
 pub mod batch;
 pub mod error;
-pub mod events;
 pub mod integrator;
 pub mod interrupt;
 pub mod joints;
 pub mod ladder_mode;
 pub mod liftoff;
+pub mod linalg;
 pub mod load;
 pub mod modal;
 pub mod model;
@@ -17,4 +17,6 @@ pub mod time_axis;
 pub mod vehicle;
 
 pub use error::LadderError;
+/// The contact events of the integrator (`integrator::events`), by their old path.
+pub use integrator::events;
 pub use vehicle::Vehicle;

@@ -6,7 +6,7 @@ use crate::joints::JointEffects;
 use ladder_eom::{NE, NG, NP, NQ, NU, NY};
 use nalgebra::{SMatrix, SVector};
 
-use crate::integrator::linalg;
+use crate::linalg;
 
 pub type VecQ = SVector<f64, NQ>;
 pub type VecX = SVector<f64, 26>;

@@ -14,33 +14,10 @@ use std::collections::VecDeque;
 
 use nalgebra::SVector;
 
+use super::step::{StepOut, StepStart, Stepper};
+pub use super::system::{Crossing, Event};
+use super::system::{OdeSystem, Options};
 use crate::error::{LadderError, Result};
-use crate::integrator::{OdeSystem, Options, StepOut, StepStart, Stepper};
-
-/// Which sign change of a switching function matters (see [`OdeSystem::event_direction`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Crossing {
-    /// From `g < 0` to `g >= 0` (an outrigger in contact lifts off).
-    Rising,
-    /// From `g >= 0` to `g < 0` (touch-down).
-    Falling,
-    /// Either sign change.
-    Either,
-    /// Not watched in this mode.
-    Inactive,
-}
-
-/// One fired event: at time `t`, switching function `index` crossed in `crossing`
-/// (`Rising` or `Falling`); the mode changed from `mode_before` to `mode_after` (after all
-/// events of that instant).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Event<M> {
-    pub t: f64,
-    pub index: usize,
-    pub crossing: Crossing,
-    pub mode_before: M,
-    pub mode_after: M,
-}
 
 /// The mode consistent with the state: every event whose function is already past its
 /// crossing at `(t, x)` is switched (e.g. flags of a guessed initial pose).
