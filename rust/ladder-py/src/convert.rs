@@ -1,0 +1,83 @@
+//! Conversion of the arguments every feature shares: fixed-length vectors, (n, N) row arrays,
+//! the model of a vehicle with optional stiffness and extension vectors.
+
+use crate::error::{input_err, to_py};
+use crate::vehicle::PyVehicle;
+use ladder_core::model::Model;
+use ladder_eom::{NE, NP};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+pub(crate) fn fixed<const N: usize>(a: &[f64], what: &str) -> PyResult<[f64; N]> {
+    if a.len() != N {
+        return Err(input_err(format!(
+            "{what} must have {N} entries, got {}",
+            a.len()
+        )));
+    }
+    if let Some(i) = a.iter().position(|x| !x.is_finite()) {
+        return Err(input_err(format!("{what}[{i}] is not finite ({})", a[i])));
+    }
+    let mut out = [0.0; N];
+    out.copy_from_slice(a);
+    Ok(out)
+}
+
+pub(crate) fn rows<const N: usize>(
+    a: &PyReadonlyArray2<f64>,
+    what: &str,
+) -> PyResult<Vec<[f64; N]>> {
+    let v = a.as_array();
+    if v.ncols() != N {
+        return Err(input_err(format!(
+            "{what} must have shape (n, {N}), got {:?}",
+            v.shape()
+        )));
+    }
+    v.rows()
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| fixed::<N>(&r.to_vec(), &format!("{what} row {i}")))
+        .collect()
+}
+
+/// Rows of an (n, N) array, checked for shape only: a batch checks each row on its own.
+pub(crate) fn raw_rows<const N: usize>(
+    a: &PyReadonlyArray2<f64>,
+    what: &str,
+) -> PyResult<Vec<[f64; N]>> {
+    let v = a.as_array();
+    if v.ncols() != N {
+        return Err(input_err(format!(
+            "{what} must have shape (n, {N}), got {:?}",
+            v.shape()
+        )));
+    }
+    Ok(v.rows()
+        .into_iter()
+        .map(|r| {
+            let mut out = [0.0; N];
+            for (o, x) in out.iter_mut().zip(r.iter()) {
+                *o = *x;
+            }
+            out
+        })
+        .collect())
+}
+
+pub(crate) fn model_of(
+    vehicle: &PyVehicle,
+    p: Option<PyReadonlyArray1<f64>>,
+    e: Option<PyReadonlyArray1<f64>>,
+) -> PyResult<Model> {
+    let p = match p {
+        Some(p) => fixed::<NP>(p.as_slice()?, "p")?,
+        None => vehicle.inner.nominal_p(),
+    };
+    ladder_core::model::check_stiffness(&p).map_err(to_py)?;
+    let mut model = Model::new(&vehicle.inner.vehicle_data(), p);
+    if let Some(e) = e {
+        model = model.with_extensions(fixed::<NE>(e.as_slice()?, "e")?);
+    }
+    Ok(model)
+}

@@ -1,0 +1,74 @@
+//! Binding of the model at one state (mass matrix, right-hand side, outputs, energies and their
+//! parameter derivatives), for the conformance vectors.
+
+use crate::{fixed, model_of, run_core, PyVehicle};
+use ladder_core::model::{VecQ, VecX};
+use ladder_core::LadderError;
+use ladder_eom::{NP, NQ, NY};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyReadonlyArray1};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// Everything the model gives at one state: M, xdot, y, dy/dp, dxdot/dp, T, V (conformance).
+#[pyfunction]
+#[pyo3(signature = (vehicle, x, u, contact, p=None, e=None))]
+fn evaluate_state<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    x: PyReadonlyArray1<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    contact: [bool; 4],
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let x = fixed::<26>(x.as_slice()?, "x")?;
+    let u = fixed::<3>(u.as_slice()?, "u")?;
+    let model = model_of(vehicle, p, e)?;
+    let xv = VecX::from_column_slice(&x);
+    let q: VecQ = xv.fixed_rows::<NQ>(0).into();
+    let qd: VecQ = xv.fixed_rows::<NQ>(NQ).into();
+    let (m, xdot, y, (t, v), dqdd_dp, dy_dp) = run_core(py, || {
+        let m = model.mass_matrix(&q);
+        let jr = model.rhs_jacobian(&q, &qd, &u, &contact);
+        let dqdd_dp = m.lu().solve(&jr.dp).ok_or_else(|| LadderError::Singular {
+            what: "mass matrix".into(),
+        })?;
+        Ok((
+            m,
+            model.xdot(&xv, &u, &contact),
+            model.outputs(&q, &qd, &contact),
+            model.energy(&q, &qd, &contact),
+            dqdd_dp,
+            model.outputs_jacobian_p(&q, &qd, &contact),
+        ))
+    })?;
+    let d = PyDict::new(py);
+    let to2 = |rows: usize, cols: usize, f: &dyn Fn(usize, usize) -> f64| {
+        Array2::from_shape_fn((rows, cols), |(r, c)| f(r, c))
+    };
+    d.set_item("M", to2(NQ, NQ, &|r, c| m[(r, c)]).into_pyarray(py))?;
+    d.set_item("xdot", xdot.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("y", y.as_slice().to_vec().into_pyarray(py))?;
+    d.set_item("dy_dp", to2(NY, NP, &|r, c| dy_dp[(r, c)]).into_pyarray(py))?;
+    d.set_item(
+        "dxdot_dp",
+        to2(26, NP, &|r, c| {
+            if r < NQ {
+                0.0
+            } else {
+                dqdd_dp[(r - NQ, c)]
+            }
+        })
+        .into_pyarray(py),
+    )?;
+    d.set_item("T", t)?;
+    d.set_item("V", v)?;
+    Ok(d)
+}
+
+/// Adds this module's functions to `ladder_fast._core`.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(evaluate_state, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,224 @@
+//! Bindings of the statics: the load model of poses, static paths (one, a batch of stiffness
+//! sets, with output sensitivities).
+
+use crate::{input_err, joints, model_of, raw_rows, rows, run_core, run_core_ok, PyVehicle};
+use ladder_core::batch::{static_path_batch_joints, with_workers};
+use ladder_core::load::{LadderLoad, Pose};
+use ladder_core::statics::{output_sensitivity, static_path as core_static_path, StaticOptions};
+use ladder_eom::{NE, NP, NQ, NY};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+/// Loads u = [Fz, Mx, My] (n, 3) of poses (n, 4): theta, alpha (rad), L (m), payload (kg).
+#[pyfunction]
+fn pose_loads<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    poses: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let poses = rows::<4>(&poses, "poses")?;
+    let ladder = LadderLoad::from_vehicle(&vehicle.inner);
+    let loads = run_core_ok(py, || {
+        poses
+            .iter()
+            .map(|p| ladder.load(&Pose::from_slice(p)))
+            .collect::<Vec<_>>()
+    })?;
+    Ok(Array2::from_shape_fn((loads.len(), 3), |(i, k)| loads[i][k]).into_pyarray(py))
+}
+
+type StaticArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<bool>>,
+);
+
+/// Static equilibria along a path of loads (n, 3), warm-started: returns q (n, 13), y (n, 16),
+/// contact (n, 4). `joints` (9,): joint friction and play (see `joints.rs`).
+#[pyfunction]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
+fn static_path<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    loads: PyReadonlyArray2<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<StaticArrays<'py>> {
+    let loads = rows::<3>(&loads, "loads")?;
+    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
+    let path = run_core(py, || {
+        core_static_path(&model, &loads, &StaticOptions::default())
+    })?;
+    let n = path.len();
+    let mut q = Array2::<f64>::zeros((n, NQ));
+    let mut y = Array2::<f64>::zeros((n, NY));
+    let mut c = Array2::<bool>::from_elem((n, 4), false);
+    for (i, eq) in path.iter().enumerate() {
+        for k in 0..NQ {
+            q[[i, k]] = eq.q[k];
+        }
+        for k in 0..NY {
+            y[[i, k]] = eq.y[k];
+        }
+        for k in 0..4 {
+            c[[i, k]] = eq.contact[k];
+        }
+    }
+    Ok((q.into_pyarray(py), y.into_pyarray(py), c.into_pyarray(py)))
+}
+
+type BatchArrays<'py> = (
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Vec<String>,
+);
+
+/// Static paths of one load history (n, 3) for k stiffness sets (k, 10), in parallel:
+/// returns y (k, n, 16) (NaN where a set failed), ok (k,), messages (k, "" where ok).
+/// `j_sets` (k, 9): joint friction and play per set. Each set is checked as the single call
+/// checks its arguments (stiffness finite and > 0, extensions finite, joint effects valid): a
+/// bad set fails alone with its reason, the others are computed.
+#[pyfunction]
+#[pyo3(signature = (vehicle, loads, p_sets, e_sets=None, workers=None, j_sets=None))]
+fn static_path_batch_y<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    loads: PyReadonlyArray2<'py, f64>,
+    p_sets: PyReadonlyArray2<'py, f64>,
+    e_sets: Option<PyReadonlyArray2<'py, f64>>,
+    workers: Option<usize>,
+    j_sets: Option<PyReadonlyArray2<'py, f64>>,
+) -> PyResult<BatchArrays<'py>> {
+    let loads = rows::<3>(&loads, "loads")?;
+    // Rows are checked one by one in the core: a bad row fails alone, with its reason.
+    let p_sets = raw_rows::<NP>(&p_sets, "p_sets")?;
+    let e_sets = match e_sets {
+        Some(e) => {
+            let e = raw_rows::<NE>(&e, "e_sets")?;
+            if e.len() != p_sets.len() {
+                return Err(input_err(format!(
+                    "e_sets has {} rows but p_sets has {}",
+                    e.len(),
+                    p_sets.len()
+                )));
+            }
+            Some(e)
+        }
+        None => None,
+    };
+    let j_sets = joints::joint_sets_of(j_sets, p_sets.len())?;
+    let base = model_of(vehicle, None, None)?;
+    let results = run_core_ok(py, || {
+        with_workers(workers, || {
+            static_path_batch_joints(
+                &base,
+                &loads,
+                &p_sets,
+                e_sets.as_deref(),
+                j_sets.as_deref(),
+                &StaticOptions::default(),
+            )
+        })
+    })?;
+    let (k, n) = (p_sets.len(), loads.len());
+    let mut y = Array3::<f64>::from_elem((k, n, NY), f64::NAN);
+    let mut ok = Array1::<bool>::from_elem(k, false);
+    let mut msgs = Vec::with_capacity(k);
+    for (i, r) in results.iter().enumerate() {
+        match r {
+            Ok(path) => {
+                ok[i] = true;
+                for (j, eq) in path.iter().enumerate() {
+                    for c in 0..NY {
+                        y[[i, j, c]] = eq.y[c];
+                    }
+                }
+                msgs.push(String::new());
+            }
+            Err(f) => msgs.push(f.to_string()),
+        }
+    }
+    Ok((y.into_pyarray(py), ok.into_pyarray(py), msgs))
+}
+
+type SensitivityArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray2<bool>>,
+);
+
+/// Static path with output sensitivities: y (n, 16), dy/dp (n, 16, 10), dy/de (n, 16, 20),
+/// contact (n, 4). Derivatives are total (through the equilibrium), flags held. With `joints`
+/// (9,) through the slip history too (dy/dj: `static_path_joint_sensitivity`).
+#[pyfunction]
+#[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
+fn static_path_sensitivity<'py>(
+    py: Python<'py>,
+    vehicle: &PyVehicle,
+    loads: PyReadonlyArray2<'py, f64>,
+    p: Option<PyReadonlyArray1<'py, f64>>,
+    e: Option<PyReadonlyArray1<'py, f64>>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
+) -> PyResult<SensitivityArrays<'py>> {
+    let loads = rows::<3>(&loads, "loads")?;
+    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
+    let result = run_core(py, || {
+        if !model.joints.is_none() {
+            let (path, sens) =
+                ladder_core::joints::path_sensitivity(&model, &loads, &StaticOptions::default())?;
+            let sens = sens
+                .into_iter()
+                .map(|s| ladder_core::statics::OutputSensitivity {
+                    dy_dp: s.dy_dp,
+                    dy_de: s.dy_de,
+                })
+                .collect();
+            return Ok((path, sens));
+        }
+        let path = core_static_path(&model, &loads, &StaticOptions::default())?;
+        let sens = path
+            .iter()
+            .zip(&loads)
+            .map(|(eq, u)| output_sensitivity(&model, eq, u))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((path, sens))
+    })?;
+    let (path, sens) = result;
+    let n = path.len();
+    let mut y = Array2::<f64>::zeros((n, NY));
+    let mut dp = Array3::<f64>::zeros((n, NY, NP));
+    let mut de = Array3::<f64>::zeros((n, NY, NE));
+    let mut c = Array2::<bool>::from_elem((n, 4), false);
+    for i in 0..n {
+        for r in 0..NY {
+            y[[i, r]] = path[i].y[r];
+            for k in 0..NP {
+                dp[[i, r, k]] = sens[i].dy_dp[(r, k)];
+            }
+            for k in 0..NE {
+                de[[i, r, k]] = sens[i].dy_de[(r, k)];
+            }
+        }
+        for k in 0..4 {
+            c[[i, k]] = path[i].contact[k];
+        }
+    }
+    Ok((
+        y.into_pyarray(py),
+        dp.into_pyarray(py),
+        de.into_pyarray(py),
+        c.into_pyarray(py),
+    ))
+}
+
+/// Adds this module's functions to `ladder_fast._core`.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(pose_loads, m)?)?;
+    m.add_function(wrap_pyfunction!(static_path, m)?)?;
+    m.add_function(wrap_pyfunction!(static_path_batch_y, m)?)?;
+    m.add_function(wrap_pyfunction!(static_path_sensitivity, m)?)?;
+    Ok(())
+}
