@@ -362,13 +362,13 @@ fn linearise_ladder<'py>(
     e: Option<PyReadonlyArray1<'py, f64>>,
     freq_hz: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let coupling = Coupling::parse(coupling).map_err(to_py)?;
+    let coupling = run_core(py, || Coupling::parse(coupling))?;
     if coupling == Coupling::NoMode {
         return Err(input_err(
             "linearise_ladder: coupling must be \"one-way\" or \"two-way\"",
         ));
     }
-    let mode = ladder_of(vehicle, theta, length, payload, freq_hz)?;
+    let mode = ladder_of(py, vehicle, theta, length, payload, freq_hz)?;
     let model = model_of(vehicle, p, e)?;
     let lin = run_core(py, || {
         core_linearise_ladder(&model, &mode, alpha0, coupling)
