@@ -33,7 +33,7 @@
 
 use crate::error::LadderError;
 use crate::model::{MatQ, Model, VecQ};
-use crate::statics::{row_model, static_path_rows, Equilibrium, StaticFailure, StaticOptions};
+use crate::statics::{row_model, static_path_rows, Equilibrium, StaticOptions};
 use ladder_eom::{NE, NP, NQ, NY};
 use nalgebra::SMatrix;
 
@@ -327,7 +327,7 @@ pub fn path_sensitivity(
     model: &Model,
     loads: &[[f64; 3]],
     opts: &StaticOptions,
-) -> Result<(Vec<Equilibrium>, Vec<PathSensitivity>), StaticFailure> {
+) -> Result<(Vec<Equilibrium>, Vec<PathSensitivity>), LadderError> {
     path_sensitivity_rows(model, loads, None, opts)
 }
 
@@ -338,7 +338,7 @@ pub fn path_sensitivity_rows(
     loads: &[[f64; 3]],
     e_rows: Option<&[[f64; NE]]>,
     opts: &StaticOptions,
-) -> Result<(Vec<Equilibrium>, Vec<PathSensitivity>), StaticFailure> {
+) -> Result<(Vec<Equilibrium>, Vec<PathSensitivity>), LadderError> {
     let path = static_path_rows(model0, loads, e_rows, opts)?;
     let j = &model0.joints;
     let hinge = |m: usize| NP + 20 + m; // e[20 + m]: the hinge factor (docs/CONTRACT.md)
@@ -349,13 +349,13 @@ pub fn path_sensitivity_rows(
     let mut out = Vec::with_capacity(path.len());
     for (i, (eq, u)) in path.iter().zip(loads).enumerate() {
         if crate::interrupt::requested() {
-            return Err(StaticFailure {
-                msg: format!("interrupted at load {i} of the path"),
+            return Err(LadderError::Interrupted {
+                at: Some(format!("load {i} of the path")),
             });
         }
         let model = row_model(model0, e_rows, i);
         let kl = model.hinge_stiffness();
-        let singular = || StaticFailure {
+        let singular = || LadderError::NoEquilibrium {
             msg: format!("load {i} of the path: singular stiffness matrix in the sensitivity"),
         };
         let mut k = model.static_stiffness(&eq.q, u, &eq.contact);
