@@ -509,9 +509,14 @@ class SetupSlip(_TimedSetup):
             a = np.cumsum(np.bincount(rows, res * c, minlength=n)[::-1])[::-1]
             b = np.cumsum(np.bincount(rows, c * c, minlength=n)[::-1])[::-1]
             gain = np.where(b > 0, a * a / np.maximum(b, 1e-300), 0.0)
-            gain[0] = 0.0  # a step at the first row is a set-up offset
+            # a step at the first row is a set-up offset: a slip must fit better than one, at
+            # a time inside the test (not in its first or last 5 %)
+            offset = float(gain[0])
+            s = d.t - d.t[0]
+            inside = (s > 0.05 * s[-1]) & (s < 0.95 * s[-1])
+            gain = np.where(inside, gain, 0.0)
             k = int(np.argmax(gain))
-            if best is None or gain[k] > best[0]:
+            if gain[k] > offset and (best is None or gain[k] > best[0]):
                 best = (gain[k], a[k] / b[k], 0.5 * float(d.t[k - 1] + d.t[k]) - float(d.t[0]))
         return [] if best is None else [np.array([best[1], best[2]])]
 
