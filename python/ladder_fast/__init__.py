@@ -88,6 +88,8 @@ _LAZY: dict[str, str] = {
     "LinearModel": "linear_models",
     "linearize": "linear_models",
     "load_linear_model": "linear_models",
+    "ScheduleGrid": "gain_schedule",
+    "gain_schedule": "gain_schedule",
     # the studies' errors (all InputError subclasses)
     "PoseError": "sim",
     "IdentificationError": "identify",
@@ -157,6 +159,8 @@ __all__ = [
     "LinearModel",
     "linearize",
     "load_linear_model",
+    "ScheduleGrid",
+    "gain_schedule",
     "PoseError",
     "IdentificationError",
     "PreprocessError",
@@ -211,6 +215,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # what a type checker sees; at run time __getattr__ loads these on first use
     __version__: str
     from .diagnose import Diagnosis, diagnose
+    from .gain_schedule import ScheduleGrid, gain_schedule
     from .identify import IdentificationError, IdentificationResult, identify
     from .impulse import ImpulseComparison, impulse_test
     from .ladder_mode import LadderPose, LadderRun, simulate_ladder_mode
