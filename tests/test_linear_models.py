@@ -396,7 +396,9 @@ def test_grazing_contact_is_flagged(vehicle):
 
 
 def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
+    # the package the tests import (installed, or the source tree with its built module)
+    parent = Path(os.path.abspath(lf.__file__)).parent.parent
+    env = dict(os.environ, PYTHONPATH=str(parent))
     return subprocess.run(
         [sys.executable, "-m", "ladder_fast", *args],
         capture_output=True,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -12,7 +13,7 @@ import numpy as np
 
 from . import _core
 from .errors import InputError
-from .io_safe import atomic_path
+from .io_safe import atomic_write
 from .modes import Mode, check_pose, fixed_base_frequency, state_space_modes
 from .sim import CORNERS, Q_NAMES, Y_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
 
@@ -235,17 +236,18 @@ class LinearModel:
             "outputs": self.outputs,
             "notes": self.notes,
         }
-        with atomic_path(p, label, InputError) as tmp:
-            if p.suffix.lower() == ".npz":
-                arrays: dict[str, Any] = {k: np.asarray(v, dtype=str) for k, v in names.items()}
-                np.savez(tmp, **data, **arrays)
-            else:
-                from scipy.io import savemat
+        # serialised in memory, written by io_safe (temporary file, fsync, rename)
+        buf = io.BytesIO()
+        if p.suffix.lower() == ".npz":
+            arrays: dict[str, Any] = {k: np.asarray(v, dtype=str) for k, v in names.items()}
+            np.savez(buf, **data, **arrays)
+        else:
+            from scipy.io import savemat
 
-                # strings as cell arrays (MATLAB: model.states{1}); an empty list as an empty cell
-                cells = {k: np.asarray(v, dtype=object).reshape(-1, 1) for k, v in names.items()}
-                savemat(tmp, {**data, **cells}, oned_as="column")
-        return p
+            # strings as cell arrays (MATLAB: model.states{1}); an empty list as an empty cell
+            cells = {k: np.asarray(v, dtype=object).reshape(-1, 1) for k, v in names.items()}
+            savemat(buf, {**data, **cells}, oned_as="column")
+        return atomic_write(p, buf.getvalue(), label, InputError)
 
 
 #: Default frequencies (Hz) of the Bode data: 0.01 .. 200 Hz, log-spaced (the chassis modes
@@ -281,7 +283,6 @@ def write_bode(model: LinearModel, folder: str | os.PathLike, freq_hz=None) -> l
     """Per input: bode_INPUT.csv (the `bode_table` columns) and bode_INPUT.png (gain and phase
     of the outrigger forces, tyre forces, inclinations and, with the mode, the strain gauge, the
     modes' frequencies marked) in folder; written atomically. Returns the paths."""
-    from .io_safe import atomic_write
     from .plots import new_figure, save_png
 
     folder = Path(folder)
