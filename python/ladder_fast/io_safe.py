@@ -233,3 +233,25 @@ def finite_number(value: Any) -> float | None:
     except OverflowError:
         return None
     return v if math.isfinite(v) else None
+
+
+def npz_bytes(arrays: dict) -> bytes:
+    """The bytes of a numpy .npz archive of `arrays` (for atomic_write)."""
+    import io
+
+    import numpy as np
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def mat_bytes(variables: dict) -> bytes:
+    """The bytes of a MATLAB .mat file of `variables` (scipy.io.savemat, 1-D as columns)."""
+    import io
+
+    from scipy.io import savemat
+
+    buf = io.BytesIO()
+    savemat(buf, variables, oned_as="column")
+    return buf.getvalue()

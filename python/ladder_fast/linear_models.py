@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -13,7 +12,7 @@ import numpy as np
 
 from . import _core
 from .errors import InputError
-from .io_safe import atomic_write
+from .io_safe import atomic_write, mat_bytes, npz_bytes
 from .modes import Mode, check_pose, fixed_base_frequency, state_space_modes
 from .sim import CORNERS, Q_NAMES, Y_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
 
@@ -237,17 +236,14 @@ class LinearModel:
             "notes": self.notes,
         }
         # serialised in memory, written by io_safe (temporary file, fsync, rename)
-        buf = io.BytesIO()
         if p.suffix.lower() == ".npz":
             arrays: dict[str, Any] = {k: np.asarray(v, dtype=str) for k, v in names.items()}
-            np.savez(buf, **data, **arrays)
+            content = npz_bytes({**data, **arrays})
         else:
-            from scipy.io import savemat
-
             # strings as cell arrays (MATLAB: model.states{1}); an empty list as an empty cell
             cells = {k: np.asarray(v, dtype=object).reshape(-1, 1) for k, v in names.items()}
-            savemat(buf, {**data, **cells}, oned_as="column")
-        return atomic_write(p, buf.getvalue(), label, InputError)
+            content = mat_bytes({**data, **cells})
+        return atomic_write(p, content, label, InputError)
 
 
 #: Default frequencies (Hz) of the Bode data: 0.01 .. 200 Hz, log-spaced (the chassis modes
