@@ -1026,6 +1026,23 @@ def _canonical_tyres(current: _Trial, ctx, plants, p_start, free, veh, notes: li
 RIVAL_SHARE = 0.02
 
 
+def _refit_replaced(
+    current: _Trial, comp: Component, new: Component, theta, ctx, plants, p_start, free
+) -> _Trial | None:
+    """The current model with `new` (starting at theta) in the place of `comp`, refitted from
+    the current fit; None when the refit fails."""
+    comps = [new if c is comp else c for c in current.components]
+    model = ExtendedModel(ctx, plants, p_start, free, comps)
+    thetas = current.model.thetas(current.fit.z)
+    ths = [theta if c is new else thetas[k] for k, c in enumerate(comps)]
+    p_cur, _ = current.model.unpack(current.fit.z)
+    try:
+        fit = lm_fit(model, model.z0(ths, p_cur, current.model.delays(current.fit.z)))
+    except (RuntimeError, ValueError):
+        return None
+    return _Trial(comps, model, fit)
+
+
 def _swap_rivals(current: _Trial, rivals, ctx, plants, p_start, free, notes: list) -> _Trial:
     """With several effects accepted one after the other, the first was chosen while the
     others were still missing: refit each close rival of its round in its place, beside the
@@ -1034,16 +1051,9 @@ def _swap_rivals(current: _Trial, rivals, ctx, plants, p_start, free, notes: lis
         for rival, rival_theta in rivals.get(comp.label, []):
             if any(c.label == rival.label for c in current.components):
                 continue
-            comps = [rival if c is comp else c for c in current.components]
-            model = ExtendedModel(ctx, plants, p_start, free, comps)
-            thetas = current.model.thetas(current.fit.z)
-            th = [rival_theta if c is rival else thetas[i] for i, c in enumerate(comps)]
-            p_cur, _ = current.model.unpack(current.fit.z)
-            try:
-                fit = lm_fit(model, model.z0(th, p_cur, current.model.delays(current.fit.z)))
-            except (RuntimeError, ValueError):
+            trial = _refit_replaced(current, comp, rival, rival_theta, ctx, plants, p_start, free)
+            if trial is None:
                 continue
-            trial = _Trial(comps, model, fit)
             nested = (
                 comp.candidate.effect.startswith("setup_")
                 and rival.candidate.effect.startswith("setup_")
@@ -1080,16 +1090,9 @@ def _simplify(current: _Trial, ctx, plants, p_start, free, notes: list) -> _Tria
             new = Component(cand, loc)
             if any(c.label == new.label for c in current.components):
                 continue
-            comps = [new if c is comp else c for c in current.components]
-            model = ExtendedModel(ctx, plants, p_start, free, comps)
-            thetas = current.model.thetas(current.fit.z)
-            ths = [th if c is new else thetas[k] for k, c in enumerate(comps)]
-            p_cur, _ = current.model.unpack(current.fit.z)
-            try:
-                fit = lm_fit(model, model.z0(ths, p_cur, current.model.delays(current.fit.z)))
-            except (RuntimeError, ValueError):
+            trial = _refit_replaced(current, comp, new, th, ctx, plants, p_start, free)
+            if trial is None:
                 continue
-            trial = _Trial(comps, model, fit)
             if trial.bic < current.bic:
                 notes.append(
                     f"{comp.label} reduces to {new.label} (one parameter fewer, BIC "
