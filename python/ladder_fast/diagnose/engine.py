@@ -416,11 +416,14 @@ def diagnose(
             per_effect[eff] = per_effect.get(eff, 0) + 1
             if len(chosen) >= top_k:
                 break
-        # candidates with starts of their own (the modes: no linearisation at zero amplitude)
-        # go first: on a dynamic test the oscillation is usually the bulk of the residual
-        chosen = (
+        # candidates with starts of their own (the modes: no linearisation at zero amplitude;
+        # a slip: its time from a scan) are screened by a Gauss-Newton step from that start and
+        # refitted in the order of their gain from their start, beside the linearised
+        # rows, so that a refit which leaves only noise spares the weaker ones
+        chosen = sorted(
             _extra_starts(current, ctx, pairs, active, plants, p_start, free, delta_bic_min)
-            + chosen
+            + chosen,
+            key=lambda r: -r.delta_chi2,
         )
         # logger faults first: they act on the readings, not the plant (no re-simulation)
         t_l = time.perf_counter()
@@ -915,7 +918,8 @@ def _extra_starts(
             reach = float((r + pred) @ (r + pred))
             gain = current.fit.cost - min(reach, float(r @ r))
             if gain - comp.n * log_n > delta_min:
-                out.append(ScreenRow(comp, float("nan"), th, gain - comp.n * log_n))
+                # the Gauss-Newton gain from its start ranks it beside the linearised rows
+                out.append(ScreenRow(comp, gain, th, gain - comp.n * log_n))
     return out
 
 
