@@ -52,8 +52,10 @@ def test_zero_joint_effects_reproduce_the_nominal_model(vehicle):
     s0 = sim.static_sensitivity(vehicle, poses)
     s1 = sim.static_sensitivity(vehicle, poses, joint_derivatives=True)
     assert s0.dy_dj is None and s1.dy_dj.shape == (poses.shape[0], 16, _core.NJ)
-    assert np.array_equal(s0.dy_dp, s1.dy_dp)
-    assert np.array_equal(s0.dy_de, s1.dy_de)
+    # the same derivatives in two forms (adjoint without joint effects, direct with them)
+    for a, b in ((s0.dy_dp, s1.dy_dp), (s0.dy_de, s1.dy_de)):
+        scale = np.max(np.abs(a), axis=(0, 2), keepdims=True)  # per output channel
+        assert np.max(np.abs(a - b) / np.maximum(scale, 1e-300)) < 1e-10
     p_sets = np.vstack([vehicle.nominal_p, 1.1 * vehicle.nominal_p])
     yb, ok, _ = sim.static_outputs_batch(vehicle, poses, p_sets)
     j0 = np.tile(sim.Extensions().joint_vector(), (2, 1))

@@ -6,6 +6,9 @@ use crate::model::{Contact, MatQ, Model, VecQ, VecY};
 use ladder_eom::NE;
 use nalgebra::SMatrix;
 
+/// The LU factorisation of a 13 x 13 stiffness matrix.
+type StiffnessLu = nalgebra::LU<f64, nalgebra::Const<13>, nalgebra::Const<13>>;
+
 /// A static equilibrium: coordinates, contact flags consistent with the switch, outputs.
 #[derive(Debug, Clone)]
 pub struct Equilibrium {
@@ -36,8 +39,24 @@ impl Default for StaticOptions {
     }
 }
 
-/// Residual r(q, 0, u) and stiffness Jacobian dr/dq for fixed flags, with the joint torques of
-/// `model.joints` for the slip `z` of the previous equilibrium (skipped without joint effects).
+/// Residual r(q, 0, u) for fixed flags, with the joint torques of `model.joints` for the slip
+/// `z` of the previous equilibrium (skipped without joint effects).
+fn residual(model: &Model, q: &VecQ, u: &[f64; 3], s: &Contact, z: &[f64; 4]) -> VecQ {
+    let mut r = model.static_residual(q, u, s);
+    if !model.joints.is_none() {
+        model
+            .joints
+            .add_to_residual(&model.hinge_stiffness(), q, z, &mut r, None);
+    }
+    r
+}
+
+/// A Newton step below this (relative to 1 + |q|) is in the asymptotic regime: the next steps
+/// reuse its stiffness factorisation (a chord step costs one residual, a fifth of a full step:
+/// the system is nearly linear, so the chord contracts by orders of magnitude per step).
+const CHORD_REGIME: f64 = 1e-6;
+
+/// As `residual`, with the stiffness Jacobian dr/dq.
 fn residual_and_jacobian(
     model: &Model,
     q: &VecQ,
@@ -85,49 +104,101 @@ pub fn equilibrium_with_slip(
     z_prev: &[f64; 4],
     opts: &StaticOptions,
 ) -> Result<Equilibrium> {
+    solve_equilibrium(model, u, q0, s0, z_prev, opts, &mut None)
+}
+
+/// The stiffness factorisation a path carries from one equilibrium to the next, with the
+/// contact flags it was made for.
+type CarriedLu = Option<(Contact, StiffnessLu)>;
+
+/// `equilibrium_with_slip` whose first Newton steps on the start's contact branch are chord
+/// steps with `carried` (the last factorisation of the previous equilibrium of a path, whose
+/// loads change little), refreshed as soon as a step does not contract tenfold; `carried`
+/// returns the last factorisation used.
+fn solve_equilibrium(
+    model: &Model,
+    u: &[f64; 3],
+    q0: &VecQ,
+    s0: &Contact,
+    z_prev: &[f64; 4],
+    opts: &StaticOptions,
+    carried: &mut CarriedLu,
+) -> Result<Equilibrium> {
     let joints = !model.joints.is_none();
     let mut q = *q0;
     let mut s = *s0;
     let mut seen: Vec<Contact> = Vec::new();
     let mut iterations = 0;
     while iterations < opts.max_iterations {
-        // Inner Newton on the smooth branch s.
+        // Inner Newton on the smooth branch s; near the solution chord steps with the last
+        // factorisation (a chord step that does not contract tenfold refreshes it).
         let mut converged = false;
+        let mut chord: Option<StiffnessLu> =
+            carried.take().and_then(|(c, lu)| (c == s).then_some(lu));
+        let mut last_step = f64::INFINITY;
         while iterations < opts.max_iterations {
             iterations += 1;
-            let (r, k) = residual_and_jacobian(model, &q, u, &s, z_prev);
-            if !r.iter().all(|x| x.is_finite()) {
-                return Err(LadderError::NoEquilibrium {
-                    msg: format!("static residual is not finite (load u = {u:?})"),
-                });
-            }
-            let dq = k
-                .lu()
-                .solve(&(-r))
-                .ok_or_else(|| LadderError::NoEquilibrium {
-                    msg: format!(
-                    "stiffness matrix is singular with contact flags {s:?}: the support cannot \
-                     carry load u = {u:?}"
-                ),
-                })?;
+            let (dq, was_chord) = match &chord {
+                Some(lu) => {
+                    let r = residual(model, &q, u, &s, z_prev);
+                    (lu.solve(&(-r)), true)
+                }
+                None => {
+                    let (r, k) = residual_and_jacobian(model, &q, u, &s, z_prev);
+                    if !r.iter().all(|x| x.is_finite()) {
+                        return Err(LadderError::NoEquilibrium {
+                            msg: format!("static residual is not finite (load u = {u:?})"),
+                        });
+                    }
+                    let lu = k.lu();
+                    let dq = lu.solve(&(-r));
+                    chord = Some(lu);
+                    (dq, false)
+                }
+            };
+            let dq = match dq {
+                Some(dq) if dq.iter().all(|x| x.is_finite()) => dq,
+                _ if was_chord => {
+                    chord = None;
+                    continue;
+                }
+                _ => {
+                    return Err(LadderError::NoEquilibrium {
+                        msg: format!(
+                            "stiffness matrix is singular with contact flags {s:?}: the support \
+                             cannot carry load u = {u:?}"
+                        ),
+                    })
+                }
+            };
             let lam = if joints {
                 model.joints.kink_step(&q, &dq, z_prev)
             } else {
                 1.0
             };
             if lam < 1.0 {
+                // a kink of a joint law: the stiffness changes there
                 q += dq * lam;
+                chord = None;
+                last_step = f64::INFINITY;
                 continue;
             }
             q += dq;
-            if dq.amax() <= opts.step_tol * (1.0 + 1e3 * q.amax()) {
+            let step = dq.amax();
+            if step <= opts.step_tol * (1.0 + 1e3 * q.amax()) {
                 converged = true;
                 break;
             }
+            let contracting = !was_chord || step <= 0.1 * last_step;
+            if !contracting || step > CHORD_REGIME * (1.0 + q.amax()) {
+                chord = None;
+            }
+            last_step = step;
         }
         if !converged {
             break;
         }
+        *carried = chord.map(|lu| (s, lu));
         let gaps = model.gaps(&q, &VecQ::zeros()).outrigger;
         let mut s_new: Contact = gaps.map(|gap| gap < 0.0);
         if s_new != s && seen.contains(&s_new) {
@@ -232,10 +303,11 @@ pub fn static_path_rows(
 ) -> Result<Vec<Equilibrium>> {
     check_rows(e_rows, loads.len())?;
     model.joints.validate()?;
-    let mut out = Vec::with_capacity(loads.len());
+    let mut out: Vec<Equilibrium> = Vec::with_capacity(loads.len());
     let mut q = VecQ::zeros();
     let mut s = [true; 4];
     let mut z = [0.0; 4];
+    let mut carried: CarriedLu = None;
     for (i, u) in loads.iter().enumerate() {
         // Ctrl-C (see `interrupt`): one equilibrium takes about a millisecond.
         if crate::interrupt::requested() {
@@ -244,7 +316,16 @@ pub fn static_path_rows(
             });
         }
         let m_i = row_model(model, e_rows, i);
-        let eq = equilibrium_with_slip(&m_i, u, &q, &s, &z, opts).map_err(|e| {
+        // Start from the secant through the last two equilibria of the same contact branch
+        // (a path's loads change smoothly: a third fewer Newton steps); a load that jumps
+        // (a reversal, a new test phase) falls back on the last equilibrium.
+        let start = match (i >= 2).then(|| (&out[i - 2], &out[i - 1])) {
+            Some((a, b)) if a.contact == b.contact && secant_fits(&loads[i - 2..=i]) => {
+                2.0 * b.q - a.q
+            }
+            _ => q,
+        };
+        let eq = solve_equilibrium(&m_i, u, &start, &s, &z, opts, &mut carried).map_err(|e| {
             LadderError::NoEquilibrium {
                 msg: format!("load {i} of the path: {e}"),
             }
@@ -255,6 +336,15 @@ pub fn static_path_rows(
         out.push(eq);
     }
     Ok(out)
+}
+
+/// Whether three loads lie close to a straight line with even spacing (u2 - u1 ~ u1 - u0), so
+/// that the secant predicts the third equilibrium.
+fn secant_fits(u: &[[f64; 3]]) -> bool {
+    (0..3).all(|k| {
+        let (d1, d2) = (u[1][k] - u[0][k], u[2][k] - u[1][k]);
+        (d2 - d1).abs() <= 0.5 * d1.abs().max(d2.abs()) + 1e-9 * (1.0 + u[2][k].abs())
+    })
 }
 
 /// dq/dp and dy/dp of an equilibrium by the implicit-function theorem: K dq/dp = -dr/dp.
@@ -291,15 +381,21 @@ pub fn output_sensitivity(
     }
     let zero = VecQ::zeros();
     let j = model.static_parameter_jacobian(&eq.q, u, &eq.contact);
-    let lu = model.static_stiffness(&eq.q, u, &eq.contact).lu();
-    let singular = || LadderError::NoEquilibrium {
-        msg: "singular stiffness matrix in the sensitivity".into(),
-    };
-    let dq_dp = lu.solve(&(-j.dp)).ok_or_else(singular)?;
-    let dq_de = lu.solve(&(-j.de)).ok_or_else(singular)?;
     let oj = model.outputs_jacobian(&eq.q, &zero, &eq.contact);
+    // Adjoint form: dy/dθ = dy/dθ|q - W^T dr/dθ with K^T W = (dy/dq)^T, 16 right-hand sides
+    // instead of the 38 columns of dr/dθ (a third of the cost of the direct form).
+    let lu_t = model
+        .static_stiffness(&eq.q, u, &eq.contact)
+        .transpose()
+        .lu();
+    let w = lu_t
+        .solve(&oj.dq.transpose())
+        .ok_or_else(|| LadderError::NoEquilibrium {
+            msg: "singular stiffness matrix in the sensitivity".into(),
+        })?;
+    let wt = w.transpose();
     Ok(OutputSensitivity {
-        dy_dp: oj.dq * dq_dp + oj.dp,
-        dy_de: oj.dq * dq_de + oj.de,
+        dy_dp: oj.dp - wt * j.dp,
+        dy_de: oj.de - wt * j.de,
     })
 }

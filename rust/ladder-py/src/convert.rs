@@ -81,3 +81,17 @@ pub(crate) fn model_of(
     }
     Ok(model)
 }
+
+/// Matrices (one per row of a path) as an (n, R, C) array in the row-major order numpy uses,
+/// written slice by slice (a sensitivity path is millions of numbers: no per-element indexing).
+pub(crate) fn stack_matrices<'a, const R: usize, const C: usize>(
+    mats: impl ExactSizeIterator<Item = &'a nalgebra::SMatrix<f64, R, C>>,
+) -> numpy::ndarray::Array3<f64> {
+    let n = mats.len();
+    let mut flat = Vec::with_capacity(n * R * C);
+    for m in mats {
+        // nalgebra stores columns: the transpose's storage is the matrix row by row
+        flat.extend_from_slice(m.transpose().as_slice());
+    }
+    numpy::ndarray::Array3::from_shape_vec((n, R, C), flat).expect("n * R * C values")
+}

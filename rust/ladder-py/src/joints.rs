@@ -5,12 +5,12 @@
 //! Joint array layout (9,): [friction_torque RR RL FR FL (N m), stick_stiffness (N m/rad),
 //! play RR RL FR FL (rad)]; a batch takes one row per set (k, 9).
 
-use crate::{fixed, input_err, model_of, raw_rows, rows, run_core, PyVehicle};
+use crate::{fixed, input_err, model_of, raw_rows, rows, run_core, stack_matrices, PyVehicle};
 use ladder_core::joints::{path_sensitivity_rows, JointEffects, JOINT_PARAM_NAMES, NJ};
 use ladder_core::model::Model;
 use ladder_core::statics::{static_path_rows, StaticOptions};
-use ladder_eom::{NE, NP, NQ, NY};
-use numpy::ndarray::{Array2, Array3};
+use ladder_eom::{NE, NQ, NY};
+use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
@@ -146,28 +146,11 @@ fn static_path_joint_sensitivity<'py>(
         path_sensitivity_rows(&model, &loads, e_rows.as_deref(), &StaticOptions::default())
     })?;
     let n = path.len();
-    let mut y = Array2::<f64>::zeros((n, NY));
-    let mut dp = Array3::<f64>::zeros((n, NY, NP));
-    let mut de = Array3::<f64>::zeros((n, NY, NE));
-    let mut dj = Array3::<f64>::zeros((n, NY, NJ));
-    let mut c = Array2::<bool>::from_elem((n, 4), false);
-    for i in 0..n {
-        for r in 0..NY {
-            y[[i, r]] = path[i].y[r];
-            for k in 0..NP {
-                dp[[i, r, k]] = sens[i].dy_dp[(r, k)];
-            }
-            for k in 0..NE {
-                de[[i, r, k]] = sens[i].dy_de[(r, k)];
-            }
-            for k in 0..NJ {
-                dj[[i, r, k]] = sens[i].dy_dj[(r, k)];
-            }
-        }
-        for k in 0..4 {
-            c[[i, k]] = path[i].contact[k];
-        }
-    }
+    let y = Array2::from_shape_fn((n, NY), |(i, r)| path[i].y[r]);
+    let dp = stack_matrices(sens.iter().map(|s| &s.dy_dp));
+    let de = stack_matrices(sens.iter().map(|s| &s.dy_de));
+    let dj = stack_matrices(sens.iter().map(|s| &s.dy_dj));
+    let c = Array2::from_shape_fn((n, 4), |(i, k)| path[i].contact[k]);
     Ok((
         y.into_pyarray(py),
         dp.into_pyarray(py),

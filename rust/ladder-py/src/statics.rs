@@ -1,7 +1,9 @@
 //! Bindings of the statics: the load model of poses, static paths (one, a batch of stiffness
 //! sets, with output sensitivities).
 
-use crate::{input_err, joints, model_of, raw_rows, rows, run_core, run_core_ok, PyVehicle};
+use crate::{
+    input_err, joints, model_of, raw_rows, rows, run_core, run_core_ok, stack_matrices, PyVehicle,
+};
 use ladder_core::batch::{static_path_batch_joints, with_workers};
 use ladder_core::load::{LadderLoad, Pose};
 use ladder_core::statics::{
@@ -199,24 +201,10 @@ fn static_path_sensitivity<'py>(
     })?;
     let (path, sens) = result;
     let n = path.len();
-    let mut y = Array2::<f64>::zeros((n, NY));
-    let mut dp = Array3::<f64>::zeros((n, NY, NP));
-    let mut de = Array3::<f64>::zeros((n, NY, NE));
-    let mut c = Array2::<bool>::from_elem((n, 4), false);
-    for i in 0..n {
-        for r in 0..NY {
-            y[[i, r]] = path[i].y[r];
-            for k in 0..NP {
-                dp[[i, r, k]] = sens[i].dy_dp[(r, k)];
-            }
-            for k in 0..NE {
-                de[[i, r, k]] = sens[i].dy_de[(r, k)];
-            }
-        }
-        for k in 0..4 {
-            c[[i, k]] = path[i].contact[k];
-        }
-    }
+    let y = Array2::from_shape_fn((n, NY), |(i, r)| path[i].y[r]);
+    let dp = stack_matrices(sens.iter().map(|s| &s.dy_dp));
+    let de = stack_matrices(sens.iter().map(|s| &s.dy_de));
+    let c = Array2::from_shape_fn((n, 4), |(i, k)| path[i].contact[k]);
     Ok((
         y.into_pyarray(py),
         dp.into_pyarray(py),
