@@ -37,6 +37,7 @@ __all__ = [
     "linearise_ladder",
     "pose_loads",
     "simulate_dynamic",
+    "simulate_dynamic_batch",
     "simulate_free",
     "simulate_ladder",
     "simulate_load_table",
@@ -168,6 +169,30 @@ def simulate_dynamic(
     npt.NDArray[np.bool_],
     list[tuple[float, int, bool]],
     dict[str, int],
+]: ...
+def simulate_dynamic_batch(
+    vehicle: Vehicle,
+    t: list[npt.NDArray[np.float64]],
+    poses: list[npt.NDArray[np.float64]],
+    t_out: list[npt.NDArray[np.float64]],
+    p: list[npt.NDArray[np.float64] | None],
+    e: list[npt.NDArray[np.float64] | None],
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    h_max: float = 1.0,
+    workers: int | None = None,
+) -> list[
+    tuple[
+        str,
+        tuple[
+            npt.NDArray[np.float64],
+            npt.NDArray[np.float64],
+            npt.NDArray[np.bool_],
+            list[tuple[float, int, bool]],
+            dict[str, int],
+        ]
+        | None,
+    ]
 ]: ...
 
 # Lift-off (rust/ladder-py/src/liftoff.rs)

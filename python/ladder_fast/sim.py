@@ -439,3 +439,91 @@ def simulate_dynamic(
         for te, m, lift in events
     ]
     return DynamicResult(t_out, np.asarray(x), np.asarray(y), np.asarray(c), ev, dict(stats))
+
+
+def simulate_dynamic_batch(
+    vehicle: Vehicle,
+    t,
+    poses,
+    t_out=None,
+    p=None,
+    ext=None,
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    h_max: float = 1.0,
+    workers: int | None = None,
+) -> list[tuple[str, DynamicResult | None]]:
+    """Many `simulate_dynamic` runs at once, in parallel on all cores (`workers` threads if
+    given) with the GIL released. Each of t, poses, t_out, p and ext is either one value shared by
+    every run (as `simulate_dynamic` takes it) or a list with one entry per run (p also an (k, 10)
+    array, one stiffness set a row; poses also an (k, n, >= 4) array); the lists must have the
+    same length k, the number of runs. Returns one (status, result) per run, in order: ("ok",
+    DynamicResult) as `simulate_dynamic` returns it, or (the error message, None): a bad run
+    (its poses, p or ext, no start equilibrium, an integrator failure) fails alone."""
+    per_run = {
+        "t": isinstance(t, list | tuple),
+        "poses": isinstance(poses, list | tuple) or np.ndim(poses) == 3,
+        "t_out": isinstance(t_out, list | tuple),
+        "p": isinstance(p, list | tuple) or (p is not None and np.ndim(p) == 2),
+        "ext": isinstance(ext, list | tuple),
+    }
+    args = {"t": t, "poses": poses, "t_out": t_out, "p": p, "ext": ext}
+    sizes = {k: len(args[k]) for k, many in per_run.items() if many}
+    if len(set(sizes.values())) > 1:
+        raise InputError(f"per-run lists of different lengths: {sizes}")
+    k = next(iter(sizes.values()), 1)
+
+    def entry(name: str, i: int):
+        return args[name][i] if per_run[name] else args[name]
+
+    runs: list[tuple | str] = []
+    for i in range(k):
+        try:
+            ti = np.ascontiguousarray(entry("t", i), dtype=np.float64)
+            to = entry("t_out", i)
+            e = entry("ext", i)
+            if _j_vector(e) is not None:
+                raise InputError("joint friction and play are static-only (ext of this run)")
+            runs.append(
+                (
+                    ti,
+                    check_poses(vehicle, entry("poses", i)),
+                    ti.copy() if to is None else np.ascontiguousarray(to, dtype=np.float64),
+                    _p_vector(vehicle, entry("p", i)),
+                    _e_vector(e),
+                )
+            )
+        except (InputError, ValueError, TypeError) as err:
+            runs.append(str(err))
+    ok = [r for r in runs if isinstance(r, tuple)]
+    done = iter(
+        _core.simulate_dynamic_batch(
+            vehicle.core,
+            [r[0] for r in ok],
+            [r[1] for r in ok],
+            [r[2] for r in ok],
+            [r[3] for r in ok],
+            [r[4] for r in ok],
+            rtol,
+            atol,
+            h_max,
+            workers,
+        )
+    )
+    out: list[tuple[str, DynamicResult | None]] = []
+    for r in runs:
+        if isinstance(r, str):
+            out.append((r, None))
+            continue
+        status, arrays = next(done)
+        if arrays is None:
+            out.append((status, None))
+            continue
+        x, y, c, events, stats = arrays
+        ev = [
+            {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
+            for te, m, lift in events
+        ]
+        res = DynamicResult(r[2], np.asarray(x), np.asarray(y), np.asarray(c), ev, dict(stats))
+        out.append(("ok", res))
+    return out

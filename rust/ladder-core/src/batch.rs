@@ -1,11 +1,14 @@
-//! Many parameter sets or load cases at once, in parallel on all cores (rayon).
+//! Many parameter sets or load cases at once, in parallel on all cores (rayon): static paths and
+//! dynamic runs.
 //!
 //! A batch never fails as a whole for one bad sample: each sample is checked as the single call
 //! checks its arguments and carries its own status.
 
 use crate::error::{LadderError, Result};
 use crate::joints::JointEffects;
+use crate::load::{LadderLoad, Pose, PoseHistory};
 use crate::model::{check_extensions, check_stiffness, Model};
+use crate::simulate::{simulate, DynamicOptions, DynamicResult, LoadSource};
 use crate::statics::{static_path, Equilibrium, StaticOptions};
 use ladder_eom::{NE, NP};
 use rayon::prelude::*;
@@ -80,4 +83,78 @@ pub fn static_path_batch_joints(
                 })
         })
         .collect()
+}
+
+/// One run of a dynamic batch: its stiffness set, optional extensions, logged pose history
+/// (times `t`, poses theta, alpha, L, payload) and output times.
+#[derive(Debug, Clone)]
+pub struct DynamicRun {
+    pub p: [f64; NP],
+    pub e: Option<[f64; NE]>,
+    pub t: Vec<f64>,
+    pub poses: Vec<[f64; 4]>,
+    pub t_out: Vec<f64>,
+}
+
+/// Stack of each batch worker: the integrator keeps a few 26 x 26 matrices per frame (the
+/// binding's single-run worker thread has the same).
+const DYNAMIC_STACK: usize = 64 << 20;
+
+/// Dynamic simulations of many runs (parameter sets, pose histories) in parallel on `workers`
+/// threads (None: all cores), each exactly as [`simulate`] runs it alone from the static
+/// equilibrium at its `t[0]`, with the static load model of `ladder`. One result per run, in
+/// order: a bad run (its arguments, no start equilibrium, an integrator failure, a panic) fails
+/// alone with its reason.
+pub fn simulate_batch(
+    base: &Model,
+    ladder: &LadderLoad,
+    runs: &[DynamicRun],
+    opts: &DynamicOptions,
+    workers: Option<usize>,
+) -> Vec<Result<DynamicResult>> {
+    let one = |r: &DynamicRun| -> Result<DynamicResult> {
+        check_stiffness(&r.p)?;
+        let mut model = base.clone();
+        model.p = r.p;
+        if let Some(e) = r.e {
+            check_extensions(&e)?;
+            model.e = e;
+        }
+        let history = PoseHistory::new(
+            r.t.clone(),
+            r.poses.iter().map(|p| Pose::from_slice(p)).collect(),
+        )?;
+        let load = LoadSource::Poses {
+            history,
+            ladder: *ladder,
+        };
+        let t0 = r.t[0];
+        std::panic::catch_unwind(AssertUnwindSafe(|| {
+            simulate(&model, &load, t0, &r.t_out, opts)
+        }))
+        .unwrap_or_else(|panic| {
+            Err(LadderError::Internal {
+                msg: format!("internal error: {}", panic_message(&panic)),
+            })
+        })
+    };
+    let threads = workers
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let run_all = || runs.par_iter().map(one).collect::<Vec<_>>();
+    match rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .stack_size(DYNAMIC_STACK)
+        .build()
+    {
+        Ok(pool) => pool.install(run_all),
+        Err(e) => runs
+            .iter()
+            .map(|_| {
+                Err(LadderError::Internal {
+                    msg: format!("cannot start the batch's threads: {e}"),
+                })
+            })
+            .collect(),
+    }
 }

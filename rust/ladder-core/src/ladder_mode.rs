@@ -781,6 +781,7 @@ pub fn simulate_load_table(
             events,
             steps: stats.steps,
             rejected: stats.rejected,
+            stats,
         },
         stats,
     ))

@@ -3,7 +3,7 @@
 
 use crate::error::{LadderError, Result};
 use crate::events::{Crossing, Event};
-use crate::integrator::{solve, OdeSystem, Options, Solution, State, Structure};
+use crate::integrator::{solve, OdeSystem, Options, Solution, State, Stats, Structure};
 use crate::load::{LadderLoad, PoseHistory};
 use crate::model::{Contact, Model, VecQ, VecX, VecY};
 use crate::statics::{equilibrium, StaticOptions};
@@ -267,6 +267,8 @@ pub struct DynamicResult {
     pub events: Vec<ContactEvent>,
     pub steps: usize,
     pub rejected: usize,
+    /// Every counter of the integrator (steps, LU factorisations, Jacobians, ...).
+    pub stats: Stats,
 }
 
 /// Integrate from the static equilibrium at rest for the load at `t_out[0]`'s start time
@@ -337,6 +339,7 @@ impl DynamicResult {
             contact: sol.modes,
             steps: sol.stats.steps,
             rejected: sol.stats.rejected,
+            stats: sol.stats,
         }
     }
 }

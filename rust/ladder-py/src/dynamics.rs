@@ -32,7 +32,7 @@ fn options(rtol: f64, atol: f64, h_max: f64) -> PyResult<DynamicOptions> {
     })
 }
 
-fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("steps", s.steps)?;
     d.set_item("rejected", s.rejected)?;
@@ -40,6 +40,7 @@ fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("jac_evals", s.jac_evals)?;
     d.set_item("lu_decomps", s.lu_decomps)?;
     d.set_item("events", s.events)?;
+    d.set_item("event_steps", s.event_steps)?;
     Ok(d)
 }
 
