@@ -51,13 +51,24 @@ def impulse_setup(vehicle: Any) -> dict[str, Any]:
     }
 
 
+def default_tolerances() -> dict[str, float]:
+    """rtol and atol of `simulate_dynamic`'s signature (the one place they are set)."""
+    import inspect
+
+    from ladder_fast import sim
+
+    par = inspect.signature(sim.simulate_dynamic).parameters
+    return {"rtol": par["rtol"].default, "atol": par["atol"].default}
+
+
 def rust_run(vehicle: Any, s: dict[str, Any], t_end: float = T_END) -> dict[str, Any]:
-    """The Rust chassis integrator on the tabulated load (stopping at the command changes)."""
+    """The Rust chassis integrator on the tabulated load (stopping at the command changes), at
+    the tolerances of `simulate_dynamic`'s defaults."""
     from ladder_fast import _core
 
     t_out = s["t_out"][s["t_out"] <= t_end + 1e-9]
     x, y, c, events, stats = _core.simulate_load_table(
-        vehicle.core, s["t_tab"], s["u_tab"], t_out, s["changes"]
+        vehicle.core, s["t_tab"], s["u_tab"], t_out, s["changes"], **default_tolerances()
     )
     return {"t": t_out, "x": np.asarray(x), "y": np.asarray(y), "events": events, "stats": stats}
 
@@ -185,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
             "t_end": T_END,
             "dt_out": DT_OUT,
         },
-        "rust": {**timing, "steps": rust["stats"]["steps"], "events": len(rust["events"])},
+        "rust": {**timing, **rust["stats"], **default_tolerances()},
         "rust_table_s": t_table["median_s"],
         "casadi": {k: v for k, v in cas.items() if k not in ("t", "y")},
         "casadi_estimate_20s": estimate,

@@ -88,6 +88,35 @@ def rust_dynamic(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]
     return out
 
 
+def rust_dynamic_recording(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]:
+    """The user's call on the bundled sweep recording, `simulate_dynamic(v, rec.t, rec.pose)`,
+    interleaved with the analytic poses of `rust_dynamic` (same run, same load): the recording
+    logs theta to 1e-6 rad, so its linear interpolation kinks at every row."""
+    import ladder_fast as lf
+    import ladder_fast.sim as sim
+
+    rec = lf.read_recording(lf.bundled_recording("alpha_sweep_clean"))
+    t_rec, p_rec = np.ascontiguousarray(rec.t), np.asarray(rec.pose)
+    t, poses = cm.pose_history()
+    log(f"  rust simulate_dynamic(v, rec.t, rec.pose) on {rec.name}, interleaved with analytic ...")
+    best = {"recording": np.inf, "analytic": np.inf}
+    stats: dict[str, Any] = {}
+    for _ in range(max(repeats, 3)):
+        for name, (tt, pp) in (("recording", (t_rec, p_rec)), ("analytic", (t, poses))):
+            t0 = time.perf_counter()
+            r = sim.simulate_dynamic(vehicle, tt, pp)
+            best[name] = min(best[name], time.perf_counter() - t0)
+            stats[name] = {**r.stats, "n_events": len(r.events)}
+    log(
+        "    best "
+        + ", ".join(
+            f"{k} {cm.fmt_s(v).strip()} ({stats[k]['steps']} steps, {stats[k]['lu_decomps']} LU)"
+            for k, v in best.items()
+        )
+    )
+    return {k: {"best_s": best[k], **stats[k]} for k in best}
+
+
 def rust_static(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]:
     """simulate_static at 5-degree steps 0 -> 360 -> 0 (145 poses); median wall time."""
     import ladder_fast.sim as sim
@@ -426,6 +455,7 @@ def main(argv: list[str] | None = None) -> int:
         print(cm.busy_warning(res["machine"]))
     vehicle = sim.load_vehicle(cm.VEHICLE_PATH)
     res["rust_dynamic"] = rust_dynamic(vehicle, args.repeats)
+    res["rust_dynamic_recording"] = rust_dynamic_recording(vehicle, args.repeats)
     res["rust_static"] = rust_static(vehicle, args.repeats)
     res["rust_batch"] = rust_batch(vehicle, args.repeats)
     res["baselines"] = baselines(vehicle, args)

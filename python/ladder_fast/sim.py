@@ -403,8 +403,8 @@ def simulate_dynamic(
     t_out: np.ndarray | None = None,
     p=None,
     ext=None,
-    rtol: float = 1e-6,
-    atol: float = 1e-9,
+    rtol: float = 1e-5,
+    atol: float = 3e-9,
     h_max: float = 1.0,
     load: np.ndarray | None = None,
 ) -> DynamicResult:
@@ -415,7 +415,8 @@ def simulate_dynamic(
     tabulated u(t) = [Fz (N), Mx (N m), My (N m)] (e.g. with the ladder mode). Outputs at t_out
     (s, default: t); rtol, atol: integrator tolerances, h_max (s): largest step; p, ext as in
     `simulate_static`. Joint friction and play are static-only: an ext with them raises
-    InputError."""
+    InputError. The default tolerances keep the same contact events and every output within
+    0.06 sensor sigma of a run at rtol 1e-9 (tests/test_dynamic_accuracy.py; README decisions)."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     poses = check_poses(vehicle, poses)
     t_out = t.copy() if t_out is None else np.ascontiguousarray(t_out, dtype=np.float64)
@@ -448,8 +449,8 @@ def simulate_dynamic_batch(
     t_out=None,
     p=None,
     ext=None,
-    rtol: float = 1e-6,
-    atol: float = 1e-9,
+    rtol: float = 1e-5,
+    atol: float = 3e-9,
     h_max: float = 1.0,
     workers: int | None = None,
 ) -> list[tuple[str, DynamicResult | None]]:

@@ -27,7 +27,7 @@ type DynamicArrays<'py> = (
 /// increasing, 2 to 1,000,000 samples (`time_axis::MAX_SAMPLES`) over at most 10,000 s
 /// (`time_axis::MAX_DURATION`); `t_out`: sorted, from t[0], at most as many and as long.
 #[pyfunction]
-#[pyo3(signature = (vehicle, t, poses, t_out, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, load=None, joints=None))]
+#[pyo3(signature = (vehicle, t, poses, t_out, p=None, e=None, rtol=1e-5, atol=3e-9, h_max=1.0, load=None, joints=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_dynamic<'py>(
     py: Python<'py>,
@@ -165,7 +165,7 @@ type BatchItem<'py> = (String, Option<DynamicArrays<'py>>);
 /// stats))` as `simulate_dynamic` returns them, or `(message, None)` for a run that failed
 /// (bad arguments, no start equilibrium, integrator failure); the other runs are unaffected.
 #[pyfunction]
-#[pyo3(signature = (vehicle, t, poses, t_out, p, e, rtol=1e-6, atol=1e-9, h_max=1.0, workers=None))]
+#[pyo3(signature = (vehicle, t, poses, t_out, p, e, rtol=1e-5, atol=3e-9, h_max=1.0, workers=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_dynamic_batch<'py>(
     py: Python<'py>,
