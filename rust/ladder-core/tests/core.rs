@@ -4,6 +4,7 @@
 
 mod conformance_states;
 mod conformance_statics;
+mod dynamic_batch;
 mod dynamics;
 mod integrator_accuracy;
 mod integrator_benchmarks;
