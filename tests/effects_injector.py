@@ -41,6 +41,9 @@ PLANT_EFFECTS = {
     "setup_settling",
     "setup_creep",
     "setup_slip",
+    "hinge_damping",
+    "ground_damping",
+    "tyre_damping",
 }
 #: a plate's set-up that changes during the test: its ground height at time s from the start
 TIMED_SETUP = {
@@ -140,6 +143,14 @@ def variant_vehicle(
 # Effects
 
 
+#: damping effects (dynamic tests) -> the simulator's factor per location
+DAMPINGS = {
+    "hinge_damping": "hinge_damping_factor",
+    "ground_damping": "ground_damping_factor",
+    "tyre_damping": "tyre_damping_factor",
+}
+
+
 def _corner(effect: dict) -> int:
     return CORNERS.index(effect["location"])
 
@@ -155,6 +166,7 @@ def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
     play = np.zeros(4)
     hinge = np.ones(4)
     tyre = np.ones(4)
+    damping = {k: np.ones(4) for k in DAMPINGS.values()}
     for e in effects:
         kind = e["effect"]
         if kind == "setup_offset":
@@ -185,6 +197,10 @@ def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
             hinge[_corner(e)] *= e["factor"]
         elif kind == "tyre_stiffness":
             tyre[_corner(e)] *= e["factor"]
+        elif kind in DAMPINGS:
+            idx = range(4) if e["location"] == "all" else [_corner(e)]
+            for m in idx:
+                damping[DAMPINGS[kind]][m] *= e["factor"]
     fields = {
         "ground_outrigger": ground[:4],
         "ground_wheel": ground[4:],
@@ -195,6 +211,9 @@ def _extensions(vehicle: sim.Vehicle, effects: list[dict]) -> sim.Extensions:
     if np.any(hinge != 1.0) or np.any(tyre != 1.0):
         fields["hinge_factor"] = hinge
         fields["tyre_factor"] = tyre
+    for name, factors in damping.items():
+        if np.any(factors != 1.0):
+            fields[name] = factors
     if np.any(friction):
         if not has_extension("friction_torque"):
             raise RuntimeError("the simulator has no joint friction yet (H11)")

@@ -78,7 +78,10 @@ class Extensions:
     compression (setup offset, ground step, slope); kG_factor: ground stiffness factor under
     each plate; joint_k3 (N m/rad^3) and tyre_k3 (N/m^3): cubic stiffening; hinge_factor: each
     outrigger's factor on the hinge stiffness kL; tyre_factor: each tyre's factor on its axle's
-    kWR or kWF, about the preloaded state (FW0 unchanged).
+    kWR or kWF, about the preloaded state (FW0 unchanged); hinge_damping_factor,
+    ground_damping_factor: each outrigger's factor on the hinge damping dL and on the ground
+    damping dG under its plate; tyre_damping_factor: each tyre's factor on its axle's dWR or dWF
+    (the dampings act in dynamic runs only).
 
     Joint effects of the outriggers RR RL FR FL (static paths only; the core's joint array
     `joint_vector()`): friction_torque (N m, Coulomb friction of each joint, an elastoplastic
@@ -94,14 +97,18 @@ class Extensions:
     tyre_k3: np.ndarray = field(default_factory=lambda: np.zeros(4))
     hinge_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
     tyre_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
+    hinge_damping_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
+    ground_damping_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
+    tyre_damping_factor: np.ndarray = field(default_factory=lambda: np.ones(4))
     friction_torque: np.ndarray = field(default_factory=lambda: np.zeros(4))
     stick_stiffness: float = 2e8
     play: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
     def vector(self) -> np.ndarray:
-        """(28,) core vector e (docs/CONTRACT.md): ground_outrigger (m) x4, ground_wheel (m)
+        """(40,) core vector e (docs/CONTRACT.md): ground_outrigger (m) x4, ground_wheel (m)
         x4, kG_factor x4, joint_k3 (N m/rad^3) x4, tyre_k3 (N/m^3) x4, hinge_factor x4,
-        tyre_factor x4."""
+        tyre_factor x4, hinge_damping_factor x4, ground_damping_factor x4,
+        tyre_damping_factor x4."""
         e = np.concatenate(
             [
                 self.ground_outrigger,
@@ -111,6 +118,9 @@ class Extensions:
                 self.tyre_k3,
                 self.hinge_factor,
                 self.tyre_factor,
+                self.hinge_damping_factor,
+                self.ground_damping_factor,
+                self.tyre_damping_factor,
             ]
         ).astype(np.float64)
         if e.shape != (_core.NE,):
@@ -316,7 +326,7 @@ def static_outputs_batch(
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Outputs y (k, n, 16) (N, rad) of the static path through poses (n, >= 4: theta (rad),
     alpha (rad), L (m), payload (kg); checked by `check_poses`) for k stiffness sets p_sets
-    (k, 10) (N m/rad, N/m), in parallel on `workers` cores (default all). e_sets (k, NE = 28):
+    (k, 10) (N m/rad, N/m), in parallel on `workers` cores (default all). e_sets (k, NE = 40):
     extensions per set (Extensions.vector order: m, factor, N m/rad^3, N/m^3); j_sets (k, 9):
     joint friction (N m), stick stiffness (N m/rad) and play (rad) per set (rows of
     Extensions.joint_vector()). Returns y (NaN where a set failed), ok (k,), messages (k,)."""
@@ -336,7 +346,7 @@ def static_outputs_batch(
 class StaticSensitivity:
     """Static path with total output derivatives (in the units of y, N or rad, per unit of p,
     e, j): y (n, 16), dy_dp (n, 16, 10),
-    dy_de (n, 16, 28) (e in the order of Extensions.vector), contact (n, 4); dy_dj
+    dy_de (n, 16, 40) (e in the order of Extensions.vector), contact (n, 4); dy_dj
     (n, 16, 9) w.r.t. the joint array (Extensions.joint_vector order) when requested or when
     ext has joint effects, else None."""
 

@@ -647,6 +647,64 @@ class TyreStiffness(Candidate):
         return {"factor": math.exp(float(theta[0]))}
 
 
+class _DampingFactor(Candidate):
+    """A factor on one of the model's dampings at one location, or at all of them (the vehicle
+    file's value is off). Dampings act only in motion: dynamic tests only. The dynamic run has
+    no exact sensitivities: the column is a finite difference of the log factor."""
+
+    family = "dynamics"
+    names = ("factor",)
+    field = ""
+
+    def applicable(self, ctx):
+        return ctx.has(self.field) and not ctx.quasi_static
+
+    def locations(self, ctx):
+        return list(CORNERS) + ["all"]
+
+    def _idx(self, loc):
+        return [0, 1, 2, 3] if loc == "all" else [CORNERS.index(loc)]
+
+    def bounds(self, loc, ctx):
+        return np.array([math.log(0.05)]), np.array([math.log(20.0)])
+
+    def max_step(self, loc, theta):
+        return np.array([0.7])  # a factor of two per step: the decay is nonlinear in it
+
+    def apply(self, eff, loc, theta, ctx):
+        eff.ext[self.field][self._idx(loc)] *= math.exp(theta[0])
+
+    def columns(self, eff, loc, theta, ctx):
+        idx = self._idx(loc)
+
+        def perturb(p, e, d):
+            e.ext[self.field][idx] *= math.exp(d)
+            return p, e
+
+        return [Column("fd", perturb=perturb, h=0.05, central=True)]
+
+    def to_params(self, loc, theta):
+        return {"factor": math.exp(float(theta[0]))}
+
+
+class HingeDamping(_DampingFactor):
+    effect = "hinge_damping"
+    field = "hinge_damping_factor"
+    description = "that outrigger's hinge damping is factor x dL (all: dL itself is off)"
+
+
+class GroundDamping(_DampingFactor):
+    effect = "ground_damping"
+    field = "ground_damping_factor"
+    description = "the ground under that plate damps factor x dG (all: dG itself is off)"
+
+
+class TyreDamping(_DampingFactor):
+    effect = "tyre_damping"
+    field = "tyre_damping_factor"
+    description = "that tyre damps factor x its axle's dWR or dWF (all: every tyre)"
+
+
 class JointStiffening(Candidate):
     effect = "joint_stiffening"
     family = "structure"
@@ -980,6 +1038,9 @@ def library() -> list[Candidate]:
         TyreProgressive(),
         HingeStiffness(),
         TyreStiffness(),
+        HingeDamping(),
+        GroundDamping(),
+        TyreDamping(),
         PayloadError(),
         LadderMode(),
         UnmodelledMode(),

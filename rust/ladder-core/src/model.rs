@@ -57,12 +57,12 @@ pub fn check_extensions(e: &[f64; NE]) -> crate::error::Result<()> {
     }
 }
 
-/// The nominal extension vector e: no ground offsets, factor 1 on kG, kL and kW, no cubic
-/// springs (layout in docs/CONTRACT.md).
+/// The nominal extension vector e: no ground offsets, factor 1 on kG, kL, kW and the dampings
+/// dL, dG, dW, no cubic springs (layout in docs/CONTRACT.md).
 pub fn nominal_extensions() -> [f64; NE] {
     let mut e = [0.0; NE];
     e[8..12].fill(1.0);
-    e[20..28].fill(1.0);
+    e[20..40].fill(1.0);
     e
 }
 

@@ -64,7 +64,7 @@ fn conformance_states() {
     let tol = doc["tolerance_rel"].as_f64().unwrap_or(1e-6);
     let mut e = [0.0; NE];
     e[8..12].fill(1.0);
-    e[20..28].fill(1.0);
+    e[20..40].fill(1.0);
 
     let names = ["M", "xdot", "y", "dydp", "dxdot_dp", "T", "V"];
     let mut worst = [0.0_f64; 7];

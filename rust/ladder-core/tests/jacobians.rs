@@ -88,6 +88,10 @@ fn cases() -> Vec<Case> {
             for i in 20..28 {
                 c.e[i] = 1.0 + 0.3 * rng.next(); // hinge and tyre stiffness factors
             }
+            for i in 28..40 {
+                // damping factors, drawn without the generator (the earlier cases keep theirs)
+                c.e[i] = 0.6 + 0.8 * ((7 * i + 3 * k) % 11) as f64 / 11.0;
+            }
             for (m, s) in c.s.iter_mut().enumerate() {
                 *s = if (k + m) % 3 == 0 { 0.0 } else { 1.0 };
             }

@@ -18,7 +18,7 @@ NP = 10  # p = [kL, kG, kT1, kT2, kT3, kB1, kB2, kB3, kWR, kWF]
 NU = 3  # u = [Fz, Mx, My]
 NY = 16  # y = [FO_RR..FO_FL, FW_RR..FW_FL, phi1..phi4, psi1..psi4]
 NS = 4  # contact flags of the outriggers RR RL FR FL
-NE = 28  # model extensions (CONTRACT.md)
+NE = 40  # model extensions (CONTRACT.md)
 
 GRAVITY = 9.81  # m/s^2, exactly (MODEL.md)
 NAMES = ("RR", "RL", "FR", "FL")
@@ -289,14 +289,21 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
         * e[24 + j]
         for j in range(4)
     ]
+    # e[36 + j]: each tyre's factor on its axle's damping dWR or dWF
     dw = [
-        gv[wheel_off(j, "WHEEL_REAR")] * gv[G["D_WR"]]
-        + (1 - gv[wheel_off(j, "WHEEL_REAR")]) * gv[G["D_WF"]]
+        (
+            gv[wheel_off(j, "WHEEL_REAR")] * gv[G["D_WR"]]
+            + (1 - gv[wheel_off(j, "WHEEL_REAR")]) * gv[G["D_WF"]]
+        )
+        * e[36 + j]
         for j in range(4)
     ]
     kg = [k_g * e[8 + m] for m in range(4)]
     preload = [gv[wheel_off(j, "WHEEL_PRELOAD")] for j in range(4)]
-    d_l, d_g = gv[G["D_L"]], gv[G["D_G"]]
+    # e[28 + m], e[32 + m]: that outrigger's factors on the hinge damping dL and the ground
+    # damping dG under its plate
+    d_l = [gv[G["D_L"]] * e[28 + m] for m in range(4)]
+    d_g = [gv[G["D_G"]] * e[32 + m] for m in range(4)]
     for m in range(4):
         v_pot += s[m] * 0.5 * kg[m] * gap_o[m] ** 2
         # e[20 + m]: that outrigger's factor on the hinge stiffness kL
@@ -312,15 +319,15 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
     # generalised non-conservative forces (eq. 14)
     tau = ca.mtimes(ca.jacobian(origins[0], q).T, _vec(0, 0, fz))
     tau += ca.mtimes(ca.jacobian(omegas[0], qd).T, _vec(mx, my, 0))
-    tau -= ca.mtimes(jac_o.T, s * d_g * gapdot_o)
+    tau -= ca.mtimes(jac_o.T, s * _vec(*d_g) * gapdot_o)
     tau -= ca.mtimes(jac_w.T, _vec(*dw) * gapdot_w)
-    tau -= d_l * _vec(qd[0], qd[1], qd[2], qd[3], sym.zeros(9, 1))
+    tau -= _vec(*(d_l[m] * qd[m] for m in range(4)), sym.zeros(9, 1))
 
     # Lagrange (eq. 12): M qdd = tau - dV/dq - (dM/dt qd - dT/dq)
     rhs = tau - ca.gradient(v_pot, q) - coriolis
 
     # outputs (eq. 18)
-    fo = _vec(*(s[m] * (-kg[m] * gap_o[m] - d_g * gapdot_o[m]) for m in range(4)))
+    fo = _vec(*(s[m] * (-kg[m] * gap_o[m] - d_g[m] * gapdot_o[m]) for m in range(4)))
     fw = _vec(
         *(
             preload[j] - kw[j] * gap_w[j] - dw[j] * gapdot_w[j] - e[16 + j] * gap_w[j] ** 3

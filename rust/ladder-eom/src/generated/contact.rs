@@ -7,7 +7,7 @@ use super::{arr, arr_mut};
 
 /// Gaps (negative = compressed) and their rates at the outriggers and tyres.
 ///
-/// Inputs: `q` (13), `qd` (13), `e` (28), `g` (145); outputs (dense, column-major): `gap_o` (4), `gapdot_o` (4), `gap_w` (4), `gapdot_w` (4).
+/// Inputs: `q` (13), `qd` (13), `e` (40), `g` (145); outputs (dense, column-major): `gap_o` (4), `gapdot_o` (4), `gap_w` (4), `gapdot_w` (4).
 ///
 /// Panics if a slice is shorter than its size.
 pub fn contact(

@@ -7,7 +7,7 @@ use super::{arr, arr_mut};
 
 /// d gap_o / dq and d gap_w / dq (4 x 13 each).
 ///
-/// Inputs: `q` (13), `e` (28), `g` (145); outputs (dense, column-major): `dgapo_dq` (4 x 13), `dgapw_dq` (4 x 13).
+/// Inputs: `q` (13), `e` (40), `g` (145); outputs (dense, column-major): `dgapo_dq` (4 x 13), `dgapw_dq` (4 x 13).
 ///
 /// Panics if a slice is shorter than its size.
 pub fn contact_jac(q: &[f64], e: &[f64], g: &[f64], dgapo_dq: &mut [f64], dgapw_dq: &mut [f64]) {

@@ -7,7 +7,7 @@ use super::{arr, arr_mut};
 
 /// [T, V]: kinetic and potential energy (V absolute, MODEL.md sec. 4).
 ///
-/// Inputs: `q` (13), `qd` (13), `p` (10), `e` (28), `s` (4), `g` (145); outputs (dense, column-major): `tv_out` (2).
+/// Inputs: `q` (13), `qd` (13), `p` (10), `e` (40), `s` (4), `g` (145); outputs (dense, column-major): `tv_out` (2).
 ///
 /// Panics if a slice is shorter than its size.
 pub fn energy(

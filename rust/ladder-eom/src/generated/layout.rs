@@ -16,7 +16,7 @@ pub const NY: usize = 16;
 /// Contact flags s.
 pub const NS: usize = 4;
 /// Model extensions e.
-pub const NE: usize = 28;
+pub const NE: usize = 40;
 /// Vehicle constants g.
 pub const NG: usize = 145;
 

@@ -7,7 +7,7 @@ use super::{arr, arr_mut};
 
 /// Stiffness matrix d static_rhs / dq (13 x 13), for the Newton solver.
 ///
-/// Inputs: `q` (13), `u` (3), `p` (10), `e` (28), `s` (4), `g` (145); outputs (dense, column-major): `dr_dq` (13 x 13).
+/// Inputs: `q` (13), `u` (3), `p` (10), `e` (40), `s` (4), `g` (145); outputs (dense, column-major): `dr_dq` (13 x 13).
 ///
 /// Panics if a slice is shorter than its size.
 pub fn static_jac(

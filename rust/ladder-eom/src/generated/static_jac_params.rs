@@ -7,7 +7,7 @@ use super::{arr, arr_mut};
 
 /// d static_rhs / dp, du and de: the implicit-function sensitivities.
 ///
-/// Inputs: `q` (13), `u` (3), `p` (10), `e` (28), `s` (4), `g` (145); outputs (dense, column-major): `dr_dp` (13 x 10), `dr_du` (13 x 3), `dr_de` (13 x 28).
+/// Inputs: `q` (13), `u` (3), `p` (10), `e` (40), `s` (4), `g` (145); outputs (dense, column-major): `dr_dp` (13 x 10), `dr_du` (13 x 3), `dr_de` (13 x 40).
 ///
 /// Panics if a slice is shorter than its size.
 pub fn static_jac_params(
@@ -31,7 +31,7 @@ pub fn static_jac_params(
     dr_dp.fill(0.0);
     let dr_du = arr_mut::<39>(dr_du);
     dr_du.fill(0.0);
-    let dr_de = arr_mut::<364>(dr_de);
+    let dr_de = arr_mut::<520>(dr_de);
     dr_de.fill(0.0);
     let mut w = [0.0_f64; 144];
     w[0] = q[0];

@@ -7,7 +7,7 @@ use super::{arr, arr_mut};
 
 /// rhs at qd = 0 (static equilibrium: static_rhs = 0), velocity terms dropped.
 ///
-/// Inputs: `q` (13), `u` (3), `p` (10), `e` (28), `s` (4), `g` (145); outputs (dense, column-major): `r_out` (13).
+/// Inputs: `q` (13), `u` (3), `p` (10), `e` (40), `s` (4), `g` (145); outputs (dense, column-major): `r_out` (13).
 ///
 /// Panics if a slice is shorter than its size.
 pub fn static_rhs(
