@@ -18,9 +18,9 @@ import time
 from pathlib import Path
 
 import common as cm  # the benches folder is the script's own
-from ladder_fast import sim
 from ladder_fast.diagnose import diagnose, library
-from ladder_fast.recording import read_recording
+from ladder_fast.io.recording import read_recording
+from ladder_fast.model import sim
 
 BENCH = Path(__file__).resolve().parent
 SHARED = cm.SHARED  # LADDER_SHARED, ../shared, else tests/data

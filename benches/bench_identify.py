@@ -23,10 +23,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common as cm  # noqa: E402
-from ladder_fast import sim  # noqa: E402
 from ladder_fast.identify import identify  # noqa: E402
-from ladder_fast.preprocess import DEFAULT_GRID_STEP_DEG  # noqa: E402
-from ladder_fast.recording import read_recording  # noqa: E402
+from ladder_fast.io.preprocess import DEFAULT_GRID_STEP_DEG  # noqa: E402
+from ladder_fast.io.recording import read_recording  # noqa: E402
+from ladder_fast.model import sim  # noqa: E402
 
 TARGET_IDENTIFY_S = 10.0
 POPULATION = 30  # differential evolution: popsize 10 x 3 parameters of Run 1

@@ -30,7 +30,7 @@ PULSE = (2.0, 2.5)
 
 def impulse_setup(vehicle: Any) -> dict[str, Any]:
     """The command, the output grid and the exact one-way load table (2 ms) of the test."""
-    from ladder_fast.ladder_mode import TABLE_DT, LadderPose, ladder_history
+    from ladder_fast.dynamics.ladder_mode import TABLE_DT, LadderPose, ladder_history
 
     rate = vehicle.ladder["elevation_rate_max"]
     t_cmd = np.array([0.0, PULSE[0], PULSE[1]])
@@ -96,7 +96,7 @@ def casadi_run(vehicle: Any, s: dict[str, Any], t_end: float) -> dict[str, Any]:
     t0 = time.perf_counter()
     integ = ca.integrator("impulse", "cvodes", {"t": t, "x": x, "ode": ode}, 0.0, t_out[1:], opts)
     build = time.perf_counter() - t0
-    from ladder_fast import sim
+    from ladder_fast.model import sim
 
     q0 = np.asarray(sim.simulate_static(vehicle, np.array([[THETA, ALPHA0, LENGTH, PAYLOAD]])).q)[0]
     x0 = np.concatenate([q0, np.zeros_like(q0)])
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", metavar="PATH", help="write the results (default benches/results/)")
     args = ap.parse_args(argv)
 
-    from ladder_fast import sim
+    from ladder_fast.model import sim
 
     info = cm.machine_info()
     print(cm.machine_line(info))

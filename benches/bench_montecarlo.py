@@ -28,14 +28,14 @@ TARGET_2CORE = 10_000.0  # lift-off evaluations per second on 2 cores (issue 4)
 
 
 def _vehicle():
-    from ladder_fast import sim
+    from ladder_fast.model import sim
 
     return sim.load_vehicle(VEHICLE_PATH)
 
 
 def _samples(vehicle, n: int, seed: int = 0):
     """n Monte Carlo samples of the study (poses (n, 3), p (n, 10), e (n, 20)), angles cycling."""
-    from ladder_fast import montecarlo as mc
+    from ladder_fast.liftoff import montecarlo as mc
 
     plan = mc.StudyPlan(
         vehicle_toml=VEHICLE_PATH.read_text(),
@@ -61,7 +61,7 @@ def _samples(vehicle, n: int, seed: int = 0):
 
 def throughput(n: int, repeats: int, log=print) -> dict:
     """critical_load_batch on n samples with workers=1 and workers=2: median evaluations/s."""
-    from ladder_fast import liftoff
+    from ladder_fast.liftoff import liftoff
 
     vehicle = _vehicle()
     poses, p, e = _samples(vehicle, n)
@@ -108,7 +108,7 @@ def child_memory(n: int) -> None:
     sample)."""
     import tracemalloc
 
-    from ladder_fast import montecarlo as mc
+    from ladder_fast.liftoff import montecarlo as mc
 
     vehicle = _vehicle()
     mc.run_montecarlo(vehicle, [120.0], 64, payload=PAYLOAD, seed=0)  # warm caches

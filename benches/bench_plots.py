@@ -39,17 +39,17 @@ def run_cli(args: list[str], cwd: Path) -> tuple[float, float]:
 def figure_stage(folder: Path) -> dict:
     """The figure stage alone, in this process: import, then the identify figures."""
     import numpy as np
-    from ladder_fast.cli import import_sim, load_recording_arg, load_vehicle
+    from ladder_fast.cli.framework import import_sim, load_recording_arg, load_vehicle
     from ladder_fast.identify import identify
-    from ladder_fast.sensors import noise_levels, sensor_view
-    from ladder_fast.vehicles import find_vehicle
+    from ladder_fast.io.sensors import noise_levels, sensor_view
+    from ladder_fast.io.vehicles import find_vehicle
 
     rec = load_recording_arg("alpha_sweep_clean")
     sim = import_sim()
     vehicle = load_vehicle(sim, find_vehicle(None, name=rec.vehicle, recording_path=rec.path))
     result = identify([rec], vehicle, seed=1)
     c0, t0 = time.process_time(), time.perf_counter()
-    from ladder_fast.plots import plot_channels
+    from ladder_fast.plots.channels import plot_channels
 
     out = {"import_wall_s": time.perf_counter() - t0, "import_cpu_s": time.process_time() - c0}
     walls, cpus = [], []

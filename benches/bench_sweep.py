@@ -41,10 +41,13 @@ def _field(res: Any, *names: str) -> Any:
 
 def rust_dynamic(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]:
     """simulate_dynamic over the 360 s pose history (0.1 s grid), one core; median wall time."""
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     if not hasattr(sim, "simulate_dynamic"):
-        return {"available": False, "note": "ladder_fast.sim.simulate_dynamic does not exist yet"}
+        return {
+            "available": False,
+            "note": "ladder_fast.model.sim.simulate_dynamic does not exist yet",
+        }
     t, poses = cm.pose_history()
     log(f"  rust simulate_dynamic: {t[-1]:g} s sweep, {len(t)} pose rows, one core ...")
     last: dict[str, Any] = {}
@@ -90,7 +93,7 @@ def rust_dynamic(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]
 
 def rust_static(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]:
     """simulate_static at 5-degree steps 0 -> 360 -> 0 (145 poses); median wall time."""
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     poses = cm.static_poses()
     log(f"  rust simulate_static: {len(poses)} poses at {cm.STATIC_STEP_DEG:g} deg ...")
@@ -104,7 +107,7 @@ def rust_static(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]:
 
 def rust_batch(vehicle: Any, repeats: int, log: Any = print) -> dict[str, Any]:
     """static_outputs_batch: N_BATCH stiffness sets x the 145-pose path, workers = 1 and 2."""
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     poses = cm.static_poses()
     rng = np.random.default_rng(20261214)
@@ -292,7 +295,7 @@ def build_table(res: dict[str, Any]) -> dict[str, Any]:
 
 def _how_rust(dyn: dict[str, Any]) -> str:
     if not dyn.get("available"):
-        return "waiting for ladder_fast.sim.simulate_dynamic"
+        return "waiting for ladder_fast.model.sim.simulate_dynamic"
     how = f"median of {dyn['repeats']}"
     if "n_events" in dyn:
         how += f", {dyn['n_events']} events"
@@ -417,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
 
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     t_start = time.perf_counter()
     res: dict[str, Any] = {"machine": cm.machine_info(), "argv": sys.argv[1:]}

@@ -50,7 +50,7 @@ def build_dae(vehicle: Any, sym_name: str = "MX") -> tuple[dict[str, Any], ca.Fu
 
 def initial_state(vehicle: Any) -> np.ndarray:
     """Static equilibrium at t = 0 (Rust static solver), at rest."""
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     q0 = np.asarray(sim.simulate_static(vehicle, cm.poses_at(np.array([0.0]))[:, :4]).q)[0]
     return np.concatenate([q0, np.zeros_like(q0)])
@@ -239,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-save", action="store_true", help="do not update benches/results/")
     args = ap.parse_args(argv)
 
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     info = cm.machine_info()
     print(cm.machine_line(info))

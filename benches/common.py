@@ -129,7 +129,7 @@ def model_constants(path: Path = VEHICLE_PATH) -> dict[str, np.ndarray]:
 def sweep_load_params(vehicle: Any) -> tuple[float, float]:
     """(Fz, Mabs) of the sweep pose by the core's load model (MODEL.md sec. 6); u(theta) is then
     [Fz, Mabs sin theta, Mabs cos theta]."""
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     u = sim.pose_loads(vehicle, poses_at(np.array([0.0]))[:, :4])[0]
     return float(u[0]), float(math.hypot(u[1], u[2]))
@@ -141,7 +141,7 @@ def sweep_load_params(vehicle: Any) -> tuple[float, float]:
 
 def static_reference(vehicle: Any, step_deg: float = 1.0) -> dict[str, np.ndarray]:
     """Rust static path over a full turn at step_deg: the force ranges of the sweep."""
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     th = np.radians(np.arange(0.0, 360.0 + step_deg / 2, step_deg))
     res = sim.simulate_static(vehicle, poses_at(th)[:, :4])
@@ -152,7 +152,7 @@ def static_reference(vehicle: Any, step_deg: float = 1.0) -> dict[str, np.ndarra
 def compare_to_static(vehicle: Any, t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     """Deviation of a dynamic sweep's forces y (n, 16) at times t from the Rust static path at the
     same swing angles, per force, in % of that force's range over the sweep."""
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     ref = static_reference(vehicle)
     st = np.asarray(sim.simulate_static(vehicle, poses_at(theta_of_t(t))[:, :4]).y)

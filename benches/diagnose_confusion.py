@@ -32,8 +32,8 @@ sys.path.insert(0, str(REPO / "tests"))
 
 import common as cm  # noqa: E402  (the benches folder is the script's own)
 import effects_injector as inj  # noqa: E402
-from ladder_fast import sim  # noqa: E402
 from ladder_fast.diagnose import diagnose  # noqa: E402
+from ladder_fast.model import sim  # noqa: E402
 
 SHARED = cm.SHARED  # LADDER_SHARED, ../shared, else tests/data
 ALPHA_TOML = SHARED / "vehicles" / "alpha.toml"

@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-save", action="store_true", help="do not update benches/results/")
     args = ap.parse_args(argv)
 
-    import ladder_fast.sim as sim
+    import ladder_fast.model.sim as sim
 
     info = cm.machine_info()
     print(cm.machine_line(info))

@@ -20,9 +20,9 @@ import re
 from pathlib import Path
 
 import numpy as np
-from ladder_fast import sim
-from ladder_fast.recording import SENSOR_CHANNELS, Recording, SensorSettings
-from ladder_fast.sensors import synthesize_recording
+from ladder_fast.io.recording import SENSOR_CHANNELS, Recording, SensorSettings
+from ladder_fast.io.sensors import synthesize_recording
+from ladder_fast.model import sim
 
 CORNERS = ("RR", "RL", "FR", "FL")
 AXLES = {"rear": (0, 1), "front": (2, 3)}
@@ -673,7 +673,7 @@ def _logged_late(y: np.ndarray, t: np.ndarray, effects: list[dict]) -> np.ndarra
 
 def _logger_table(rec: Recording, effects: list[dict]) -> Recording:
     """The faults of the logged table, applied to rec.data in the order given."""
-    from ladder_fast.recording import COLUMNS
+    from ladder_fast.io.recording import COLUMNS
 
     data = rec.data
     t = data[:, COLUMNS.index("t")]

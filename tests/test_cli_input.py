@@ -10,15 +10,19 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import ladder_fast
 import ladder_fast.cli as cli
 import numpy as np
 import pytest
-from ladder_fast.io_safe import MAX_MESSAGE
-from ladder_fast.recording import SENSOR_CHANNELS, read_recording, write_recording
-from ladder_fast.sensors import noise_by_channel, synthesize_recording
-from ladder_fast.vehicles import bundled_recording, bundled_vehicle
+from ladder_fast.cli import framework
+from ladder_fast.io.io_safe import MAX_MESSAGE
+from ladder_fast.io.recording import SENSOR_CHANNELS, read_recording, write_recording
+from ladder_fast.io.sensors import noise_by_channel, synthesize_recording
+from ladder_fast.io.vehicles import bundled_recording, bundled_vehicle
 
-PACKAGE_PARENT = Path(os.path.abspath(cli.__file__)).parent.parent  # as imported, links kept
+PACKAGE_PARENT = Path(
+    os.path.abspath(ladder_fast.__file__)
+).parent.parent  # as imported, links kept
 
 
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -373,7 +377,7 @@ def test_internal_error_exits_1_with_one_line(tmp_path, monkeypatch, capsys):
         raise RuntimeError("solver exploded")
 
     # A bug after the (real) simulation: the CSV writer fails.
-    monkeypatch.setattr(cli, "write_outputs_csv", broken)
+    monkeypatch.setattr(framework, "write_outputs_csv", broken)
     code = cli.main(["simulate", REC, "--out", str(tmp_path / "o.csv")])
     err = capsys.readouterr().err.strip()
     assert code == 1
@@ -381,24 +385,27 @@ def test_internal_error_exits_1_with_one_line(tmp_path, monkeypatch, capsys):
 
 
 def test_parse_pose_converts_degrees():
-    theta, alpha, length, payload = cli.parse_pose("90, 45, 28, 180")
+    theta, alpha, length, payload = framework.parse_pose("90, 45, 28, 180")
     assert (theta, alpha, length, payload) == pytest.approx((np.pi / 2, np.pi / 4, 28.0, 180.0))
 
 
 def test_negative_pose_value_needs_no_equals_sign():
-    assert cli._join_negative_values(["--pose", "-90,45,20,0", "x"]) == ["--pose=-90,45,20,0", "x"]
-    assert cli._join_negative_values(["--seed", "3"]) == ["--seed", "3"]
+    assert framework._join_negative_values(["--pose", "-90,45,20,0", "x"]) == [
+        "--pose=-90,45,20,0",
+        "x",
+    ]
+    assert framework._join_negative_values(["--seed", "3"]) == ["--seed", "3"]
 
 
 def test_params_file_forms(tmp_path):
     w = Inputs(tmp_path)
-    assert cli.load_params_file(w.params({"p": {"kL": 2e7, "kWF": 4e6}, "cost": 3})) == {
+    assert framework.load_params_file(w.params({"p": {"kL": 2e7, "kWF": 4e6}, "cost": 3})) == {
         "kL": 2e7,
         "kWF": 4e6,
     }
-    assert cli.load_params_file(w.params({"kT1": 3e7})) == {"kT1": 3e7}
-    full = cli.load_params_file(w.params({"p": list(range(1, 11))}))
-    assert list(full) == list(cli.PARAM_NAMES) and full["kWF"] == 10.0
+    assert framework.load_params_file(w.params({"kT1": 3e7})) == {"kT1": 3e7}
+    full = framework.load_params_file(w.params({"p": list(range(1, 11))}))
+    assert list(full) == list(framework.PARAM_NAMES) and full["kWF"] == 10.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -488,7 +495,7 @@ def test_simulate_pose(tmp_path, capsys, monkeypatch):
 
 def test_simulate_residual_is_at_the_noise_level(tmp_path, capsys):
     """Synthesise a recording from the simulator's own outputs: the residual is the sensor noise."""
-    from ladder_fast import sim
+    from ladder_fast.model import sim
 
     rec = read_recording(bundled_recording(REC))
     vehicle = sim.load_vehicle(bundled_vehicle("alpha"))
@@ -511,7 +518,7 @@ def test_simulate_residual_is_at_the_noise_level(tmp_path, capsys):
 
 @pytest.mark.parametrize("mode", ["--static", "--dynamic"])
 def test_replay_clean_sweep_with_true_stiffness_is_within_noise(tmp_path, shared_dir, keys, mode):
-    truth = dict(zip(cli.PARAM_NAMES, keys["alpha_sweep_clean"]["p_true"], strict=True))
+    truth = dict(zip(framework.PARAM_NAMES, keys["alpha_sweep_clean"]["p_true"], strict=True))
     params = Inputs(tmp_path).params({"p": truth})
     rec = shared_dir / "recordings" / "alpha_sweep_clean.json"
     proc = run_cli(
@@ -528,7 +535,7 @@ def test_replay_clean_sweep_with_true_stiffness_is_within_noise(tmp_path, shared
 _PROGRESS_DEMO = """
 import argparse, sys, time
 import numpy as np
-from ladder_fast.cli import Context
+from ladder_fast.cli.framework import Context
 ctx = Context("demo", argparse.Namespace(quiet=QUIET), np.random.default_rng(), 1, sys.stdout, 0.0)
 with ctx.progress(total=2, desc="demo", unit="step") as bar:
     bar.stage("waiting")

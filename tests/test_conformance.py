@@ -6,7 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from ladder_fast import _core, sim
+from ladder_fast import _core
+from ladder_fast.model import sim
 
 
 def rel_err(a, b) -> float:

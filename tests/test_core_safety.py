@@ -13,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ladder_fast import _core, errors, sim
+from ladder_fast import _core, errors
+from ladder_fast.model import sim
 
-PACKAGE_PARENT = Path(sim.__file__).resolve().parents[1]
+PACKAGE_PARENT = Path(sim.__file__).resolve().parents[2]
 POSE = [0.3, 0.6, 20.0, 100.0]  # theta, alpha (rad), L (m), payload (kg)
 MAX_SAMPLES = 1_000_000
 MAX_DURATION = 1e4
@@ -311,7 +312,8 @@ call = lambda: _core.critical_load_batch(v.core, poses)
 _INTERRUPT_DEMO = """
 import sys, time
 import numpy as np
-from ladder_fast import _core, sim
+from ladder_fast import _core
+from ladder_fast.model import sim
 v = sim.load_vehicle(VEHICLE)
 CALL
 print("start", flush=True)

@@ -4,7 +4,7 @@
 
 The recordings with physics outside the catalogue are made here, apart from the diagnosis: the
 simulator solves every pose (on a 1 s grid, interpolated between) with the ground height under
-one plate or tyre that the effect asks for, then the sensor model of ladder_fast.sensors."""
+one plate or tyre that the effect asks for, then the sensor model of ladder_fast.io.sensors."""
 
 from __future__ import annotations
 
@@ -13,11 +13,11 @@ import math
 import numpy as np
 import pytest
 from effects_injector import sensors_for, sweep_poses, variant_vehicle
-from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
 from ladder_fast.diagnose.characterise import READINGS, shape_of_series
-from ladder_fast.recording import COLUMNS, read_recording
-from ladder_fast.sensors import synthesize_recording
+from ladder_fast.io.recording import COLUMNS, read_recording
+from ladder_fast.io.sensors import synthesize_recording
+from ladder_fast.model import sim
 
 CORNERS = ("RR", "RL", "FR", "FL")
 

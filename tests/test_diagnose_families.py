@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from effects_injector import make_liftoff, make_sweep, variant_vehicle
-from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
+from ladder_fast.model import sim
 
 
 @pytest.fixture(scope="module")

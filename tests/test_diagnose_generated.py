@@ -14,8 +14,8 @@ from effects_injector import (
     make_sweep,
     variant_vehicle,
 )
-from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
+from ladder_fast.model import sim
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 from effects_injector import make_faulty, variant_vehicle
-from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
+from ladder_fast.model import sim
 
 INCL = ["phi1", "phi2", "phi3", "phi4", "psi1", "psi2", "psi3", "psi4"]
 

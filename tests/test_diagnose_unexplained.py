@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 from effects_injector import make_sweep
-from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
-from ladder_fast.recording import COLUMNS
+from ladder_fast.io.recording import COLUMNS
+from ladder_fast.model import sim
 
 
 def test_step_in_one_inclinometer_is_unexplained(shared_dir):

@@ -9,13 +9,14 @@ import math
 import numpy as np
 import pytest
 from effects_injector import make_liftoff
-from ladder_fast import cli, sim
+from ladder_fast import cli
 from ladder_fast.diagnose import CATALOGUE, library
 from ladder_fast.diagnose.candidates import Context
 from ladder_fast.diagnose.data import RecordingData
 from ladder_fast.diagnose.model import Effects, Plant, lag_filter, sensor_view
 from ladder_fast.diagnose.refit import Component, ExtendedModel, lm_fit, screen
 from ladder_fast.diagnose.residuals import ljung_box, smooth_projection
+from ladder_fast.model import sim
 
 # INTERFACE.md's table: effect -> parameter names
 INTERFACE_CATALOGUE = {
@@ -151,7 +152,7 @@ def test_screening_finds_the_injected_offset(vehicle):
 
 
 def test_cli_diagnose_end_to_end(tmp_path, shared_dir, capsys):
-    import ladder_fast.commands_diagnose  # noqa: F401  (registers the subcommand)
+    import ladder_fast.cli.commands_diagnose  # noqa: F401  (registers the subcommand)
 
     rec = shared_dir / "recordings" / "alpha_liftoff_p120.json"
     out = tmp_path / "d.json"
@@ -173,7 +174,7 @@ def test_cli_diagnose_end_to_end(tmp_path, shared_dir, capsys):
 
 
 def test_cli_diagnose_bad_input(tmp_path, capsys):
-    import ladder_fast.commands_diagnose  # noqa: F401
+    import ladder_fast.cli.commands_diagnose  # noqa: F401
 
     code = cli.main(["diagnose", str(tmp_path / "nope.json"), "--quiet"])
     assert code == 2

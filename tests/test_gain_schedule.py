@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 import pytest
-from ladder_fast import sim
+from ladder_fast.dynamics.gain_schedule import gain_schedule, mode_mac
+from ladder_fast.dynamics.linear_models import linearize
 from ladder_fast.errors import InputError
-from ladder_fast.gain_schedule import gain_schedule, mode_mac
-from ladder_fast.linear_models import linearize
+from ladder_fast.model import sim
 
 
 @pytest.fixture(scope="module")

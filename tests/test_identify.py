@@ -6,11 +6,11 @@ import json
 import math
 import time
 
-import ladder_fast.commands_identify  # noqa: F401  (registers the subcommands)
+import ladder_fast.cli.commands_identify  # noqa: F401  (registers the subcommands)
 import numpy as np
 import pytest
-from ladder_fast import cli, sim
-from ladder_fast.identify import (
+from ladder_fast import cli
+from ladder_fast.identify.identification import (
     ALL_AT_ONCE_PARAMS,
     RUN1_PARAMS,
     RUN2_PARAMS,
@@ -21,8 +21,9 @@ from ladder_fast.identify import (
     identify,
     parse_bounds,
 )
-from ladder_fast.recording import Recording, SensorSettings, read_recording, write_recording
-from ladder_fast.sensors import noise_levels, synthesize_recording
+from ladder_fast.io.recording import Recording, SensorSettings, read_recording, write_recording
+from ladder_fast.io.sensors import noise_levels, synthesize_recording
+from ladder_fast.model import sim
 
 NAMES = list(sim.PARAM_NAMES)
 #: Quick optimiser settings for the tests that are about something else than the search.

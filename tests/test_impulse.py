@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ladder_fast import cli, commands_dynamics, sim  # noqa: F401  (registers impulse, modes)
-from ladder_fast.impulse import aliased_frequency, impulse_test, steady_state_fit
-from ladder_fast.recording import RecordingError, read_recording
+from ladder_fast import cli
+from ladder_fast.dynamics.impulse import aliased_frequency, impulse_test, steady_state_fit
+from ladder_fast.io.recording import RecordingError, read_recording
+from ladder_fast.model import sim
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,9 @@ import time
 
 import numpy as np
 import pytest
-from ladder_fast import _core, sim
-from ladder_fast.recording import read_recording
+from ladder_fast import _core
+from ladder_fast.io.recording import read_recording
+from ladder_fast.model import sim
 
 FR = 2
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ladder_fast import _core, sim
-from ladder_fast.ladder_mode import (
+from ladder_fast import _core
+from ladder_fast.dynamics.ladder_mode import (
     LadderPose,
     command_changes,
     ladder_history,
@@ -17,7 +17,8 @@ from ladder_fast.ladder_mode import (
     simulate_ladder_mode,
     simulate_recording,
 )
-from ladder_fast.recording import Recording, RecordingError, read_recording
+from ladder_fast.io.recording import Recording, RecordingError, read_recording
+from ladder_fast.model import sim
 from scipy.integrate import solve_ivp
 
 POSE = LadderPose(theta=math.pi / 2, length=24.0, payload=90.0)

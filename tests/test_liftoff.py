@@ -5,12 +5,13 @@ from __future__ import annotations
 import json
 import math
 
-import ladder_fast.commands_liftoff  # noqa: F401  (registers liftoff and montecarlo)
+import ladder_fast.cli.commands_liftoff  # noqa: F401  (registers liftoff and montecarlo)
 import numpy as np
 import pytest
-from ladder_fast import _core, cli, sim
+from ladder_fast import _core, cli
 from ladder_fast.identify import identify
-from ladder_fast.liftoff import (
+from ladder_fast.io.recording import read_recording
+from ladder_fast.liftoff.liftoff import (
     LiftoffRampError,
     compare_liftoff,
     critical_load,
@@ -18,7 +19,7 @@ from ladder_fast.liftoff import (
     format_tables,
     measured_critical_load,
 )
-from ladder_fast.recording import read_recording
+from ladder_fast.model import sim
 
 RAMPS = ("p120", "n120", "p135", "n135", "p150", "n150")
 CLEAN = ("p120", "n120", "p135", "n135")

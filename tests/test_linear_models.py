@@ -13,10 +13,11 @@ from pathlib import Path
 import ladder_fast as lf
 import numpy as np
 import pytest
-from ladder_fast import _core, sim
-from ladder_fast.ladder_mode import LadderPose, simulate_ladder_mode
-from ladder_fast.linear_models import GRAZING_N, load_linear_model, state_names
-from ladder_fast.modes import coupled_modes, modal_analysis
+from ladder_fast import _core
+from ladder_fast.dynamics.ladder_mode import LadderPose, simulate_ladder_mode
+from ladder_fast.dynamics.linear_models import GRAZING_N, load_linear_model, state_names
+from ladder_fast.dynamics.modes import coupled_modes, modal_analysis
+from ladder_fast.model import sim
 from scipy.io import loadmat
 from scipy.signal import lsim
 

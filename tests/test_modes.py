@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ladder_fast import _core, cli, commands_dynamics, sim  # noqa: F401  (registers modes)
-from ladder_fast.modes import (
+from ladder_fast import _core, cli
+from ladder_fast.dynamics.modes import (
     PoseError,
     check_pose,
     coupled_modes,
@@ -17,7 +17,8 @@ from ladder_fast.modes import (
     modal_analysis,
     mode_initial_state,
 )
-from ladder_fast.sim import Q_NAMES
+from ladder_fast.model import sim
+from ladder_fast.model.sim import Q_NAMES
 from scipy.optimize import curve_fit
 
 IMPULSE_POSE = (math.pi / 2, math.pi / 4, 24.0, 90.0)  # alpha_impulse_mode: RL lifted

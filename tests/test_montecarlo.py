@@ -7,11 +7,13 @@ import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-import ladder_fast.commands_liftoff  # noqa: F401  (registers liftoff and montecarlo)
+import ladder_fast.cli.commands_liftoff  # noqa: F401  (registers liftoff and montecarlo)
 import numpy as np
 import pytest
-from ladder_fast import cli, liftoff, sim
-from ladder_fast import montecarlo as mc
+from ladder_fast import cli
+from ladder_fast.liftoff import liftoff
+from ladder_fast.liftoff import montecarlo as mc
+from ladder_fast.model import sim
 
 THETAS = [120.0, 180.0]
 PAYLOAD = 270.0

@@ -11,14 +11,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import ladder_fast
 import ladder_fast.cli as cli
-import ladder_fast.io_safe as io_safe
+import ladder_fast.io.io_safe as io_safe
 import pytest
 from ladder_fast.errors import InputError
-from ladder_fast.io_safe import atomic_path, atomic_write, guard_inputs, read_json, save_figure
+from ladder_fast.io.io_safe import atomic_path, atomic_write, guard_inputs, read_json, save_figure
 from test_cli_input import Inputs, run_cli
 
-PACKAGE = Path(cli.__file__).resolve().parent
+PACKAGE = Path(ladder_fast.__file__).resolve().parent
 POSE = ["simulate", "--vehicle", "alpha", "--pose", "90,45,28,180", "--quiet"]
 
 

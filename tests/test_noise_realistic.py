@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from effects_injector import make_liftoff, make_sweep, noise_level_of, variant_vehicle
-from ladder_fast import sim
 from ladder_fast.diagnose import diagnose
 from ladder_fast.identify import identify
-from ladder_fast.recording import SENSOR_CHANNELS
+from ladder_fast.io.recording import SENSOR_CHANNELS
+from ladder_fast.model import sim
 
 INCL = SENSOR_CHANNELS[8:16]
 

@@ -11,12 +11,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from ladder_fast import cli
-from ladder_fast import plots as plots_mod
 from ladder_fast.diagnose.data import CHANNELS, N_CH
 from ladder_fast.diagnose.report import diagnosis_figures
-from ladder_fast.montecarlo import outreach_figure, run_montecarlo
-from ladder_fast.plots import BAND_LABEL, RESIDUAL_LABEL, channel_figures, closes_circle
-from ladder_fast.recording import SENSOR_CHANNELS
+from ladder_fast.io.recording import SENSOR_CHANNELS
+from ladder_fast.liftoff.montecarlo import outreach_figure, run_montecarlo
+from ladder_fast.plots import channels as plots_mod
+from ladder_fast.plots.channels import channel_figures
+from ladder_fast.plots.figure import BAND_LABEL, RESIDUAL_LABEL, closes_circle
 
 # ---------------------------------------------------------------------------------------------
 # the polar curve closes when the angles cover the circle
@@ -89,7 +90,7 @@ def test_polar_plot_of_a_real_run_closes(vehicle_alpha):
 
 @pytest.fixture(scope="module")
 def vehicle_alpha(shared_dir):
-    from ladder_fast import sim
+    from ladder_fast.model import sim
 
     return sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
 

@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from ladder_fast import sim
-from ladder_fast.preprocess import (
+from ladder_fast.io.preprocess import (
     DEFAULT_ORDER,
     PreprocessError,
     approximate_sweep,
@@ -15,8 +14,9 @@ from ladder_fast.preprocess import (
     fourier_basis,
     sweep_directions,
 )
-from ladder_fast.recording import SENSOR_CHANNELS, Recording, SensorSettings, read_recording
-from ladder_fast.sensors import noise_levels, sensor_view
+from ladder_fast.io.recording import SENSOR_CHANNELS, Recording, SensorSettings, read_recording
+from ladder_fast.io.sensors import noise_levels, sensor_view
+from ladder_fast.model import sim
 
 PLATE = 490.0
 

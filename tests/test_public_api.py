@@ -16,12 +16,12 @@ from pathlib import Path
 
 import ladder_fast as lf
 import ladder_fast.cli as cli
-import ladder_fast.commands_diagnose  # noqa: F401  (registers the subcommands)
-import ladder_fast.commands_identify  # noqa: F401
+import ladder_fast.cli.commands_diagnose  # noqa: F401  (registers the subcommands)
+import ladder_fast.cli.commands_identify  # noqa: F401
 import numpy as np
 import pytest
 from ladder_fast.diagnose.residuals import MIN_READINGS
-from ladder_fast.recording import COLUMNS, SENSOR_CHANNELS, Recording, write_recording
+from ladder_fast.io.recording import COLUMNS, SENSOR_CHANNELS, Recording, write_recording
 
 PACKAGE_PARENT = Path(os.path.abspath(lf.__file__)).parent.parent
 
@@ -63,18 +63,18 @@ ERRORS = [
 ]
 MODULES = [
     "errors",
-    "sim",
-    "recording",
-    "vehicles",
-    "sensors",
-    "preprocess",
-    "identify",
-    "sensitivity",
-    "liftoff",
-    "montecarlo",
-    "modes",
-    "ladder_mode",
-    "impulse",
+    "model.sim",
+    "io.recording",
+    "io.vehicles",
+    "io.sensors",
+    "io.preprocess",
+    "identify.identification",
+    "model.sensitivity",
+    "liftoff.liftoff",
+    "liftoff.montecarlo",
+    "dynamics.modes",
+    "dynamics.ladder_mode",
+    "dynamics.impulse",
     "diagnose.engine",
 ]
 
@@ -102,7 +102,7 @@ def test_every_name_in_all_resolves():
 def test_functions_are_the_modules_own():
     from ladder_fast.diagnose import diagnose
     from ladder_fast.identify import identify
-    from ladder_fast.sim import simulate_static
+    from ladder_fast.model.sim import simulate_static
 
     assert lf.identify is identify and lf.diagnose is diagnose
     assert lf.simulate_static is simulate_static
@@ -191,8 +191,8 @@ def test_ladder_error_catches_bad_input_from_the_reader_and_sim(tmp_path):
 
 def _short_sweep(vehicle, tmp_path: Path) -> Path:
     """A coarse synthetic sweep 0 -> 360 -> 0 deg (121 rows, sensor model noise)."""
-    from ladder_fast.recording import SensorSettings
-    from ladder_fast.sensors import synthesize_recording
+    from ladder_fast.io.recording import SensorSettings
+    from ladder_fast.io.sensors import synthesize_recording
 
     dt = 3.6
     t = np.arange(0.0, 360.0 + dt / 2, dt)

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from ladder_fast.plots import closes_circle
+from ladder_fast.plots.figure import closes_circle
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ladder_fast.recording import (
+from ladder_fast.io.recording import (
     COLUMNS,
     FORMAT,
     INCL_CHANNELS,
@@ -26,8 +26,8 @@ from ladder_fast.recording import (
     recording_paths,
     write_recording,
 )
-from ladder_fast.sensors import sample_mask
-from ladder_fast.vehicles import bundled_recording, list_bundled
+from ladder_fast.io.sensors import sample_mask
+from ladder_fast.io.vehicles import bundled_recording, list_bundled
 
 SOURCE = "alpha_sweep_clean"
 N_ROWS = 40  # enough rows for scale samples at data rows 3, 15, 27, 39
@@ -531,7 +531,7 @@ def test_dotted_names_keep_their_stem(tmp_path):
 
 
 def test_vehicle_search_order(tmp_path):
-    from ladder_fast.vehicles import VehicleNotFoundError, bundled_vehicle, find_vehicle
+    from ladder_fast.io.vehicles import VehicleNotFoundError, bundled_vehicle, find_vehicle
 
     runs = tmp_path / "runs"
     runs.mkdir()
@@ -563,7 +563,7 @@ def test_vehicle_search_order(tmp_path):
 
 
 def test_bundled_data():
-    from ladder_fast.vehicles import bundled_vehicle, list_bundled_vehicles
+    from ladder_fast.io.vehicles import bundled_vehicle, list_bundled_vehicles
 
     assert list_bundled() == [
         "alpha_impulse_mode",
@@ -581,7 +581,7 @@ def test_bundled_data():
 
 
 def test_bundled_files_equal_the_shared_ones(shared_dir):
-    from ladder_fast.vehicles import bundled_vehicle
+    from ladder_fast.io.vehicles import bundled_vehicle
 
     assert (
         bundled_vehicle("alpha").read_bytes() == (shared_dir / "vehicles/alpha.toml").read_bytes()
@@ -604,7 +604,7 @@ def _write_pair(folder: Path, source, body: bytes, gz: bool = True) -> Path:
 
 
 def test_gzip_that_inflates_beyond_the_cap_is_refused_before_parsing(source, tmp_path, monkeypatch):
-    import ladder_fast.recording as recording
+    import ladder_fast.io.recording as recording
 
     lines, _ = source
     body = ("\n".join(lines[:1] + lines[1:2] * 200_000) + "\n").encode()  # about 30 MB
@@ -621,7 +621,7 @@ def test_gzip_that_inflates_beyond_the_cap_is_refused_before_parsing(source, tmp
 
 
 def test_plain_csv_beyond_the_cap_and_too_many_rows(source, tmp_path, monkeypatch):
-    import ladder_fast.recording as recording
+    import ladder_fast.io.recording as recording
 
     lines, _ = source
     body = ("\n".join(lines) + "\n").encode()

@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import json
 
-import ladder_fast.commands_identify  # noqa: F401  (registers the subcommands)
+import ladder_fast.cli.commands_identify  # noqa: F401  (registers the subcommands)
 import numpy as np
 import pytest
-from ladder_fast import cli, sim
-from ladder_fast.recording import read_recording
-from ladder_fast.sensitivity import plot_eigenvalues, scaled_sensitivity, sensitivity_from_recording
+from ladder_fast import cli
+from ladder_fast.io.recording import read_recording
+from ladder_fast.model import sim
+from ladder_fast.model.sensitivity import (
+    plot_eigenvalues,
+    scaled_sensitivity,
+    sensitivity_from_recording,
+)
 
 
 @pytest.fixture(scope="module")

@@ -6,14 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from ladder_fast.recording import (
+from ladder_fast.io.recording import (
     SENSOR_CHANNELS,
     RecordingError,
     SensorSettings,
     read_recording,
     write_recording,
 )
-from ladder_fast.sensors import (
+from ladder_fast.io.sensors import (
     noise_by_channel,
     noise_level,
     noise_levels,
@@ -26,7 +26,7 @@ from ladder_fast.sensors import (
     sensor_view,
     synthesize_recording,
 )
-from ladder_fast.vehicles import bundled_recording, bundled_vehicle
+from ladder_fast.io.vehicles import bundled_recording, bundled_vehicle
 
 SCALE_RES = 98.1  # 10 kg x 9.81 m/s^2
 INCL_RES = 4e-5

@@ -10,7 +10,9 @@ import ladder_fast as lf
 import ladder_fast.cli as cli
 import numpy as np
 import pytest
-from ladder_fast import modes, recording, sim
+from ladder_fast.dynamics import modes
+from ladder_fast.io import recording
+from ladder_fast.model import sim
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +168,7 @@ def test_pose_taking_docstrings_state_the_units(name):
 
 @pytest.mark.parametrize("case", ["degrees", "alpha_degrees", "alpha_high", "payload_negative"])
 def test_liftoff_and_ladder_mode_use_the_one_pose_check(vehicle, case):
-    from ladder_fast.ladder_mode import LadderPose, simulate_ladder_mode
+    from ladder_fast.dynamics.ladder_mode import LadderPose, simulate_ladder_mode
 
     (theta, alpha, length, payload), phrases = BAD_POSES[case]
     calls = {

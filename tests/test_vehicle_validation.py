@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from effects_injector import variant_vehicle
-from ladder_fast import _core, sim
+from ladder_fast import _core
 from ladder_fast.errors import InputError, LadderError, VehicleError
+from ladder_fast.model import sim
 
 
 @pytest.fixture(scope="module")

@@ -31,72 +31,72 @@ from .errors import (
 # name -> submodule that defines it (imported on first access by __getattr__)
 _LAZY: dict[str, str] = {
     # vehicles and recordings
-    "Vehicle": "sim",
-    "load_vehicle": "sim",
-    "Recording": "recording",
-    "read_recording": "recording",
-    "write_recording": "recording",
-    "bundled_vehicle": "vehicles",
-    "bundled_recording": "vehicles",
-    "find_vehicle": "vehicles",
+    "Vehicle": "model.sim",
+    "load_vehicle": "model.sim",
+    "Recording": "io.recording",
+    "read_recording": "io.recording",
+    "write_recording": "io.recording",
+    "bundled_vehicle": "io.vehicles",
+    "bundled_recording": "io.vehicles",
+    "find_vehicle": "io.vehicles",
     # simulations
-    "Extensions": "sim",
-    "StaticResult": "sim",
-    "StaticSensitivity": "sim",
-    "DynamicResult": "sim",
-    "PARAM_NAMES": "sim",
-    "Q_NAMES": "sim",
-    "Y_NAMES": "sim",
-    "check_poses": "sim",
-    "pose_loads": "sim",
-    "poses_from_recording": "sim",
-    "simulate_static": "sim",
-    "simulate_dynamic": "sim",
-    "static_sensitivity": "sim",
-    "static_outputs_batch": "sim",
+    "Extensions": "model.sim",
+    "StaticResult": "model.sim",
+    "StaticSensitivity": "model.sim",
+    "DynamicResult": "model.sim",
+    "PARAM_NAMES": "model.sim",
+    "Q_NAMES": "model.sim",
+    "Y_NAMES": "model.sim",
+    "check_poses": "model.sim",
+    "pose_loads": "model.sim",
+    "poses_from_recording": "model.sim",
+    "simulate_static": "model.sim",
+    "simulate_dynamic": "model.sim",
+    "static_sensitivity": "model.sim",
+    "static_outputs_batch": "model.sim",
     # identification and sensitivity analysis
     "IdentificationResult": "identify",
     "identify": "identify",
-    "SensitivityResult": "sensitivity",
-    "sensitivity_from_recording": "sensitivity",
+    "SensitivityResult": "model.sensitivity",
+    "sensitivity_from_recording": "model.sensitivity",
     # diagnosis
     "Diagnosis": "diagnose",
     "diagnose": "diagnose",
     # lift-off and Monte Carlo
-    "CriticalLoad": "liftoff",
-    "CriticalLoadBatch": "liftoff",
-    "LiftoffComparison": "liftoff",
-    "compare_liftoff": "liftoff",
-    "critical_load": "liftoff",
-    "critical_load_batch": "liftoff",
-    "measured_critical_load": "liftoff",
-    "MonteCarloResult": "montecarlo",
-    "Spread": "montecarlo",
-    "parse_spread": "montecarlo",
-    "run_montecarlo": "montecarlo",
+    "CriticalLoad": "liftoff.liftoff",
+    "CriticalLoadBatch": "liftoff.liftoff",
+    "LiftoffComparison": "liftoff.liftoff",
+    "compare_liftoff": "liftoff.liftoff",
+    "critical_load": "liftoff.liftoff",
+    "critical_load_batch": "liftoff.liftoff",
+    "measured_critical_load": "liftoff.liftoff",
+    "MonteCarloResult": "liftoff.montecarlo",
+    "Spread": "liftoff.montecarlo",
+    "parse_spread": "liftoff.montecarlo",
+    "run_montecarlo": "liftoff.montecarlo",
     # modes, ladder mode, impulse
-    "ModalResult": "modes",
-    "Mode": "modes",
-    "linearise": "modes",
-    "modal_analysis": "modes",
-    "LadderPose": "ladder_mode",
-    "LadderRun": "ladder_mode",
-    "simulate_ladder_mode": "ladder_mode",
-    "ImpulseComparison": "impulse",
-    "impulse_test": "impulse",
+    "ModalResult": "dynamics.modes",
+    "Mode": "dynamics.modes",
+    "linearise": "dynamics.modes",
+    "modal_analysis": "dynamics.modes",
+    "LadderPose": "dynamics.ladder_mode",
+    "LadderRun": "dynamics.ladder_mode",
+    "simulate_ladder_mode": "dynamics.ladder_mode",
+    "ImpulseComparison": "dynamics.impulse",
+    "impulse_test": "dynamics.impulse",
     # state-space models for controllers
-    "LinearModel": "linear_models",
-    "linearize": "linear_models",
-    "load_linear_model": "linear_models",
-    "ScheduleGrid": "gain_schedule",
-    "gain_schedule": "gain_schedule",
+    "LinearModel": "dynamics.linear_models",
+    "linearize": "dynamics.linear_models",
+    "load_linear_model": "dynamics.linear_models",
+    "ScheduleGrid": "dynamics.gain_schedule",
+    "gain_schedule": "dynamics.gain_schedule",
     # the studies' errors (all InputError subclasses)
-    "PoseError": "sim",
+    "PoseError": "model.sim",
     "IdentificationError": "identify",
-    "PreprocessError": "preprocess",
-    "LiftoffRampError": "liftoff",
-    "SpreadError": "montecarlo",
-    "VehicleNotFoundError": "vehicles",
+    "PreprocessError": "io.preprocess",
+    "LiftoffRampError": "liftoff.liftoff",
+    "SpreadError": "liftoff.montecarlo",
+    "VehicleNotFoundError": "io.vehicles",
 }
 
 # Every public name: the version, the errors (imported above) and the lazy names of _LAZY.
@@ -170,9 +170,13 @@ __all__ = [
 ]
 
 
-# Submodules named like the function they hold: `lf.identify` and `lf.diagnose` are the
-# functions (as in __all__), also after `import ladder_fast.identify` (the module itself stays
-# in sys.modules; import it with `from ladder_fast.identify import ...`).
+# Sub-packages named like the function they export: `ladder_fast.identify` and
+# `ladder_fast.diagnose` are sub-packages (`from ladder_fast.identify import identify`), while
+# `lf.identify` and `lf.diagnose` are the functions (as in __all__). The import system binds a
+# sub-package to its name on the package once it has loaded it; the hook below binds that
+# sub-package's function of the same name instead, so that the public name stays the function
+# whichever is imported first. Chosen over renaming the sub-packages (`identification/`,
+# `diagnosis/`): the verb is both the public call and the place of its code, one name to learn.
 _SHADOWED = ("identify", "diagnose")
 
 
@@ -215,11 +219,16 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # what a type checker sees; at run time __getattr__ loads these on first use
     __version__: str
     from .diagnose import Diagnosis, diagnose
-    from .gain_schedule import ScheduleGrid, gain_schedule
+    from .dynamics.gain_schedule import ScheduleGrid, gain_schedule
+    from .dynamics.impulse import ImpulseComparison, impulse_test
+    from .dynamics.ladder_mode import LadderPose, LadderRun, simulate_ladder_mode
+    from .dynamics.linear_models import LinearModel, linearize, load_linear_model
+    from .dynamics.modes import ModalResult, Mode, linearise, modal_analysis
     from .identify import IdentificationError, IdentificationResult, identify
-    from .impulse import ImpulseComparison, impulse_test
-    from .ladder_mode import LadderPose, LadderRun, simulate_ladder_mode
-    from .liftoff import (
+    from .io.preprocess import PreprocessError
+    from .io.recording import Recording, read_recording, write_recording
+    from .io.vehicles import VehicleNotFoundError, bundled_recording, bundled_vehicle, find_vehicle
+    from .liftoff.liftoff import (
         CriticalLoad,
         CriticalLoadBatch,
         LiftoffComparison,
@@ -229,13 +238,15 @@ if TYPE_CHECKING:  # what a type checker sees; at run time __getattr__ loads the
         critical_load_batch,
         measured_critical_load,
     )
-    from .linear_models import LinearModel, linearize, load_linear_model
-    from .modes import ModalResult, Mode, linearise, modal_analysis
-    from .montecarlo import MonteCarloResult, Spread, SpreadError, parse_spread, run_montecarlo
-    from .preprocess import PreprocessError
-    from .recording import Recording, read_recording, write_recording
-    from .sensitivity import SensitivityResult, sensitivity_from_recording
-    from .sim import (
+    from .liftoff.montecarlo import (
+        MonteCarloResult,
+        Spread,
+        SpreadError,
+        parse_spread,
+        run_montecarlo,
+    )
+    from .model.sensitivity import SensitivityResult, sensitivity_from_recording
+    from .model.sim import (
         PARAM_NAMES,
         Q_NAMES,
         Y_NAMES,
@@ -254,4 +265,3 @@ if TYPE_CHECKING:  # what a type checker sees; at run time __getattr__ loads the
         static_outputs_batch,
         static_sensitivity,
     )
-    from .vehicles import VehicleNotFoundError, bundled_recording, bundled_vehicle, find_vehicle

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import sim
+from ..model import sim
 from .data import CHANNELS, N_CH, RecordingData, channel_groups
 from .model import Effects, _lagged, _sensor_input, ext_layout, joint_layout, lag_filter
 

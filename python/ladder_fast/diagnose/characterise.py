@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import sim
+from ..model import sim
 from .candidates import CORNERS, Column
 from .data import CHANNELS
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..recording import SENSOR_CHANNELS, STRAIN_COLUMN, Recording
-from ..sensors import DEFAULT_STRAIN_NOISE, STRAIN_RESOLUTION, noise_level, noise_levels
+from ..io.recording import SENSOR_CHANNELS, STRAIN_COLUMN, Recording
+from ..io.sensors import DEFAULT_STRAIN_NOISE, STRAIN_RESOLUTION, noise_level, noise_levels
 
 __all__ = ["CHANNELS", "N_CH", "STRAIN", "RecordingData", "channel_groups"]
 
@@ -103,7 +103,7 @@ class RecordingData:
         quasi_static = rec.test in ("sweep", "liftoff")
         direction = np.zeros(len(rec), dtype=int)
         if rec.test == "sweep":
-            from ..preprocess import PreprocessError, sweep_directions
+            from ..io.preprocess import PreprocessError, sweep_directions
 
             try:
                 direction = sweep_directions(rec)

@@ -9,8 +9,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import expm
 
-from .. import sim
-from ..sensors import sample_and_hold
+from ..io.sensors import sample_and_hold
+from ..model import sim
 from .data import N_CH, STRAIN, RecordingData
 
 __all__ = ["GRID_DT", "drive_and_mode", "ladder_load", "run_dynamic", "static_poses"]

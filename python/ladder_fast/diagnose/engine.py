@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import sim
 from ..errors import InputError
-from ..recording import Recording, read_recording
+from ..io.recording import Recording, read_recording
+from ..model import sim
 from .candidates import CORNERS, Candidate, Context, library
 from .data import CHANNELS, RecordingData
 from .logger_faults import is_logger, prefer_logger, removes_structure, screen_logger
@@ -189,7 +189,7 @@ def _check_readings(datas: list[RecordingData]) -> None:
 def _as_vehicle(vehicle, recs: list[Recording]) -> sim.Vehicle:
     if isinstance(vehicle, sim.Vehicle):
         return vehicle
-    from ..vehicles import find_vehicle
+    from ..io.vehicles import find_vehicle
 
     first = recs[0]
     path = find_vehicle(
@@ -332,7 +332,7 @@ def diagnose(
         p_source = "the vehicle file's nominal values"
     identified = None
     if sweeps and params is None:
-        from ..identify import IdentificationError, identify
+        from ..identify.identification import IdentificationError, identify
 
         # no final Gauss-Newton there: the nominal fit below is that same step on the samples
         opts = {"on_bound": "warn", "seed": seed, "workers": workers, "refine": False}

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import sim
+from ..model import sim
 from .data import RecordingData
 
 __all__ = ["critical_moments", "lifting_outrigger", "measured_critical_moment"]

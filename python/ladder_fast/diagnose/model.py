@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import lfilter
 
-from .. import sim
+from ..model import sim
 from .data import N_CH, STRAIN, RecordingData
 
 __all__ = [

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import sim
+from ..model import sim
 from .candidates import Candidate, Column, Context, Location
 from .data import N_CH
 from .model import Effects, Plant, sensor_jacobian, sensor_view

@@ -196,7 +196,7 @@ def diagnosis_figures(d) -> Iterator[tuple[str, Figure]]:
     channel's sensor noise sigma, with the +-2 sigma band). Yields (file stem, Figure)."""
     from matplotlib.ticker import FuncFormatter, SymmetricalLogLocator
 
-    from ..plots import RESIDUAL_LABEL, new_figure, residual_band
+    from ..plots.figure import RESIDUAL_LABEL, new_figure, residual_band
 
     labels = ", ".join(f"{f.effect}@{_loc(f.location)}" for f in d.findings) or "none"
     for data, vb, va in zip(d.datas, d.views_before, d.views_after, strict=True):
@@ -291,7 +291,7 @@ def shape_figures(d) -> Iterator[tuple[str, Figure]]:
     element against its variable (binned points with their standard deviation, by loading
     direction), the fitted shape with its 95 % band, titled with the element and the reading.
     Yields (NAME_diagnose_unexplained_K, Figure)."""
-    from ..plots import new_figure
+    from ..plots.figure import new_figure
 
     stem = d.recordings[0] if d.recordings else "diagnose"
     found = [f for f in d.findings if f.effect == "unexplained"]
@@ -340,7 +340,7 @@ def shape_figures(d) -> Iterator[tuple[str, Figure]]:
 def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
     """Write the figures of `diagnosis_figures` and `shape_figures` into outdir as PNG (through
     io_safe.save_figure); returns the paths."""
-    from ..plots import save_png
+    from ..plots.figure import save_png
 
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)

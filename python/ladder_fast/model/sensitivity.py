@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.io_safe import save_figure
+from ..io.recording import SENSOR_CHANNELS, Recording
 from . import sim
-from .io_safe import save_figure
-from .recording import SENSOR_CHANNELS, Recording
 
 __all__ = [
     "SensitivityResult",

@@ -8,7 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import (
+from ..io.io_safe import clip, read_json
+from ..io.recording import Recording
+from ..io.vehicles import find_vehicle
+from .framework import (
     PARAM_NAMES,
     Command,
     Context,
@@ -20,9 +23,6 @@ from .cli import (
     params_vector,
     register,
 )
-from .io_safe import clip, read_json
-from .recording import Recording
-from .vehicles import find_vehicle
 
 __all__ = ["LIFTOFF", "MONTECARLO", "SPREAD_HELP", "parse_angle_list", "parse_length_list"]
 
@@ -99,7 +99,7 @@ def _add_liftoff_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run_liftoff(ctx: Context) -> dict:
-    from .liftoff import compare_liftoff, format_tables, plot_liftoff
+    from ..liftoff.liftoff import compare_liftoff, format_tables, plot_liftoff
 
     args = ctx.args
     recs = [load_recording_arg(r) for r in args.recordings]
@@ -270,7 +270,12 @@ def _add_montecarlo_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _spread_for(args, vehicle, params_obj):
-    from .montecarlo import DEFAULT_SPREAD, load_spread_file, parse_spread, spread_from_params
+    from ..liftoff.montecarlo import (
+        DEFAULT_SPREAD,
+        load_spread_file,
+        parse_spread,
+        spread_from_params,
+    )
 
     spread = DEFAULT_SPREAD
     from_params = True
@@ -311,7 +316,7 @@ def _check_payload_holds(sim, vehicle, vehicle_path, thetas, alpha_deg, payload,
 
 
 def _run_montecarlo(ctx: Context) -> dict:
-    from .montecarlo import plot_outreach, run_montecarlo
+    from ..liftoff.montecarlo import plot_outreach, run_montecarlo
 
     args = ctx.args
     if not args.vehicle:

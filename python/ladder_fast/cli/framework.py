@@ -19,11 +19,11 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from . import recording
-from .errors import InputError, NativeModuleMissing
-from .io_safe import atomic_write, check_not_input, clip, guard_inputs, protect, read_json
-from .recording import SENSOR_CHANNELS, Recording, read_recording, recording_paths
-from .vehicles import bundled_recording, find_vehicle, list_bundled
+from ..errors import InputError, NativeModuleMissing
+from ..io import recording
+from ..io.io_safe import atomic_write, check_not_input, clip, guard_inputs, protect, read_json
+from ..io.recording import SENSOR_CHANNELS, Recording, read_recording, recording_paths
+from ..io.vehicles import bundled_recording, find_vehicle, list_bundled
 
 __all__ = [
     "COMMANDS",
@@ -580,7 +580,7 @@ def load_params_file(path: str | os.PathLike) -> dict[str, float]:
 def import_sim():
     """The simulator module (imported lazily: reading and checking input needs no native code)."""
     try:
-        from . import sim
+        from ..model import sim
     except ImportError as exc:
         raise NativeModuleMissing(
             f"{PROG}: internal error: the simulator is not available ({exc}); build the native "
@@ -770,7 +770,7 @@ def write_outputs_csv(path: Path, t: np.ndarray, y: np.ndarray) -> None:
 
 
 def _run_simulate(ctx: Context) -> dict:
-    from .sensors import noise_by_channel, noise_levels, residuals, rms_by_channel, sensor_view
+    from ..io.sensors import noise_by_channel, noise_levels, residuals, rms_by_channel, sensor_view
 
     args = ctx.args
     if args.recording and args.pose:
@@ -841,7 +841,7 @@ def _run_simulate(ctx: Context) -> dict:
         bar.stage("plotting")
         plots: list[Path] = []
         if args.plots:
-            from .plots import plot_channels
+            from ..plots.channels import plot_channels
 
             if rec is not None:
                 x, x_label = _x_axis(rec)

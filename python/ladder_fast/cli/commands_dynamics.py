@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import (
+from ..io.vehicles import find_vehicle
+from .framework import (
     OUTRIGGERS,
     PARAM_NAMES,
     Command,
@@ -22,7 +23,6 @@ from .cli import (
     parse_pose,
     register,
 )
-from .vehicles import find_vehicle
 
 __all__ = ["IMPULSE", "MODES"]
 
@@ -137,7 +137,7 @@ def _comparison_json(res) -> dict:
 
 
 def _run_impulse(ctx: Context) -> dict:
-    from .impulse import DEFINITIONS, check_impulse_recording, impulse_test, plot_impulse
+    from ..dynamics.impulse import DEFINITIONS, check_impulse_recording, impulse_test, plot_impulse
 
     args = ctx.args
     rec = load_recording_arg(args.recording)
@@ -308,7 +308,7 @@ def _mode_json(m) -> dict:
 
 
 def _run_modes(ctx: Context) -> dict:
-    from .modes import PoseError, default_pose, modal_analysis
+    from ..dynamics.modes import PoseError, default_pose, modal_analysis
 
     args = ctx.args
     if not args.vehicle:

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ladder_fast.errors import RecordingError
-from ladder_fast.io_safe import atomic_write, clip, read_json
+from ..errors import RecordingError
+from .io_safe import atomic_write, clip, read_json
 
 __all__ = [
     "COLUMNS",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ladder_fast.errors import InputError
+from ..errors import InputError
 
 __all__ = [
     "DATA_DIR",
@@ -19,7 +19,7 @@ __all__ = [
 ]
 
 #: Package data: `vehicles/NAME.toml` and `recordings/NAME.csv.gz` + `NAME.json`.
-DATA_DIR = Path(__file__).resolve().parent / "data"
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 _VEHICLES = DATA_DIR / "vehicles"
 _RECORDINGS = DATA_DIR / "recordings"
 

@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ladder_fast.errors import InputError
-
-from . import _core, sim
-from .io_safe import save_figure
-from .recording import OUTRIGGER_CHANNELS, Recording
-from .sensors import noise_level
+from .. import _core
+from ..errors import InputError
+from ..io.io_safe import save_figure
+from ..io.recording import OUTRIGGER_CHANNELS, Recording
+from ..io.sensors import noise_level
+from ..model import sim
 
 __all__ = [
     "CORNERS",

@@ -11,17 +11,16 @@ import numpy as np
 from scipy.optimize import differential_evolution, minimize
 from scipy.stats import norm
 
-from ladder_fast.errors import InputError
-
-from . import sim
-from .preprocess import (
+from ..errors import InputError
+from ..io.preprocess import (
     DEFAULT_GRID_STEP_DEG,
     PreprocessError,
     SweepApproximation,
     approximate_sweep,
 )
-from .recording import INCL_CHANNELS, SENSOR_CHANNELS, Recording
-from .sensors import noise_levels
+from ..io.recording import INCL_CHANNELS, SENSOR_CHANNELS, Recording
+from ..io.sensors import noise_levels
+from ..model import sim
 
 __all__ = [
     "ALL_AT_ONCE_PARAMS",
@@ -667,7 +666,7 @@ def _noise_sandwich(problem: Problem, jac: np.ndarray, residual: np.ndarray) -> 
     wander)."""
     from scipy.fft import dct
 
-    from .diagnose.residuals import noise_spectrum
+    from ..diagnose.residuals import noise_spectrum
 
     out = np.zeros((jac.shape[1], jac.shape[1]))
     start = 0

@@ -9,15 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ladder_fast.errors import InputError
-
-from .recording import (
-    INCL_CHANNELS,
-    OUTRIGGER_CHANNELS,
-    SCALE_CHANNELS,
-    SENSOR_CHANNELS,
-    Recording,
-)
+from ..errors import InputError
+from .recording import INCL_CHANNELS, OUTRIGGER_CHANNELS, SCALE_CHANNELS, SENSOR_CHANNELS, Recording
 
 __all__ = [
     "DEFAULT_GRID_STEP_DEG",

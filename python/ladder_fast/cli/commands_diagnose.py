@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import argparse
 
-from .cli import (
+from ..io.vehicles import find_vehicle
+from .framework import (
     Command,
     Context,
     InputError,
@@ -15,7 +16,6 @@ from .cli import (
     load_vehicle,
     register,
 )
-from .vehicles import find_vehicle
 
 __all__ = ["DIAGNOSE"]
 
@@ -77,8 +77,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(ctx: Context) -> dict:
-    from .diagnose import diagnose, library
-    from .diagnose.report import plot_diagnosis
+    from ..diagnose import diagnose, library
+    from ..diagnose.report import plot_diagnosis
 
     args = ctx.args
     if args.max_effects < 0:

@@ -6,7 +6,8 @@ import argparse
 import math
 from pathlib import Path
 
-from .cli import (
+from ..io.vehicles import find_vehicle
+from .framework import (
     OUTRIGGERS,
     PARAM_NAMES,
     Command,
@@ -19,7 +20,6 @@ from .cli import (
     parse_pose,
     register,
 )
-from .vehicles import find_vehicle
 
 __all__ = ["LINEARIZE"]
 
@@ -102,8 +102,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(ctx: Context) -> dict:
-    from .linear_models import SUFFIXES, linearize, write_bode, zeros_json
-    from .modes import PoseError
+    from ..dynamics.linear_models import SUFFIXES, linearize, write_bode, zeros_json
+    from ..dynamics.modes import PoseError
 
     args = ctx.args
     if not args.vehicle:

@@ -8,7 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .io_safe import save_figure
+from ..io.io_safe import save_figure
+from ..io.recording import SCALE_CHANNELS, SENSOR_CHANNELS, Recording, RecordingError
+from ..io.sensors import (
+    DEFAULT_STRAIN_NOISE,
+    STRAIN_RESOLUTION,
+    noise_by_channel,
+    noise_level,
+    sensor_view,
+)
+from ..model.sim import Vehicle
 from .ladder_mode import (
     LadderRun,
     command_changes,
@@ -18,15 +27,6 @@ from .ladder_mode import (
     simulate_recording,
 )
 from .modes import check_pose
-from .recording import SCALE_CHANNELS, SENSOR_CHANNELS, Recording, RecordingError
-from .sensors import (
-    DEFAULT_STRAIN_NOISE,
-    STRAIN_RESOLUTION,
-    noise_by_channel,
-    noise_level,
-    sensor_view,
-)
-from .sim import Vehicle
 
 __all__ = [
     "AMPLITUDE_SMOOTHING_S",

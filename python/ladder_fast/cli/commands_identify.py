@@ -8,7 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import (
+from ..io.io_safe import read_json
+from ..io.recording import SENSOR_CHANNELS, Recording
+from ..io.vehicles import find_vehicle
+from .framework import (
     Command,
     Context,
     InputError,
@@ -19,9 +22,6 @@ from .cli import (
     params_vector,
     register,
 )
-from .io_safe import read_json
-from .recording import SENSOR_CHANNELS, Recording
-from .vehicles import find_vehicle
 
 __all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file"]
 
@@ -196,8 +196,8 @@ def _positive_int(value: int | None, option: str, upper: int | None = None) -> N
 
 
 def _run_identify(ctx: Context) -> dict:
-    from .identify import METHODS, identify
-    from .sensors import sensor_view
+    from ..identify.identification import METHODS, identify
+    from ..io.sensors import sensor_view
 
     args = ctx.args
     _positive_int(args.order, "--order")
@@ -210,7 +210,7 @@ def _run_identify(ctx: Context) -> dict:
     bounds = load_bounds_file(args.bounds) if args.bounds else None
     sim, vehicle, vehicle_path = _vehicle_for(ctx, recs)
     if bounds is not None:
-        from .identify import parse_bounds
+        from ..identify.identification import parse_bounds
 
         parse_bounds(vehicle, bounds, source=str(args.bounds))  # bad keys name the file
     maxiter = args.maxiter or (60 if args.method == "two-run" else 150)
@@ -237,8 +237,8 @@ def _run_identify(ctx: Context) -> dict:
 
     plots: list[Path] = []
     if args.plots:
-        from .plots import plot_channels
-        from .sensors import noise_levels
+        from ..io.sensors import noise_levels
+        from ..plots.channels import plot_channels
 
         fine = np.radians(np.linspace(0.0, 360.0, 361))
         for rec, sweep_y, approx in zip(recs, result.simulated, result.approximations, strict=True):
@@ -361,7 +361,7 @@ def _add_sensitivity_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run_sensitivity(ctx: Context) -> dict:
-    from .sensitivity import plot_eigenvalues, sensitivity_from_recording
+    from ..model.sensitivity import plot_eigenvalues, sensitivity_from_recording
 
     args = ctx.args
     _positive_int(args.stride, "--stride")

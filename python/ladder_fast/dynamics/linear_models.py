@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
-from .errors import InputError
-from .io_safe import atomic_write, mat_bytes, npz_bytes
+from .. import _core
+from ..errors import InputError
+from ..io.io_safe import atomic_write, mat_bytes, npz_bytes
+from ..model.sim import CORNERS, Q_NAMES, Y_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
 from .modes import Mode, check_pose, fixed_base_frequency, state_space_modes
-from .sim import CORNERS, Q_NAMES, Y_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
 
 __all__ = [
     "BODE_FREQ_HZ",
@@ -279,7 +279,7 @@ def write_bode(model: LinearModel, folder: str | os.PathLike, freq_hz=None) -> l
     """Per input: bode_INPUT.csv (the `bode_table` columns) and bode_INPUT.png (gain and phase
     of the outrigger forces, tyre forces, inclinations and, with the mode, the strain gauge, the
     modes' frequencies marked) in folder; written atomically. Returns the paths."""
-    from .plots import new_figure, save_png
+    from ..plots.figure import new_figure, save_png
 
     folder = Path(folder)
     written: list[Path] = []

@@ -49,10 +49,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.special import ndtr
 
-from ladder_fast.errors import InputError
-
-from . import _core, liftoff, sim
-from .io_safe import read_json
+from .. import _core
+from ..errors import InputError
+from ..io.io_safe import read_json
+from ..model import sim
+from . import liftoff
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -865,7 +866,7 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
     clockwise seen from above) with the 5-95 % Monte Carlo band and the nominal curve; angles
     where the ladder's full length is stable are drawn at length_max. The curves are closed
     (last angle joined to the first) when the angles sample the whole circle."""
-    from .plots import closes_circle, new_figure
+    from ..plots.figure import closes_circle, new_figure
 
     hi = result.length_range[1]
     rows = sorted(result.per_theta, key=lambda r: r["theta_deg"])
@@ -906,6 +907,6 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
 
 def plot_outreach(result: MonteCarloResult, path: str | Path) -> Path:
     """Write `outreach_figure` as PNG to path."""
-    from .plots import save_png
+    from ..plots.figure import save_png
 
     return save_png(outreach_figure(result), Path(path), dpi=110)

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core
-from .errors import InputError
-from .recording import ALPHA_LIMIT, THETA_LIMIT
+from .. import _core
+from ..errors import InputError
+from ..io.recording import ALPHA_LIMIT, THETA_LIMIT
 
 PARAM_NAMES: list[str] = list(_core.PARAM_NAMES)
 Q_NAMES: list[str] = list(_core.Q_NAMES)

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .errors import InputError
+from ..errors import InputError
+from ..model.sim import CORNERS, Vehicle
 from .linear_models import LinearModel, linearize
-from .sim import CORNERS, Vehicle
 
 __all__ = ["ScheduleGrid", "gain_schedule", "mode_mac"]
 
@@ -146,7 +146,7 @@ class ScheduleGrid:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from .io_safe import save_figure
+        from ..io.io_safe import save_figure
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)

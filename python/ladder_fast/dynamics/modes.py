@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _core
-from .sim import Q_NAMES, PoseError, Vehicle, _e_vector, _p_vector, check_poses, pose_loads
+from .. import _core
+from ..model.sim import Q_NAMES, PoseError, Vehicle, _e_vector, _p_vector, check_poses, pose_loads
 
 __all__ = [
     "Mode",

@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _core
-from .recording import Recording, RecordingError
-from .sim import CORNERS, Vehicle, _e_vector, _p_vector, check_poses
+from .. import _core
+from ..io.recording import Recording, RecordingError
+from ..model.sim import CORNERS, Vehicle, _e_vector, _p_vector, check_poses
 
 __all__ = [
     "COUPLINGS",
