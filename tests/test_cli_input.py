@@ -19,6 +19,7 @@ from ladder_fast.io.io_safe import MAX_MESSAGE
 from ladder_fast.io.recording import SENSOR_CHANNELS, read_recording, write_recording
 from ladder_fast.io.sensors import noise_by_channel, synthesize_recording
 from ladder_fast.io.vehicles import bundled_recording, bundled_vehicle
+from ladder_fast.model import replay
 
 PACKAGE_PARENT = Path(
     os.path.abspath(ladder_fast.__file__)
@@ -377,7 +378,7 @@ def test_internal_error_exits_1_with_one_line(tmp_path, monkeypatch, capsys):
         raise RuntimeError("solver exploded")
 
     # A bug after the (real) simulation: the CSV writer fails.
-    monkeypatch.setattr(framework, "write_outputs_csv", broken)
+    monkeypatch.setattr(replay, "write_outputs_csv", broken)
     code = cli.main(["simulate", REC, "--out", str(tmp_path / "o.csv")])
     err = capsys.readouterr().err.strip()
     assert code == 1
@@ -390,11 +391,11 @@ def test_parse_pose_converts_degrees():
 
 
 def test_negative_pose_value_needs_no_equals_sign():
-    assert framework._join_negative_values(["--pose", "-90,45,20,0", "x"]) == [
+    assert framework.join_negative_values(["--pose", "-90,45,20,0", "x"]) == [
         "--pose=-90,45,20,0",
         "x",
     ]
-    assert framework._join_negative_values(["--seed", "3"]) == ["--seed", "3"]
+    assert framework.join_negative_values(["--seed", "3"]) == ["--seed", "3"]
 
 
 def test_params_file_forms(tmp_path):

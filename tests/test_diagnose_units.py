@@ -152,7 +152,6 @@ def test_screening_finds_the_injected_offset(vehicle):
 
 
 def test_cli_diagnose_end_to_end(tmp_path, shared_dir, capsys):
-    import ladder_fast.cli.commands_diagnose  # noqa: F401  (registers the subcommand)
 
     rec = shared_dir / "recordings" / "alpha_liftoff_p120.json"
     out = tmp_path / "d.json"
@@ -174,7 +173,6 @@ def test_cli_diagnose_end_to_end(tmp_path, shared_dir, capsys):
 
 
 def test_cli_diagnose_bad_input(tmp_path, capsys):
-    import ladder_fast.cli.commands_diagnose  # noqa: F401
 
     code = cli.main(["diagnose", str(tmp_path / "nope.json"), "--quiet"])
     assert code == 2

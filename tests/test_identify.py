@@ -6,7 +6,6 @@ import json
 import math
 import time
 
-import ladder_fast.cli.commands_identify  # noqa: F401  (registers the subcommands)
 import numpy as np
 import pytest
 from ladder_fast import cli

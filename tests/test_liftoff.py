@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 
-import ladder_fast.cli.commands_liftoff  # noqa: F401  (registers liftoff and montecarlo)
 import numpy as np
 import pytest
 from ladder_fast import _core, cli

@@ -7,7 +7,6 @@ import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-import ladder_fast.cli.commands_liftoff  # noqa: F401  (registers liftoff and montecarlo)
 import numpy as np
 import pytest
 from ladder_fast import cli

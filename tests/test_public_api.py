@@ -16,8 +16,6 @@ from pathlib import Path
 
 import ladder_fast as lf
 import ladder_fast.cli as cli
-import ladder_fast.cli.commands_diagnose  # noqa: F401  (registers the subcommands)
-import ladder_fast.cli.commands_identify  # noqa: F401
 import numpy as np
 import pytest
 from ladder_fast.diagnose.residuals import MIN_READINGS

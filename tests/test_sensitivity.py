@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-import ladder_fast.cli.commands_identify  # noqa: F401  (registers the subcommands)
 import numpy as np
 import pytest
 from ladder_fast import cli

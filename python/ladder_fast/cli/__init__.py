@@ -1,5 +1,5 @@
 """The `ladder-fast` command line (`ladder_fast.cli:main`, also `python -m ladder_fast`)."""
 
-from .framework import main
+from .app import main
 
 __all__ = ["main"]

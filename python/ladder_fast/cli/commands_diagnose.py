@@ -14,7 +14,6 @@ from .framework import (
     load_params_file,
     load_recording_arg,
     load_vehicle,
-    register,
 )
 
 __all__ = ["DIAGNOSE"]
@@ -147,13 +146,14 @@ def _run(ctx: Context) -> dict:
     return out
 
 
-DIAGNOSE = register(
-    Command(
-        name="diagnose",
-        help="locate a mismatch, name the missing physics, refit it",
-        description=_DESCRIPTION,
-        epilog=_EPILOG,
-        add_arguments=_add_arguments,
-        run=_run,
-    )
+DIAGNOSE = Command(
+    name="diagnose",
+    help="locate a mismatch, name the missing physics, refit it",
+    description=_DESCRIPTION,
+    epilog=_EPILOG,
+    add_arguments=_add_arguments,
+    run=_run,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (DIAGNOSE,)

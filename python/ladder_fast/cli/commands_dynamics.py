@@ -21,7 +21,6 @@ from .framework import (
     load_vehicle,
     params_vector,
     parse_pose,
-    register,
 )
 
 __all__ = ["IMPULSE", "MODES"]
@@ -242,15 +241,13 @@ def _run_impulse(ctx: Context) -> dict:
     return out
 
 
-IMPULSE = register(
-    Command(
-        name="impulse",
-        help="simulate an impulse test with the ladder mode and compare with the recording",
-        description=_IMPULSE_DESCRIPTION,
-        epilog=_IMPULSE_EPILOG,
-        add_arguments=_add_impulse_arguments,
-        run=_run_impulse,
-    )
+IMPULSE = Command(
+    name="impulse",
+    help="simulate an impulse test with the ladder mode and compare with the recording",
+    description=_IMPULSE_DESCRIPTION,
+    epilog=_IMPULSE_EPILOG,
+    add_arguments=_add_impulse_arguments,
+    run=_run_impulse,
 )
 
 
@@ -378,13 +375,14 @@ def _run_modes(ctx: Context) -> dict:
     return out
 
 
-MODES = register(
-    Command(
-        name="modes",
-        help="eigenfrequencies, damping ratios and mode shapes of the linearised chassis",
-        description=_MODES_DESCRIPTION,
-        epilog=_MODES_EPILOG,
-        add_arguments=_add_modes_arguments,
-        run=_run_modes,
-    )
+MODES = Command(
+    name="modes",
+    help="eigenfrequencies, damping ratios and mode shapes of the linearised chassis",
+    description=_MODES_DESCRIPTION,
+    epilog=_MODES_EPILOG,
+    add_arguments=_add_modes_arguments,
+    run=_run_modes,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (IMPULSE, MODES)

@@ -20,7 +20,6 @@ from .framework import (
     load_recording_arg,
     load_vehicle,
     params_vector,
-    register,
 )
 
 __all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file"]
@@ -305,15 +304,13 @@ def _run_identify(ctx: Context) -> dict:
     return out
 
 
-IDENTIFY = register(
-    Command(
-        name="identify",
-        help="identify the stiffness from sweep recordings (two-run or all-at-once)",
-        description=_IDENTIFY_DESCRIPTION,
-        epilog=_IDENTIFY_EPILOG,
-        add_arguments=_add_identify_arguments,
-        run=_run_identify,
-    )
+IDENTIFY = Command(
+    name="identify",
+    help="identify the stiffness from sweep recordings (two-run or all-at-once)",
+    description=_IDENTIFY_DESCRIPTION,
+    epilog=_IDENTIFY_EPILOG,
+    add_arguments=_add_identify_arguments,
+    run=_run_identify,
 )
 
 
@@ -409,13 +406,14 @@ def _run_sensitivity(ctx: Context) -> dict:
     return out
 
 
-SENSITIVITY = register(
-    Command(
-        name="sensitivity",
-        help="scaled sensitivity analysis and identifiability of the stiffness",
-        description=_SENSITIVITY_DESCRIPTION,
-        epilog=_SENSITIVITY_EPILOG,
-        add_arguments=_add_sensitivity_arguments,
-        run=_run_sensitivity,
-    )
+SENSITIVITY = Command(
+    name="sensitivity",
+    help="scaled sensitivity analysis and identifiability of the stiffness",
+    description=_SENSITIVITY_DESCRIPTION,
+    epilog=_SENSITIVITY_EPILOG,
+    add_arguments=_add_sensitivity_arguments,
+    run=_run_sensitivity,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (IDENTIFY, SENSITIVITY)

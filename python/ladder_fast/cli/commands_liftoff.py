@@ -21,7 +21,6 @@ from .framework import (
     load_recording_arg,
     load_vehicle,
     params_vector,
-    register,
 )
 
 __all__ = ["LIFTOFF", "MONTECARLO", "SPREAD_HELP", "parse_angle_list", "parse_length_list"]
@@ -133,15 +132,13 @@ def _run_liftoff(ctx: Context) -> dict:
     }
 
 
-LIFTOFF = register(
-    Command(
-        name="liftoff",
-        help="critical moment and length of lift-off ramps, measured vs simulated",
-        description=_LIFTOFF_DESCRIPTION,
-        epilog=_LIFTOFF_EPILOG,
-        add_arguments=_add_liftoff_arguments,
-        run=_run_liftoff,
-    )
+LIFTOFF = Command(
+    name="liftoff",
+    help="critical moment and length of lift-off ramps, measured vs simulated",
+    description=_LIFTOFF_DESCRIPTION,
+    epilog=_LIFTOFF_EPILOG,
+    add_arguments=_add_liftoff_arguments,
+    run=_run_liftoff,
 )
 
 
@@ -445,13 +442,14 @@ def _run_montecarlo(ctx: Context) -> dict:
     return out
 
 
-MONTECARLO = register(
-    Command(
-        name="montecarlo",
-        help="Monte Carlo robustness of the critical ladder length (local cores or Dask)",
-        description=_MONTECARLO_DESCRIPTION,
-        epilog=_MONTECARLO_EPILOG.format(spread_help=SPREAD_HELP),
-        add_arguments=_add_montecarlo_arguments,
-        run=_run_montecarlo,
-    )
+MONTECARLO = Command(
+    name="montecarlo",
+    help="Monte Carlo robustness of the critical ladder length (local cores or Dask)",
+    description=_MONTECARLO_DESCRIPTION,
+    epilog=_MONTECARLO_EPILOG.format(spread_help=SPREAD_HELP),
+    add_arguments=_add_montecarlo_arguments,
+    run=_run_montecarlo,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (LIFTOFF, MONTECARLO)

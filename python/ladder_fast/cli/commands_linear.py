@@ -18,7 +18,6 @@ from .framework import (
     load_vehicle,
     params_vector,
     parse_pose,
-    register,
 )
 
 __all__ = ["LINEARIZE"]
@@ -180,13 +179,14 @@ def _run(ctx: Context) -> dict:
     }
 
 
-LINEARIZE = register(
-    Command(
-        name="linearize",
-        help="state-space model (A, B, C, D) about a pose's static equilibrium",
-        description=_DESCRIPTION,
-        epilog=_EPILOG,
-        add_arguments=_add_arguments,
-        run=_run,
-    )
+LINEARIZE = Command(
+    name="linearize",
+    help="state-space model (A, B, C, D) about a pose's static equilibrium",
+    description=_DESCRIPTION,
+    epilog=_EPILOG,
+    add_arguments=_add_arguments,
+    run=_run,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (LINEARIZE,)

@@ -12,7 +12,13 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..io.recording import INCL_CHANNELS, OUTRIGGER_CHANNELS, SENSOR_CHANNELS, TYRE_CHANNELS
+from ..io.recording import (
+    INCL_CHANNELS,
+    OUTRIGGER_CHANNELS,
+    SENSOR_CHANNELS,
+    TYRE_CHANNELS,
+    Recording,
+)
 from .figure import (
     fix_text_positions,
     new_figure,
@@ -21,7 +27,7 @@ from .figure import (
     x_locator,
 )
 
-__all__ = ["CHANNEL_GROUPS", "channel_figures", "plot_channels"]
+__all__ = ["CHANNEL_GROUPS", "channel_figures", "plot_channels", "recording_x_axis"]
 
 #: (file suffix, title, channels, scale to display units, unit label)
 CHANNEL_GROUPS = (
@@ -246,3 +252,12 @@ def plot_channels(
         x, x_label, simulated, measured, sigma=sigma, overlays=overlays, title=title or name
     )
     return [save_png(fig, outdir / f"{name}_{suffix}.png", dpi=100) for suffix, fig in figs]
+
+
+def recording_x_axis(rec: Recording) -> tuple[np.ndarray, str]:
+    """What a recording is best plotted against: swing angle, ladder length or time."""
+    if rec.test == "sweep":
+        return np.degrees(rec.theta), "swing angle theta (deg)"
+    if rec.test == "liftoff":
+        return rec.L, "ladder length L (m)"
+    return rec.t, "t (s)"

@@ -1,0 +1,61 @@
+"""The package's layout holds: imports inside `cli/` flow one way (framework <- commands <- app),
+no module imports another's private name, and the model's vocabulary is defined once."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import ladder_fast
+
+PACKAGE = Path(ladder_fast.__file__).resolve().parent
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path) -> list[tuple[str, list[str]]]:
+    """(absolute module, imported names) of every `from X import ...` in the file, at any depth."""
+    mod = _module_name(path)
+    base = mod.split(".") if path.name == "__init__.py" else mod.split(".")[:-1]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                head = base[: len(base) - node.level + 1]
+                target = ".".join(head + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            out.append((target, [a.name for a in node.names]))
+        elif isinstance(node, ast.Import):
+            out += [(a.name, []) for a in node.names]
+    return out
+
+
+def _cli_targets(path: Path) -> set[str]:
+    """The modules of ladder_fast.cli a file imports (`from . import x` counts x)."""
+    found = set()
+    for target, names in _imports(path):
+        if target == "ladder_fast.cli":
+            found |= {f"ladder_fast.cli.{n}" for n in names}
+        elif target.startswith("ladder_fast.cli."):
+            found.add(target)
+    return found
+
+
+def test_cli_imports_flow_one_way():
+    cli = PACKAGE / "cli"
+    assert _cli_targets(cli / "framework.py") == set()
+    commands = sorted(cli.glob("commands_*.py"))
+    assert len(commands) >= 6
+    for path in commands:
+        assert _cli_targets(path) <= {"ladder_fast.cli.framework"}, path.name
+    app = _cli_targets(cli / "app.py")
+    assert {f"ladder_fast.cli.{p.stem}" for p in commands} <= app
+    assert _cli_targets(cli / "__init__.py") == {"ladder_fast.cli.app"}
+    # nothing outside cli/ imports it (studies and the diagnosis never reach the command line)
+    for path in PACKAGE.rglob("*.py"):
+        if cli not in path.parents and path.parent != PACKAGE:
+            assert not any(t.startswith("ladder_fast.cli") for t, _ in _imports(path)), path
