@@ -33,9 +33,9 @@ sys.path.insert(0, str(BENCH))
 import diagnose_confusion as conf  # noqa: E402
 from diagnose_confusion import ALPHA_TOML, E, inj  # noqa: E402
 from ladder_fast.diagnose import diagnose  # noqa: E402
-from ladder_fast.io.recording import SENSOR_CHANNELS  # noqa: E402
 from ladder_fast.io.sensors import noise_levels  # noqa: E402
 from ladder_fast.model import sim  # noqa: E402
+from ladder_fast.names import SENSOR_CHANNELS  # noqa: E402
 
 CORNERS = ("RR", "RL", "FR", "FL")
 #: variant trucks: name -> keyword arguments of variant_vehicle

@@ -20,9 +20,10 @@ import re
 from pathlib import Path
 
 import numpy as np
-from ladder_fast.io.recording import SENSOR_CHANNELS, Recording, SensorSettings
+from ladder_fast.io.recording import Recording, SensorSettings
 from ladder_fast.io.sensors import synthesize_recording
 from ladder_fast.model import sim
+from ladder_fast.names import SENSOR_CHANNELS
 
 CORNERS = ("RR", "RL", "FR", "FL")
 AXLES = {"rear": (0, 1), "front": (2, 3)}

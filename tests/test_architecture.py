@@ -59,3 +59,64 @@ def test_cli_imports_flow_one_way():
     for path in PACKAGE.rglob("*.py"):
         if cli not in path.parents and path.parent != PACKAGE:
             assert not any(t.startswith("ladder_fast.cli") for t, _ in _imports(path)), path
+
+
+def test_names_agree_with_the_core():
+    from ladder_fast import _core, names
+    from ladder_fast.model import sim
+
+    assert names.PARAM_NAMES == tuple(_core.PARAM_NAMES)
+    assert names.Q_NAMES == tuple(_core.Q_NAMES)
+    assert names.Y_NAMES == tuple(_core.Y_NAMES)
+    assert names.JOINT_PARAM_NAMES == tuple(_core.JOINT_PARAM_NAMES)
+    assert (names.NE, names.NJ) == (_core.NE, _core.NJ)
+    # the layouts tile e and the joint array, and each field lands where the layout says
+    for layout, size, method in (
+        (names.EXT_LAYOUT, names.NE, "vector"),
+        (names.JOINT_LAYOUT, names.NJ, "joint_vector"),
+    ):
+        covered = sorted(i for s in layout.values() for i in range(size)[s])
+        assert covered == list(range(size))
+        for field, where in layout.items():
+            ext = sim.Extensions()
+            width = where.stop - where.start
+            value = 7.0 if width == 1 else [7.0 + k for k in range(width)]
+            setattr(ext, field, value)
+            got = getattr(ext, method)()
+            assert list(got[where]) == ([7.0] if width == 1 else value), field
+
+
+def _top_level_assignments(path: Path) -> set[str]:
+    names = set()
+    for node in ast.parse(path.read_text()).body:
+        targets = node.targets if isinstance(node, ast.Assign) else []
+        if isinstance(node, ast.AnnAssign):
+            targets = [node.target]
+        names |= {t.id for t in targets if isinstance(t, ast.Name)}
+    return names
+
+
+def test_the_vocabulary_is_defined_once():
+    """PARAM_NAMES, CORNERS, the channel names and the extension layout live in names.py; every
+    other module imports them."""
+    vocabulary = {
+        "PARAM_NAMES",
+        "Q_NAMES",
+        "Y_NAMES",
+        "CORNERS",
+        "OUTRIGGERS",
+        "WHEELS",
+        "OUTRIGGER_CHANNELS",
+        "TYRE_CHANNELS",
+        "SCALE_CHANNELS",
+        "INCL_CHANNELS",
+        "SENSOR_CHANNELS",
+        "STRAIN_COLUMN",
+        "EXT_LAYOUT",
+        "JOINT_LAYOUT",
+    }
+    for path in PACKAGE.rglob("*.py"):
+        if path.name == "names.py":
+            continue
+        again = _top_level_assignments(path) & vocabulary
+        assert not again, f"{path.relative_to(PACKAGE)} defines {sorted(again)} again"

@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 from ladder_fast.cli import framework
 from ladder_fast.io.io_safe import MAX_MESSAGE
-from ladder_fast.io.recording import SENSOR_CHANNELS, read_recording, write_recording
+from ladder_fast.io.recording import read_recording, write_recording
 from ladder_fast.io.sensors import noise_by_channel, synthesize_recording
 from ladder_fast.io.vehicles import bundled_recording, bundled_vehicle
 from ladder_fast.model import replay
+from ladder_fast.names import SENSOR_CHANNELS
 
 PACKAGE_PARENT = Path(
     os.path.abspath(ladder_fast.__file__)

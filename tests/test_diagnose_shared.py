@@ -9,11 +9,12 @@ import math
 import numpy as np
 import pytest
 from effects_injector import has_extension
+from ladder_fast import names
 from ladder_fast.diagnose import diagnose
 from ladder_fast.io.recording import read_recording
 from ladder_fast.model import sim
 
-PARAM_NAMES = list(sim.PARAM_NAMES)
+PARAM_NAMES = list(names.PARAM_NAMES)
 _CACHE: dict[str, object] = {}
 
 

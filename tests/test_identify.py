@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from ladder_fast import cli
+from ladder_fast import cli, names
 from ladder_fast.identify.identification import (
     ALL_AT_ONCE_PARAMS,
     RUN1_PARAMS,
@@ -24,7 +24,7 @@ from ladder_fast.io.recording import Recording, SensorSettings, read_recording, 
 from ladder_fast.io.sensors import noise_levels, synthesize_recording
 from ladder_fast.model import sim
 
-NAMES = list(sim.PARAM_NAMES)
+NAMES = list(names.PARAM_NAMES)
 #: Quick optimiser settings for the tests that are about something else than the search.
 QUICK = {"maxiter": 8, "nm_maxfev": 150}
 
@@ -73,7 +73,7 @@ def test_clean_sweep_within_intervals_and_5_percent(clean_result, p_true):
 def test_clean_sweep_fit_is_at_the_noise(clean_result, clean, vehicle):
     result, _, _ = clean_result
     levels = noise_levels(clean.sensors.with_vehicle_noise(vehicle.sensors))
-    sigma = dict(zip(sim.Y_NAMES, levels, strict=True))
+    sigma = dict(zip(names.Y_NAMES, levels, strict=True))
     assert 0.95 < result.chi2_reduced < 1.05
     for key, mae in result.mae.items():
         # Gaussian noise: MAE = 0.8 sigma; the plate-weight floor reads almost exactly
@@ -111,7 +111,7 @@ def test_json_contract(clean_result):
     assert list(data["p"]) == NAMES
     assert set(data["ci95"]) == set(ALL_AT_ONCE_PARAMS)
     assert all(lo < data["p"][k] < hi for k, (lo, hi) in data["ci95"].items())
-    assert set(data["mae"]) == set(sim.Y_NAMES)
+    assert set(data["mae"]) == set(names.Y_NAMES)
     # simultaneous intervals are wider than the marginal ones, by 2.77 / 1.96 for 9 parameters
     lo, hi = data["ci95"]["kL"]
     mlo, mhi = data["ci95_marginal"]["kL"]
@@ -146,7 +146,7 @@ def synthetic_sweep(vehicle, p, seed=0, dt=0.6, offsets=None) -> Recording:
     )
     y = sim.simulate_static(vehicle, poses, p).y.copy()
     for key, value in (offsets or {}).items():
-        y[:, sim.Y_NAMES.index(key)] += value
+        y[:, names.Y_NAMES.index(key)] += value
     sensors = SensorSettings.from_vehicle(vehicle.sensors, incl_log_period=dt)
     return synthesize_recording("synthetic_sweep", t, poses, y, sensors, rng=seed)
 

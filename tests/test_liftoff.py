@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from ladder_fast import _core, cli
+from ladder_fast import _core, cli, names
 from ladder_fast.identify import identify
 from ladder_fast.io.recording import read_recording
 from ladder_fast.liftoff.liftoff import (
@@ -95,7 +95,7 @@ def test_event_agrees_with_bisection_to_1e6(vehicle, ramps, p_true):
         bis = _core.liftoff_bisection(vehicle.core, theta, alpha, payload, p_true, None, None, 400)
         assert bis is not None and ev.status == "liftoff"
         l_bis, m_bis = bis
-        assert sim.CORNERS[m_bis] == ev.outrigger
+        assert names.CORNERS[m_bis] == ev.outrigger
         u = sim.pose_loads(vehicle, np.array([[theta, alpha, l_bis, payload]]))[0]
         m_ref = u[1] * math.sin(theta) + u[2] * math.cos(theta)
         assert abs(ev.M_crit - m_ref) <= 1e-6 * m_ref
@@ -183,7 +183,7 @@ def test_not_a_liftoff_ramp(vehicle, shared_dir, ramps):
 
 def test_cli_liftoff_json_and_fig9(tmp_path, shared_dir, p_true, capsys):
     params = tmp_path / "p.json"
-    params.write_text(json.dumps({"p": dict(zip(sim.PARAM_NAMES, p_true.tolist(), strict=True))}))
+    params.write_text(json.dumps({"p": dict(zip(names.PARAM_NAMES, p_true.tolist(), strict=True))}))
     recs = [str(shared_dir / "recordings" / f"alpha_liftoff_{n}.json") for n in ("p120", "n135")]
     out = tmp_path / "lo.json"
     code = cli.main(

@@ -13,7 +13,7 @@ from pathlib import Path
 import ladder_fast as lf
 import numpy as np
 import pytest
-from ladder_fast import _core
+from ladder_fast import _core, names
 from ladder_fast.dynamics.ladder_mode import LadderPose, simulate_ladder_mode
 from ladder_fast.dynamics.linear_models import GRAZING_N, load_linear_model, state_names
 from ladder_fast.dynamics.modes import coupled_modes, modal_analysis
@@ -53,8 +53,10 @@ def _close(a, b, rtol: float) -> bool:
 
 
 def test_names_shapes_and_operating_point(vehicle, plain):
-    assert plain.states == state_names() == list(sim.Q_NAMES) + [f"{n}_dot" for n in sim.Q_NAMES]
-    assert plain.inputs == ["Fz", "Mx", "My"] and plain.outputs == list(sim.Y_NAMES)
+    assert (
+        plain.states == state_names() == list(names.Q_NAMES) + [f"{n}_dot" for n in names.Q_NAMES]
+    )
+    assert plain.inputs == ["Fz", "Mx", "My"] and plain.outputs == list(names.Y_NAMES)
     assert plain.A.shape == (26, 26) and plain.B.shape == (26, 3)
     assert plain.C.shape == (16, 26) and plain.D.shape == (16, 3) and not plain.D.any()
     # the equilibrium of the pose (the static solver's) with RL lifted
@@ -378,7 +380,7 @@ def _grazing_length(vehicle, theta, alpha, payload, corner: int) -> tuple[float,
 
 def test_grazing_contact_is_flagged(vehicle):
     theta, alpha, payload = IMPULSE_POSE[0], IMPULSE_POSE[1], IMPULSE_POSE[3]
-    rl = sim.CORNERS.index("RL")
+    rl = names.CORNERS.index("RL")
     loaded, lifted = _grazing_length(vehicle, theta, alpha, payload, rl)
     for length in (loaded, lifted):
         pose = (theta, alpha, length, payload)
@@ -422,7 +424,7 @@ def test_cli_json_and_files(vehicle, shared_dir, tmp_path, plain):
     np.testing.assert_allclose(np.asarray(d["B"]), plain.B, rtol=1e-12, atol=0)
     assert np.asarray(d["C"]).shape == (16, 26) and np.asarray(d["D"]).shape == (16, 3)
     assert d["states"] == plain.states and d["inputs"] == ["Fz", "Mx", "My"]
-    assert d["outputs"] == list(sim.Y_NAMES)
+    assert d["outputs"] == list(names.Y_NAMES)
     assert d["contact"] == {"RR": True, "RL": False, "FR": True, "FL": True}
     ref = modal_analysis(vehicle, IMPULSE_POSE).modes
     assert [m["freq_hz"] for m in d["modes"]] == pytest.approx([m.freq_hz for m in ref], 1e-12)
@@ -441,7 +443,7 @@ def test_cli_json_and_files(vehicle, shared_dir, tmp_path, plain):
 
 def test_cli_flags_a_grazing_contact(vehicle, shared_dir):
     theta, alpha = math.radians(90.0), math.radians(45.0)  # what --pose 90,45,.. gives
-    loaded, _ = _grazing_length(vehicle, theta, alpha, 90.0, sim.CORNERS.index("RL"))
+    loaded, _ = _grazing_length(vehicle, theta, alpha, 90.0, names.CORNERS.index("RL"))
     veh = str(shared_dir / "vehicles" / "alpha.toml")
     res = _cli("linearize", "--vehicle", veh, "--pose", f"90,45,{loaded!r},90", "--json", "-")
     assert res.returncode == 0, res.stderr

@@ -18,7 +18,7 @@ from ladder_fast.dynamics.modes import (
     mode_initial_state,
 )
 from ladder_fast.model import sim
-from ladder_fast.model.sim import Q_NAMES
+from ladder_fast.names import Q_NAMES
 from scipy.optimize import curve_fit
 
 IMPULSE_POSE = (math.pi / 2, math.pi / 4, 24.0, 90.0)  # alpha_impulse_mode: RL lifted

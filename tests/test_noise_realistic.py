@@ -10,10 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from effects_injector import make_liftoff, make_sweep, noise_level_of, variant_vehicle
+from ladder_fast import names
 from ladder_fast.diagnose import diagnose
 from ladder_fast.identify import identify
-from ladder_fast.io.recording import SENSOR_CHANNELS
 from ladder_fast.model import sim
+from ladder_fast.names import SENSOR_CHANNELS
 
 INCL = SENSOR_CHANNELS[8:16]
 
@@ -98,7 +99,7 @@ def test_identification_intervals_cover_truth_with_coloured_noise(trucks):
     p_true = veh.nominal_p * np.array([1.04, 1.0, 0.97, 1.03, 1.0, 0.98, 1.02, 0.96, 1.05, 1.0])
     rec = make_sweep(veh, [], p=p_true, seed=42, noise=AR90)
     res = identify([rec], veh, seed=0)
-    truth = dict(zip(sim.PARAM_NAMES, p_true.tolist(), strict=True))
+    truth = dict(zip(names.PARAM_NAMES, p_true.tolist(), strict=True))
     missed = [n for n in res.identified if not res.ci95[n][0] <= truth[n] <= res.ci95[n][1]]
     assert not missed, {n: (res.ci95[n], truth[n]) for n in missed}
     # ... and they are not inflated out of use: every one within 3 % of the truth

@@ -13,8 +13,8 @@ import pytest
 from ladder_fast import cli
 from ladder_fast.diagnose.data import CHANNELS, N_CH
 from ladder_fast.diagnose.report import diagnosis_figures
-from ladder_fast.io.recording import SENSOR_CHANNELS
 from ladder_fast.liftoff.montecarlo import outreach_figure, run_montecarlo
+from ladder_fast.names import SENSOR_CHANNELS
 from ladder_fast.plots import channels as plots_mod
 from ladder_fast.plots.channels import channel_figures
 from ladder_fast.plots.figure import BAND_LABEL, RESIDUAL_LABEL, closes_circle

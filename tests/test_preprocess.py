@@ -14,9 +14,10 @@ from ladder_fast.io.preprocess import (
     fourier_basis,
     sweep_directions,
 )
-from ladder_fast.io.recording import SENSOR_CHANNELS, Recording, SensorSettings, read_recording
+from ladder_fast.io.recording import Recording, SensorSettings, read_recording
 from ladder_fast.io.sensors import noise_levels, sensor_view
 from ladder_fast.model import sim
+from ladder_fast.names import SENSOR_CHANNELS
 
 PLATE = 490.0
 

@@ -19,7 +19,8 @@ import ladder_fast.cli as cli
 import numpy as np
 import pytest
 from ladder_fast.diagnose.residuals import MIN_READINGS
-from ladder_fast.io.recording import COLUMNS, SENSOR_CHANNELS, Recording, write_recording
+from ladder_fast.io.recording import COLUMNS, Recording, write_recording
+from ladder_fast.names import SENSOR_CHANNELS
 
 PACKAGE_PARENT = Path(os.path.abspath(lf.__file__)).parent.parent
 

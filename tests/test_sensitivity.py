@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from ladder_fast import cli
+from ladder_fast import cli, names
 from ladder_fast.io.recording import read_recording
 from ladder_fast.model import sim
 from ladder_fast.model.sensitivity import (
@@ -127,7 +127,7 @@ def test_cli_json(shared_dir, tmp_path, capsys):
 def test_cli_params_file(shared_dir, tmp_path, keys, capsys):
     params = tmp_path / "p.json"
     p_true = keys["alpha_sweep_clean"]["p_true"]
-    params.write_text(json.dumps({"p": dict(zip(sim.PARAM_NAMES, p_true, strict=True))}))
+    params.write_text(json.dumps({"p": dict(zip(names.PARAM_NAMES, p_true, strict=True))}))
     out = tmp_path / "s.json"
     rec = shared_dir / "recordings" / "alpha_sweep_clean.json"
     args = ["sensitivity", str(rec), "--params", str(params), "--json", str(out), "--stride", "6"]

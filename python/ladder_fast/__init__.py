@@ -44,9 +44,9 @@ _LAZY: dict[str, str] = {
     "StaticResult": "model.sim",
     "StaticSensitivity": "model.sim",
     "DynamicResult": "model.sim",
-    "PARAM_NAMES": "model.sim",
-    "Q_NAMES": "model.sim",
-    "Y_NAMES": "model.sim",
+    "PARAM_NAMES": "names",
+    "Q_NAMES": "names",
+    "Y_NAMES": "names",
     "check_poses": "model.sim",
     "pose_loads": "model.sim",
     "poses_from_recording": "model.sim",
@@ -247,9 +247,6 @@ if TYPE_CHECKING:  # what a type checker sees; at run time __getattr__ loads the
     )
     from .model.sensitivity import SensitivityResult, sensitivity_from_recording
     from .model.sim import (
-        PARAM_NAMES,
-        Q_NAMES,
-        Y_NAMES,
         DynamicResult,
         Extensions,
         PoseError,
@@ -265,3 +262,4 @@ if TYPE_CHECKING:  # what a type checker sees; at run time __getattr__ loads the
         static_outputs_batch,
         static_sensitivity,
     )
+    from .names import PARAM_NAMES, Q_NAMES, Y_NAMES

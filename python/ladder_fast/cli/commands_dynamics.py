@@ -9,9 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ..io.vehicles import find_vehicle
+from ..names import OUTRIGGERS, PARAM_NAMES, Q_NAMES
 from .framework import (
-    OUTRIGGERS,
-    PARAM_NAMES,
     Command,
     Context,
     InputError,
@@ -355,7 +354,7 @@ def _run_modes(ctx: Context) -> dict:
             "payload": payload,
         },
         "contact": contact,
-        "q0": dict(zip(sim.Q_NAMES, np.asarray(res.q0).tolist(), strict=True)),
+        "q0": dict(zip(Q_NAMES, np.asarray(res.q0).tolist(), strict=True)),
         "overdamped": res.overdamped,
         "params": dict(zip(PARAM_NAMES, p.tolist(), strict=True)),
         "params_file": args.params,

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from ..io.io_safe import read_json
-from ..io.recording import SENSOR_CHANNELS, Recording
+from ..io.recording import Recording
 from ..io.vehicles import find_vehicle
+from ..names import SENSOR_CHANNELS
 from .framework import (
     Command,
     Context,

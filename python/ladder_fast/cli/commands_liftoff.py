@@ -11,8 +11,8 @@ import numpy as np
 from ..io.io_safe import clip, read_json
 from ..io.recording import Recording
 from ..io.vehicles import find_vehicle
+from ..names import CORNERS, PARAM_NAMES
 from .framework import (
-    PARAM_NAMES,
     Command,
     Context,
     InputError,
@@ -395,13 +395,11 @@ def _run_montecarlo(ctx: Context) -> dict:
         kind, x = next(iter(d.items()))
         return "fixed" if not x else f"{kind} {'sd' if kind == 'normal' else '+-'} {x:g} {unit}"
 
-    grounds = {dist(sp["ground_height_m"][c], "m") for c in ("RR", "RL", "FR", "FL")}
+    grounds = {dist(sp["ground_height_m"][c], "m") for c in CORNERS}
     ground = (
         grounds.pop()
         if len(grounds) == 1
-        else ", ".join(
-            f"{c} {dist(sp['ground_height_m'][c], 'm')}" for c in ("RR", "RL", "FR", "FL")
-        )
+        else ", ".join(f"{c} {dist(sp['ground_height_m'][c], 'm')}" for c in CORNERS)
     )
     ctx.say(
         "spread: stiffness "

@@ -7,9 +7,8 @@ import math
 from pathlib import Path
 
 from ..io.vehicles import find_vehicle
+from ..names import OUTRIGGERS, PARAM_NAMES
 from .framework import (
-    OUTRIGGERS,
-    PARAM_NAMES,
     Command,
     Context,
     InputError,

@@ -9,10 +9,10 @@ import os
 from pathlib import Path
 
 from ..io.io_safe import check_not_input
-from ..io.recording import SENSOR_CHANNELS, Recording
+from ..io.recording import Recording
 from ..io.vehicles import find_vehicle
+from ..names import PARAM_NAMES, SENSOR_CHANNELS
 from .framework import (
-    PARAM_NAMES,
     Command,
     Context,
     InputError,

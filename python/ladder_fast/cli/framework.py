@@ -22,8 +22,9 @@ import numpy as np
 
 from ..errors import InputError, NativeModuleMissing
 from ..io.io_safe import atomic_write, clip, protect, read_json
-from ..io.recording import SENSOR_CHANNELS, Recording, read_recording, recording_paths
+from ..io.recording import Recording, read_recording, recording_paths
 from ..io.vehicles import bundled_recording, list_bundled
+from ..names import PARAM_NAMES
 
 __all__ = [
     "EXIT_BAD_INPUT",
@@ -63,9 +64,6 @@ EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
 
-#: The stiffness parameters p in MODEL.md order (eq. 45); the names of every JSON file.
-PARAM_NAMES = ("kL", "kG", "kT1", "kT2", "kT3", "kB1", "kB2", "kB3", "kWR", "kWF")
-OUTRIGGERS = ("RR", "RL", "FR", "FL")
 PROG = "ladder-fast"
 
 
@@ -452,8 +450,6 @@ def import_sim():
             f"{PROG}: internal error: the simulator is not available ({exc}); build the native "
             "module with 'maturin develop' or install the package with 'pip install .'"
         ) from exc
-    if tuple(sim.PARAM_NAMES) != PARAM_NAMES or tuple(sim.Y_NAMES) != SENSOR_CHANNELS:
-        raise RuntimeError("ladder_fast.sim PARAM_NAMES / Y_NAMES disagree with MODEL.md")
     return sim
 
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..model import sim
+from ..names import CORNERS
 from .data import CHANNELS, N_CH, RecordingData, channel_groups
 from .model import Effects, _lagged, _sensor_input, ext_layout, joint_layout, lag_filter
 
@@ -30,7 +31,6 @@ __all__ = [
     "library",
 ]
 
-CORNERS = ("RR", "RL", "FR", "FL")
 _Z95 = 1.959963984540054
 
 

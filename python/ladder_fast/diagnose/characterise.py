@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import sim
-from .candidates import CORNERS, Column
+from ..names import CORNERS
+from .candidates import Column
 from .data import CHANNELS
 
 __all__ = ["READINGS", "characterise", "fit_shape", "shape_of_series"]

@@ -7,8 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..io.recording import SENSOR_CHANNELS, STRAIN_COLUMN, Recording
+from ..io.recording import Recording
 from ..io.sensors import DEFAULT_STRAIN_NOISE, STRAIN_RESOLUTION, noise_level, noise_levels
+from ..names import SENSOR_CHANNELS, STRAIN_COLUMN
 
 __all__ = ["CHANNELS", "N_CH", "STRAIN", "RecordingData", "channel_groups"]
 

@@ -15,7 +15,8 @@ import numpy as np
 from ..errors import InputError
 from ..io.recording import Recording, read_recording
 from ..model import sim
-from .candidates import CORNERS, Candidate, Context, library
+from ..names import CORNERS, PARAM_NAMES
+from .candidates import Candidate, Context, library
 from .data import CHANNELS, RecordingData
 from .logger_faults import is_logger, prefer_logger, removes_structure, screen_logger
 from .model import Plant
@@ -34,7 +35,6 @@ from .residuals import (
 
 __all__ = ["DELTA_BIC_MIN", "Diagnosis", "Finding", "diagnose"]
 
-PARAM_NAMES = tuple(sim.PARAM_NAMES)
 #: A candidate is accepted when it lowers BIC by more than this (Kass & Raftery: > 10 is "very
 #: strong" evidence); calibrated on generated clean recordings (false alarms, see the bench).
 DELTA_BIC_MIN = 10.0

@@ -6,11 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..model import sim
+from ..names import CORNERS
 from .data import RecordingData
 
 __all__ = ["critical_moments", "lifting_outrigger", "measured_critical_moment"]
-
-CORNERS = ("RR", "RL", "FR", "FL")
 
 
 def _mabs(vehicle: sim.Vehicle, poses: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from ..model import sim
+from ..names import EXT_LAYOUT, JOINT_LAYOUT
 from .data import N_CH, STRAIN, RecordingData
 
 __all__ = [
@@ -26,40 +27,14 @@ _N_OUT = 4
 _N_SCALE = 8
 
 
-def _layout_of(method: str) -> dict[str, slice]:
-    """Where each field of sim.Extensions sits in the vector its `method` returns (vector():
-    the core's e, columns of dy_de; joint_vector(): the joint array, columns of dy_dj)."""
-    base = sim.Extensions()
-    if not hasattr(base, method):
-        return {}
-    try:
-        v0 = np.asarray(getattr(base, method)(), dtype=np.float64)
-    except (AttributeError, ValueError, TypeError):  # the native module predates the field
-        return {}
-    out: dict[str, slice] = {}
-    for f in dataclasses.fields(sim.Extensions):
-        value = np.atleast_1d(np.asarray(getattr(base, f.name), dtype=np.float64))
-        probe = dataclasses.replace(
-            base, **{f.name: (value + 1.0) if value.size > 1 else float(value[0]) + 1.0}
-        )
-        try:
-            v1 = np.asarray(getattr(probe, method)(), dtype=np.float64)
-        except (AttributeError, ValueError, TypeError):
-            continue
-        changed = np.flatnonzero(v1 != v0)
-        if changed.size:
-            out[f.name] = slice(int(changed[0]), int(changed[-1]) + 1)
-    return out
-
-
 def ext_layout() -> dict[str, slice]:
     """Fields of sim.Extensions in the core's extension vector e (dy_de's columns)."""
-    return _layout_of("vector")
+    return dict(EXT_LAYOUT)
 
 
 def joint_layout() -> dict[str, slice]:
-    """Fields of sim.Extensions in the core's joint array (dy_dj's columns), if any."""
-    return _layout_of("joint_vector")
+    """Fields of sim.Extensions in the core's joint array (dy_dj's columns)."""
+    return dict(JOINT_LAYOUT)
 
 
 def _ext_defaults() -> dict[str, np.ndarray]:

@@ -8,14 +8,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model import sim
+from ..names import PARAM_NAMES
 from .candidates import Candidate, Column, Context, Location
 from .data import N_CH
 from .model import Effects, Plant, sensor_jacobian, sensor_view
 
 __all__ = ["Component", "ExtendedModel", "FitResult", "bic", "lm_fit", "screen"]
-
-PARAM_NAMES = tuple(sim.PARAM_NAMES)
 
 
 @dataclass(frozen=True)

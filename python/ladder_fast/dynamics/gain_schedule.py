@@ -14,7 +14,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
-from ..model.sim import CORNERS, Vehicle
+from ..model.sim import Vehicle
+from ..names import CORNERS
 from .linear_models import LinearModel, linearize
 
 __all__ = ["ScheduleGrid", "gain_schedule", "mode_mac"]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.io_safe import save_figure
-from ..io.recording import SCALE_CHANNELS, SENSOR_CHANNELS, Recording, RecordingError
+from ..io.recording import Recording, RecordingError
 from ..io.sensors import (
     DEFAULT_STRAIN_NOISE,
     STRAIN_RESOLUTION,
@@ -18,6 +18,7 @@ from ..io.sensors import (
     sensor_view,
 )
 from ..model.sim import Vehicle
+from ..names import SCALE_CHANNELS, SENSOR_CHANNELS
 from .ladder_mode import (
     LadderRun,
     command_changes,

@@ -8,7 +8,8 @@ import numpy as np
 
 from .. import _core
 from ..io.recording import Recording, RecordingError
-from ..model.sim import CORNERS, Vehicle, _e_vector, _p_vector, check_poses
+from ..model.sim import Vehicle, _e_vector, _p_vector, check_poses
+from ..names import CORNERS
 
 __all__ = [
     "COUPLINGS",

@@ -13,7 +13,8 @@ import numpy as np
 from .. import _core
 from ..errors import InputError
 from ..io.io_safe import atomic_write, mat_bytes, npz_bytes
-from ..model.sim import CORNERS, Q_NAMES, Y_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
+from ..model.sim import Vehicle, _e_vector, _p_vector, pose_loads
+from ..names import CORNERS, Q_NAMES, Y_NAMES
 from .modes import Mode, check_pose, fixed_base_frequency, state_space_modes
 
 __all__ = [

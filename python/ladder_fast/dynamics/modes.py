@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _core
-from ..model.sim import Q_NAMES, PoseError, Vehicle, _e_vector, _p_vector, check_poses, pose_loads
+from ..model.sim import PoseError, Vehicle, _e_vector, _p_vector, check_poses, pose_loads
+from ..names import Q_NAMES
 
 __all__ = [
     "Mode",

@@ -18,9 +18,10 @@ from ..io.preprocess import (
     SweepApproximation,
     approximate_sweep,
 )
-from ..io.recording import INCL_CHANNELS, SENSOR_CHANNELS, Recording
-from ..io.sensors import noise_levels
+from ..io.recording import Recording
+from ..io.sensors import noise_levels, with_plate_weight
 from ..model import sim
+from ..names import INCL_CHANNELS, PARAM_NAMES, SENSOR_CHANNELS
 
 __all__ = [
     "ALL_AT_ONCE_PARAMS",
@@ -36,7 +37,6 @@ __all__ = [
     "parse_bounds",
 ]
 
-PARAM_NAMES: tuple[str, ...] = tuple(sim.PARAM_NAMES)
 #: Run 1 (global, differential evolution): the parameters the sensitivity analysis ranks
 #: strongest; kT and kB stay at the vehicle file's FEM values, kG at its hard-ground value.
 RUN1_PARAMS = ("kL", "kWR", "kWF")
@@ -52,7 +52,6 @@ DEFAULT_SEED = 0
 #: A parameter closer than this to a bound (share of its log-range) is pinned there.
 PIN_TOLERANCE = 2e-3
 _Z95 = 1.959963984540054
-_N_OUT = 4
 _BAD_COST = 1e12
 
 #: progress(run name, iteration, total iterations or None, best cost so far)
@@ -222,8 +221,7 @@ class Problem:
             y, ok, _ = sim.static_outputs_batch(
                 self.vehicle, s.grid_poses, p_sets, workers=self.workers
             )
-            view = np.array(y, dtype=np.float64)
-            view[:, :, :_N_OUT] += s.plate
+            view = with_plate_weight(y, s.plate)
             # residual (k, ndir, m, 16)
             r = s.approx.values[None, :, :, :] - view[:, None, :, :]
             if self.estimate_offsets:
@@ -239,8 +237,7 @@ class Problem:
         out = []
         for s in self.sweeps:
             y, _, _ = sim.static_outputs_batch(self.vehicle, s.grid_poses, p[None, :])
-            view = np.array(y[0])
-            view[:, :_N_OUT] += s.plate
+            view = with_plate_weight(y[0], s.plate)
             r = s.approx.values[None, :, :, :] - view[None, None, :, :]
             o = _weighted_offsets(r, s.weights, self._incl)[0]
             out.append(dict(zip(INCL_CHANNELS, o.tolist(), strict=True)))
@@ -263,8 +260,7 @@ class Problem:
             else:
                 y, dy = np.asarray(sim.simulate_static(self.vehicle, s.poses, p).y), None
             ys.append(y)
-            view = y.copy()
-            view[:, :_N_OUT] += s.plate
+            view = with_plate_weight(y, s.plate)
             meas = s.measured.copy()
             if offsets is not None:
                 meas[:, self._incl] -= offsets[j][None, :]
@@ -293,8 +289,7 @@ class Problem:
         total = np.zeros(len(SENSOR_CHANNELS))
         count = np.zeros(len(SENSOR_CHANNELS))
         for j, (s, y) in enumerate(zip(self.sweeps, ys, strict=True)):
-            view = y.copy()
-            view[:, :_N_OUT] += s.plate
+            view = with_plate_weight(y, s.plate)
             meas = s.measured.copy()
             if offsets is not None:
                 meas[:, self._incl] -= offsets[j][None, :]

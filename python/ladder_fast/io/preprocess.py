@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from .recording import INCL_CHANNELS, OUTRIGGER_CHANNELS, SCALE_CHANNELS, SENSOR_CHANNELS, Recording
+from ..names import INCL_CHANNELS, OUTRIGGER_CHANNELS, SCALE_CHANNELS, SENSOR_CHANNELS
+from .recording import Recording
 
 __all__ = [
     "DEFAULT_GRID_STEP_DEG",

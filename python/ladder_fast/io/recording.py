@@ -18,19 +18,22 @@ from typing import Any
 import numpy as np
 
 from ..errors import RecordingError
+from ..names import (
+    INCL_CHANNELS,
+    SCALE_CHANNELS,
+    SENSOR_CHANNELS,
+    STRAIN_COLUMN,
+)
 from .io_safe import atomic_write, clip, read_json
 
 __all__ = [
     "COLUMNS",
     "FORMAT",
     "G",
-    "INCL_CHANNELS",
     "MAX_CSV_BYTES",
     "MAX_DURATION_S",
     "MAX_ROWS",
     "POSE_COLUMNS",
-    "SCALE_CHANNELS",
-    "SENSOR_CHANNELS",
     "TEST_KINDS",
     "Recording",
     "RecordingError",
@@ -45,13 +48,6 @@ FORMAT = "ladder-recording/1"
 TEST_KINDS = ("sweep", "liftoff", "impulse")
 
 POSE_COLUMNS = ("t", "theta", "alpha", "L", "payload", "alpha_rate_cmd")
-OUTRIGGER_CHANNELS = ("FO_RR", "FO_RL", "FO_FR", "FO_FL")
-TYRE_CHANNELS = ("FW_RR", "FW_RL", "FW_FR", "FW_FL")
-SCALE_CHANNELS = OUTRIGGER_CHANNELS + TYRE_CHANNELS
-INCL_CHANNELS = ("phi1", "phi2", "phi3", "phi4", "psi1", "psi2", "psi3", "psi4")
-#: The 16 sensor channels, in the order of the model outputs y (MODEL.md sec. 5).
-SENSOR_CHANNELS = SCALE_CHANNELS + INCL_CHANNELS
-STRAIN_COLUMN = "ladder_strain"
 #: Every CSV column, in the order the file must have them.
 COLUMNS = POSE_COLUMNS + SENSOR_CHANNELS + (STRAIN_COLUMN,)
 _COL_INDEX = {name: i for i, name in enumerate(COLUMNS)}

@@ -4,16 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .recording import (
-    COLUMNS,
-    INCL_CHANNELS,
-    OUTRIGGER_CHANNELS,
-    SCALE_CHANNELS,
-    SENSOR_CHANNELS,
-    G,
-    Recording,
-    SensorSettings,
-)
+from ..names import INCL_CHANNELS, OUTRIGGER_CHANNELS, SCALE_CHANNELS, SENSOR_CHANNELS
+from .recording import COLUMNS, G, Recording, SensorSettings
 
 __all__ = [
     "DEFAULT_STRAIN_NOISE",
@@ -30,6 +22,7 @@ __all__ = [
     "sample_and_hold",
     "sample_mask",
     "sensor_view",
+    "with_plate_weight",
     "synthesize_recording",
 ]
 
@@ -85,6 +78,15 @@ def noise_by_channel(sensors: SensorSettings) -> dict[str, float]:
     return dict(zip(SENSOR_CHANNELS, noise_levels(sensors).tolist(), strict=True))
 
 
+def with_plate_weight(y: np.ndarray, plate: float) -> np.ndarray:
+    """A copy of model outputs (..., 16 or 17; any leading axes) with the plate weight (N) on the
+    outrigger scales: what they weigh, the plate resting on the scale even when the outrigger
+    is unloaded. No flooring or rounding (see sensor_view, read_sensors)."""
+    out = np.array(y, dtype=np.float64)
+    out[..., :_N_OUT] += plate
+    return out
+
+
 def sensor_view(y: np.ndarray, sensors: SensorSettings | float) -> np.ndarray:
     """Model outputs as the sensors see them, without noise or rounding: (n, 16).
 
@@ -92,8 +94,7 @@ def sensor_view(y: np.ndarray, sensors: SensorSettings | float) -> np.ndarray:
     not 0) and the scale channels are floored at 0. `sensors` may be the plate weight in N.
     """
     plate = sensors if isinstance(sensors, int | float) else sensors.plate_weight
-    out = _as_y(y).copy()
-    out[:, :_N_OUT] += plate
+    out = with_plate_weight(_as_y(y), plate)
     np.maximum(out[:, :_N_SCALE], 0.0, out=out[:, :_N_SCALE])
     return out
 
@@ -113,8 +114,7 @@ def read_sensors(
     only the rounding applies. `rng` is a numpy Generator or a seed.
     """
     y = _as_y(y)
-    out = y.copy()
-    out[:, :_N_OUT] += sensors.plate_weight
+    out = with_plate_weight(y, sensors.plate_weight)
     if noise:
         gen = np.random.default_rng(rng)
         if sensors.scale_noise:

@@ -12,9 +12,10 @@ import numpy as np
 from .. import _core
 from ..errors import InputError
 from ..io.io_safe import save_figure
-from ..io.recording import OUTRIGGER_CHANNELS, Recording
+from ..io.recording import Recording
 from ..io.sensors import noise_level
 from ..model import sim
+from ..names import CORNERS, OUTRIGGER_CHANNELS
 
 __all__ = [
     "CORNERS",
@@ -35,7 +36,6 @@ __all__ = [
     "simulated_force_curve",
 ]
 
-CORNERS = sim.CORNERS
 #: Status names of the core, indexed by the status codes of `critical_load_batch`.
 STATUSES: tuple[str, ...] = tuple(_core.LIFTOFF_STATUS)
 LIFTOFF, NO_LIFTOFF, UNLOADED_AT_START, FAILED = range(4)

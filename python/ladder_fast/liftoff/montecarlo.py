@@ -53,6 +53,7 @@ from .. import _core
 from ..errors import InputError
 from ..io.io_safe import read_json
 from ..model import sim
+from ..names import CORNERS, PARAM_NAMES
 from . import liftoff
 
 if TYPE_CHECKING:
@@ -74,8 +75,6 @@ __all__ = [
     "spread_from_params",
 ]
 
-PARAM_NAMES: tuple[str, ...] = tuple(sim.PARAM_NAMES)
-CORNERS = sim.CORNERS
 #: Every input of a study, in the order of its standard-normal columns.
 INPUT_NAMES: tuple[str, ...] = (
     PARAM_NAMES + ("payload",) + tuple(f"ground_{c}" for c in CORNERS) + ("theta",)

@@ -12,8 +12,9 @@ from typing import Any
 import numpy as np
 
 from ..io.io_safe import atomic_write
-from ..io.recording import SENSOR_CHANNELS, Recording, SensorSettings
+from ..io.recording import Recording, SensorSettings
 from ..io.sensors import noise_by_channel, residuals, rms_by_channel
+from ..names import CORNERS, SENSOR_CHANNELS
 from . import sim
 
 __all__ = [
@@ -91,7 +92,7 @@ def events_from_contact(t: np.ndarray, contact: np.ndarray) -> list[dict]:
     for r in np.flatnonzero(np.any(c[1:] != c[:-1], axis=1)) + 1:
         for m in np.flatnonzero(c[r] != c[r - 1]):
             kind = "touchdown" if c[r, m] else "liftoff"
-            events.append({"t": float(t[r]), "outrigger": sim.CORNERS[m], "kind": kind})
+            events.append({"t": float(t[r]), "outrigger": CORNERS[m], "kind": kind})
     return events
 
 
@@ -103,7 +104,7 @@ def normalise_events(events: Iterable[Any]) -> list[dict]:
             ev = {"t": ev[0], "outrigger": ev[1], "kind": ev[2]}
         who = ev["outrigger"]
         if isinstance(who, int | np.integer):
-            who = sim.CORNERS[int(who)]
+            who = CORNERS[int(who)]
         out.append({"t": float(ev["t"]), "outrigger": str(who), "kind": str(ev["kind"])})
     return out
 

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ..io.io_safe import save_figure
-from ..io.recording import SENSOR_CHANNELS, Recording
+from ..io.recording import Recording
+from ..names import PARAM_NAMES, SENSOR_CHANNELS
 from . import sim
 
 __all__ = [
@@ -18,8 +19,6 @@ __all__ = [
     "scaled_sensitivity",
     "sensitivity_from_recording",
 ]
-
-PARAM_NAMES: tuple[str, ...] = tuple(sim.PARAM_NAMES)
 
 
 @dataclass

@@ -19,11 +19,7 @@ import numpy as np
 from .. import _core
 from ..errors import InputError
 from ..io.recording import ALPHA_LIMIT, THETA_LIMIT
-
-PARAM_NAMES: list[str] = list(_core.PARAM_NAMES)
-Q_NAMES: list[str] = list(_core.Q_NAMES)
-Y_NAMES: list[str] = list(_core.Y_NAMES)
-CORNERS = ("RR", "RL", "FR", "FL")
+from ..names import CORNERS, EXT_LAYOUT, JOINT_LAYOUT, PARAM_NAMES
 
 #: Slack at the ends of a vehicle's ranges: recordings log alpha to 1e-6 rad and L to 1e-4 m,
 #: so a pose logged at a range end may read a rounding step beyond it.
@@ -103,16 +99,8 @@ class Extensions:
         x4, kG_factor x4, joint_k3 (N m/rad^3) x4, tyre_k3 (N/m^3) x4, hinge_factor x4,
         tyre_factor x4."""
         e = np.concatenate(
-            [
-                self.ground_outrigger,
-                self.ground_wheel,
-                self.kG_factor,
-                self.joint_k3,
-                self.tyre_k3,
-                self.hinge_factor,
-                self.tyre_factor,
-            ]
-        ).astype(np.float64)
+            [np.asarray(getattr(self, name), dtype=np.float64).reshape(-1) for name in EXT_LAYOUT]
+        )
         if e.shape != (_core.NE,):
             raise InputError(f"extensions must give 4 values per field, got {e.shape[0]} in all")
         return e
@@ -120,11 +108,7 @@ class Extensions:
     def joint_vector(self) -> np.ndarray:
         """(9,) joint array of the core: friction_torque x4, stick_stiffness, play x4."""
         j = np.concatenate(
-            [
-                np.asarray(self.friction_torque, dtype=np.float64).reshape(-1),
-                [float(self.stick_stiffness)],
-                np.asarray(self.play, dtype=np.float64).reshape(-1),
-            ]
+            [np.asarray(getattr(self, name), dtype=np.float64).reshape(-1) for name in JOINT_LAYOUT]
         )
         if j.shape != (_core.NJ,):
             raise InputError("friction_torque and play must give 4 values each")

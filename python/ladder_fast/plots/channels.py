@@ -12,13 +12,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..io.recording import (
-    INCL_CHANNELS,
-    OUTRIGGER_CHANNELS,
-    SENSOR_CHANNELS,
-    TYRE_CHANNELS,
-    Recording,
-)
+from ..io.recording import Recording
+from ..names import INCL_CHANNELS, OUTRIGGER_CHANNELS, SENSOR_CHANNELS, TYRE_CHANNELS
 from .figure import (
     fix_text_positions,
     new_figure,
