@@ -120,3 +120,34 @@ def test_the_vocabulary_is_defined_once():
             continue
         again = _top_level_assignments(path) & vocabulary
         assert not again, f"{path.relative_to(PACKAGE)} defines {sorted(again)} again"
+
+
+def _package_module(dotted: str) -> bool:
+    rel = Path(*dotted.split(".")[1:]) if dotted.startswith("ladder_fast.") else None
+    return rel is not None and (
+        (PACKAGE / rel).with_suffix(".py").is_file() or (PACKAGE / rel / "__init__.py").is_file()
+    )
+
+
+def test_no_private_name_crosses_a_module():
+    """`from m import _x` and `m._x` on a module of the package are refused (the native module
+    `_core` is the binding's one public face, so it is not private in this sense)."""
+    offenders = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        modules = set()  # local names bound to package modules
+        for target, names in _imports(path):
+            for n in names:
+                if n.startswith("_") and n != "_core":
+                    offenders.append(f"{path.relative_to(PACKAGE)}: from {target} import {n}")
+                if _package_module(f"{target}.{n}"):
+                    modules.add(n)
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in modules
+                and node.attr.startswith("_")
+                and not node.attr.startswith("__")
+            ):
+                offenders.append(f"{path.relative_to(PACKAGE)}: {node.value.id}.{node.attr}")
+    assert not offenders, offenders

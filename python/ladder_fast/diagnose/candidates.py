@@ -20,7 +20,7 @@ import numpy as np
 from ..model import sim
 from ..names import CORNERS
 from .data import CHANNELS, N_CH, RecordingData, channel_groups
-from .model import Effects, _lagged, _sensor_input, ext_layout, joint_layout, lag_filter
+from .model import Effects, ext_layout, joint_layout, lag_filter, lagged, sensor_input
 
 __all__ = [
     "CATALOGUE",
@@ -72,7 +72,6 @@ class Context:
     nj: int = 0
     joint_torque: float = 2.0e4  # typical joint torque kL |dbeta| (N m), for FD steps
     dbeta: float = 1.0e-3  # typical |dbeta| (rad)
-    tests: set[str] = field(default_factory=set)
 
     @classmethod
     def build(cls, vehicle: sim.Vehicle, datas: list[RecordingData]) -> Context:
@@ -86,7 +85,6 @@ class Context:
             layout=layout,
             ne=ne,
             contacts=np.asarray(vehicle.contact_points(), dtype=np.float64),
-            tests={d.test for d in datas},
             jlayout=jlayout,
             nj=nj,
         )
@@ -276,7 +274,7 @@ class SensorGain(Candidate):
         c = CHANNELS.index(loc)
 
         def fn(data, y, e):
-            x = _lagged(_sensor_input(y, data, e), data, e.tau)
+            x = lagged(sensor_input(y, data, e), data, e.tau)
             out = np.zeros((len(y), N_CH))
             out[:, c] = x[:, c] * e.gain[c] / (1.0 + theta[0])
             return out
@@ -338,7 +336,7 @@ class SensorLag(Candidate):
         tau = max(float(theta[0]), 0.0)
 
         def fn(data, y, e):
-            x = _sensor_input(y, data, e)[:, cols]
+            x = sensor_input(y, data, e)[:, cols]
             step = float(np.median(np.diff(data.t))) if len(data.t) > 1 else 0.1
             h = max(0.05 * tau, 0.25 * step)
             if tau > h:

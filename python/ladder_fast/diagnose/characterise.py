@@ -651,7 +651,7 @@ def _static_q(pl, p, eff) -> np.ndarray | None:
 
             poses = static_poses(pl.vehicle, d, eff.payload)
             return np.asarray(sim.simulate_static(pl.vehicle, poses, p, eff.extensions()).q)
-        poses = pl._poses(eff)
+        poses = pl.poses(eff)
         if eff.path_dependent:
             return np.asarray(sim.simulate_static(pl.vehicle, poses, p, eff.extensions()).q)
         q = sim.simulate_static(pl.vehicle, poses[d.uniq], p, eff.extensions()).q

@@ -8,7 +8,6 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -1175,7 +1174,3 @@ def _evidence(
     if equivalent is not None:
         out["equivalent"] = equivalent
     return out
-
-
-def load_recordings(paths: Sequence[str | Path]) -> list[Recording]:
-    return [read_recording(p) for p in paths]

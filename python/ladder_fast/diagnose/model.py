@@ -233,7 +233,7 @@ def backward_rate(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def _sensor_input(y: np.ndarray, data: RecordingData, eff: Effects | None = None) -> np.ndarray:
+def sensor_input(y: np.ndarray, data: RecordingData, eff: Effects | None = None) -> np.ndarray:
     """Plant outputs (n, 17) as the sensors take them in: the plate weight on the outrigger
     scales, and each scale's sample taken `delay` before its logger tick (linear between the
     ticks)."""
@@ -245,7 +245,7 @@ def _sensor_input(y: np.ndarray, data: RecordingData, eff: Effects | None = None
     return x
 
 
-def _lagged(x: np.ndarray, data: RecordingData, tau: np.ndarray) -> np.ndarray:
+def lagged(x: np.ndarray, data: RecordingData, tau: np.ndarray) -> np.ndarray:
     if not np.any(tau > 0):
         return x
     out = x.copy()
@@ -257,7 +257,7 @@ def _lagged(x: np.ndarray, data: RecordingData, tau: np.ndarray) -> np.ndarray:
 
 def sensor_view(y: np.ndarray, eff: Effects, data: RecordingData) -> np.ndarray:
     """(n, 17) what each channel reads of plant outputs y (n, 17), without noise or rounding."""
-    x = _lagged(_sensor_input(y, data, eff), data, eff.tau)
+    x = lagged(sensor_input(y, data, eff), data, eff.tau)
     v = (
         eff.gain[None, :] * x
         + eff.offset[None, :]
@@ -316,7 +316,7 @@ class Plant:
 
     # -- helpers -------------------------------------------------------------------------
 
-    def _poses(self, eff: Effects) -> np.ndarray:
+    def poses(self, eff: Effects) -> np.ndarray:
         poses = self.data.poses.copy()
         if eff.payload != 0.0:
             poses[:, 3] = np.maximum(poses[:, 3] + eff.payload, 0.0)
@@ -350,7 +350,7 @@ class Plant:
                 np.asarray(
                     sim.simulate_static(
                         self.vehicle,
-                        self._poses(eff),
+                        self.poses(eff),
                         p,
                         eff.extensions(),
                         ext_rows=eff.e_rows(self.data.t),
@@ -358,7 +358,7 @@ class Plant:
                 )
             )
         else:
-            poses = self._poses(eff)[self.data.uniq]
+            poses = self.poses(eff)[self.data.uniq]
             y_u = np.asarray(sim.simulate_static(self.vehicle, poses, p, eff.extensions()).y)
             y = self._with_strain(self._expand(y_u))
         if len(self._cache) > 64:
@@ -399,7 +399,7 @@ class Plant:
             kw = {"joint_derivatives": True} if joints else {}
             s = sim.static_sensitivity(
                 self.vehicle,
-                self._poses(eff),
+                self.poses(eff),
                 p,
                 eff.extensions(),
                 ext_rows=eff.e_rows(self.data.t),
@@ -409,7 +409,7 @@ class Plant:
             if joints:
                 dj = np.asarray(s.dy_dj)
         else:
-            poses = self._poses(eff)[self.data.uniq]
+            poses = self.poses(eff)[self.data.uniq]
             s = sim.static_sensitivity(self.vehicle, poses, p, eff.extensions())
             inv = self.data.inverse
             y, dp, de = np.asarray(s.y)[inv], np.asarray(s.dy_dp)[inv], np.asarray(s.dy_de)[inv]

@@ -169,7 +169,7 @@ class ExtendedModel:
 
 def _delay_column(name: str):
     """d reading / d (sampling delay of the scales of recording `name`)."""
-    from .model import _lagged, backward_rate
+    from .model import backward_rate, lagged
 
     def fn(data, y, eff):
         out = np.zeros((len(y), N_CH))
@@ -179,7 +179,7 @@ def _delay_column(name: str):
         x[:, :4] += data.plate
         rate = np.zeros_like(x)
         rate[:, :8] = backward_rate(x[:, :8], data.t)
-        out[:, :8] = -(_lagged(rate, data, eff.tau) * eff.gain[None, :])[:, :8]
+        out[:, :8] = -(lagged(rate, data, eff.tau) * eff.gain[None, :])[:, :8]
         return out
 
     return fn

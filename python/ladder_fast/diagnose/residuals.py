@@ -275,17 +275,6 @@ class Mismatch:
         return {"channels": self.channels, "shape": self.shape, "where": self.where}
 
 
-SHAPES = (
-    "offset",
-    "gain",
-    "phase lag",
-    "hysteresis",
-    "one-sided clipping",
-    "oscillation",
-    "drift",
-)
-
-
 def _templates(data: RecordingData, view: np.ndarray, i: int) -> dict[str, np.ndarray]:
     """Shape templates of channel i at every row (n,)."""
     t = data.t

@@ -105,10 +105,10 @@ class ScheduleGrid:
         def mix(attr: str) -> np.ndarray:
             return sum(wt * getattr(m, attr) for wt, m in corners)
 
-        from .linear_models import _state_matrix_modes
+        from .linear_models import state_matrix_modes
 
         a = mix("A")
-        modes, overdamped = _state_matrix_modes(a, first.states)
+        modes, overdamped = state_matrix_modes(a, first.states)
         notes = []
         branches = {tuple(m.contact) for _, m in corners}
         if len(branches) > 1:

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import _core
 from ..io.recording import Recording, RecordingError
-from ..model.sim import Vehicle, _e_vector, _p_vector, check_poses
+from ..model.sim import Vehicle, check_poses, e_vector, p_vector
 from ..names import CORNERS
 
 __all__ = [
@@ -235,8 +235,8 @@ def simulate_ladder_mode(
     t0 = float(t_out[0]) if t0 is None else float(t0)
     # the package's one pose check (radians, the vehicle's ranges) on the start pose
     check_poses(vehicle, [[pose.theta, alpha0, pose.length, pose.payload]], where="ladder mode")
-    pv = _p_vector(vehicle, p)
-    ev = _e_vector(ext)
+    pv = p_vector(vehicle, p)
+    ev = e_vector(ext)
     f_file = mode_frequency_hz(vehicle, pose.length)
     notes: list[str] = []
     if coupling == "two-way" and with_mode:

@@ -13,7 +13,7 @@ import numpy as np
 from .. import _core
 from ..errors import InputError
 from ..io.io_safe import atomic_write, mat_bytes, npz_bytes
-from ..model.sim import Vehicle, _e_vector, _p_vector, pose_loads
+from ..model.sim import Vehicle, e_vector, p_vector, pose_loads
 from ..names import CORNERS, Q_NAMES, Y_NAMES
 from .modes import Mode, check_pose, fixed_base_frequency, state_space_modes
 
@@ -26,6 +26,7 @@ __all__ = [
     "bode_table",
     "load_linear_model",
     "linearize",
+    "state_matrix_modes",
     "state_names",
     "write_bode",
     "zeros_json",
@@ -351,7 +352,7 @@ def mode_json(m: Mode) -> dict:
     }
 
 
-def _state_matrix_modes(a: np.ndarray, states: list[str]) -> tuple[list[Mode], list[float]]:
+def state_matrix_modes(a: np.ndarray, states: list[str]) -> tuple[list[Mode], list[float]]:
     """Modes of x' = A x as `modes.state_space_modes` reports them, for any A whose position
     states are the names without the suffix _dot (the shape is over those)."""
     pos = [i for i, n in enumerate(states) if not n.endswith("_dot")]
@@ -387,7 +388,7 @@ def _grazing_notes(vehicle: Vehicle, lin: dict, u: np.ndarray, p: np.ndarray, ex
     """A note per outrigger whose force at the equilibrium (lifted: the ground spring's force
     if the flag were on, -kG dz_O) is within GRAZING_N of zero."""
     x = np.concatenate([lin["q"], np.zeros(len(Q_NAMES))])
-    closed = _core.evaluate_state(vehicle.core, x, u, [True] * 4, p, _e_vector(ext))
+    closed = _core.evaluate_state(vehicle.core, x, u, [True] * 4, p, e_vector(ext))
     y_closed = np.asarray(closed["y"])  # type: ignore[call-overload]
     notes = []
     for m, name in enumerate(CORNERS):
@@ -429,8 +430,8 @@ def linearize(
     pose = tuple(float(v) for v in pose)
     check_pose(vehicle, pose)
     theta, alpha, length, payload = pose
-    pv = _p_vector(vehicle, p)
-    ev = _e_vector(ext)
+    pv = p_vector(vehicle, p)
+    ev = e_vector(ext)
     u = np.ascontiguousarray(pose_loads(vehicle, np.asarray([pose]))[0])
     notes: list[str] = []
     freq: float | None = None
@@ -467,7 +468,7 @@ def linearize(
         a, b, c = lin["A"], np.asarray(lin["B"]).reshape(-1, 1), lin["C"]
         states, inputs = state_names(True), list(MODE_INPUT)
         outputs = list(Y_NAMES) + MODE_OUTPUT
-        modes, overdamped = _state_matrix_modes(a, states)
+        modes, overdamped = state_matrix_modes(a, states)
         x0 = np.concatenate([lin["q"], np.zeros(len(Q_NAMES)), [alpha, 0.0, 0.0, 0.0]])
         u0 = np.zeros(1)
         y0 = np.concatenate([lin["y"], [0.0]])
@@ -532,7 +533,7 @@ def load_linear_model(path: str | os.PathLike) -> LinearModel:
     notes = _names(raw["notes"]) if "notes" in raw else []
     ts = float(np.asarray(get("Ts")).ravel()[0])
     a = mats["A"]
-    modes, overdamped = _state_matrix_modes(a, states) if ts == 0 else ([], [])
+    modes, overdamped = state_matrix_modes(a, states) if ts == 0 else ([], [])
     pose = tuple(float(v) for v in np.asarray(get("pose")).ravel())
     with_mode = "eta" in states
     return LinearModel(

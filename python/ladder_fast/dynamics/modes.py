@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _core
-from ..model.sim import PoseError, Vehicle, _e_vector, _p_vector, check_poses, pose_loads
+from ..model.sim import PoseError, Vehicle, check_poses, e_vector, p_vector, pose_loads
 from ..names import Q_NAMES
 
 __all__ = [
@@ -87,9 +87,7 @@ def linearise(vehicle: Vehicle, pose, p=None, ext=None) -> dict:
     D} with K = -dr/dq, D = -dr/dqd on the equilibrium's contact branch (SI units per
     coordinate: kg and kg m^2, N/m and N m/rad, N s/m and N m s/rad)."""
     u = pose_loads(vehicle, np.asarray([pose], dtype=np.float64))[0]
-    d = _core.linearise(
-        vehicle.core, np.ascontiguousarray(u), _p_vector(vehicle, p), _e_vector(ext)
-    )
+    d = _core.linearise(vehicle.core, np.ascontiguousarray(u), p_vector(vehicle, p), e_vector(ext))
     return {k: (np.asarray(v) if k != "contact" else list(v)) for k, v in d.items()}
 
 

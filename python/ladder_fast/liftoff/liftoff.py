@@ -18,7 +18,6 @@ from ..model import sim
 from ..names import CORNERS, OUTRIGGER_CHANNELS
 
 __all__ = [
-    "CORNERS",
     "STATUSES",
     "CriticalLoad",
     "CriticalLoadBatch",
@@ -29,6 +28,7 @@ __all__ = [
     "critical_load",
     "critical_load_batch",
     "format_tables",
+    "ladder_length_range",
     "measured_critical_load",
     "plot_liftoff",
     "ramp_moments",
@@ -94,7 +94,8 @@ class CriticalLoad:
         return f"the lift-off search failed: {self.message}"
 
 
-def _range(vehicle: sim.Vehicle, length_range) -> tuple[float, float]:
+def ladder_length_range(vehicle: sim.Vehicle, length_range) -> tuple[float, float]:
+    """(L_min, L_max) of a ramp: `length_range` as given, else the vehicle's whole ladder range."""
     if length_range is None:
         return float(vehicle.ladder["length_min"]), float(vehicle.ladder["length_max"])
     lo, hi = (float(x) for x in length_range)
@@ -114,7 +115,7 @@ def critical_load(
     stiffness p (vector, {name: value} or None = nominal) and extensions `ext` (sim.Extensions
     or the vector e), searched over `length_range` (m; default the vehicle's length_min..max).
     Never raises for a stable pose: the status says so."""
-    rng = _range(vehicle, length_range)
+    rng = ladder_length_range(vehicle, length_range)
     # the package's one pose check (radians, the vehicle's ranges), at the search's first length
     sim.check_poses(vehicle, [[theta, alpha, rng[0], payload]], where="critical_load")
     if isinstance(ext, sim.Extensions) and getattr(ext, "has_joint_effects", lambda: False)():
@@ -127,8 +128,8 @@ def critical_load(
         float(theta),
         float(alpha),
         float(payload),
-        sim._p_vector(vehicle, p),
-        sim._e_vector(ext),
+        sim.p_vector(vehicle, p),
+        sim.e_vector(ext),
         rng,
     )
     m = r["outrigger"]
@@ -175,7 +176,7 @@ def critical_load_batch(
 
     # no pose check that raises here: a bad sample is a status of its row (the core's contract)
     poses = c(poses)
-    rng = _range(vehicle, length_range)
+    rng = ladder_length_range(vehicle, length_range)
     status, outrigger, length, moment, failures = _core.critical_load_batch(
         vehicle.core,
         poses,

@@ -719,9 +719,9 @@ def run_montecarlo(
     spread = DEFAULT_SPREAD if spread is None else spread
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (2**63))
-    lo, hi = liftoff._range(vehicle, length_range)
+    lo, hi = liftoff.ladder_length_range(vehicle, length_range)
     lengths_arr = _default_lengths(lo, hi) if lengths is None else np.asarray(lengths, float)
-    p0 = sim._p_vector(vehicle, p)
+    p0 = sim.p_vector(vehicle, p)
     e0 = sim.Extensions().vector()
     varied = tuple(INPUT_NAMES.index(n) for n in spread.varied())
     plan = StudyPlan(

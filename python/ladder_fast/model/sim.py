@@ -121,7 +121,9 @@ class Extensions:
         )
 
 
-def _p_vector(vehicle: Vehicle, p) -> np.ndarray:
+def p_vector(vehicle: Vehicle, p) -> np.ndarray:
+    """The stiffness vector (10,) the core takes: the nominal one for None, {name: value} over
+    the nominal one, or an array in PARAM_NAMES order."""
     if p is None:
         return vehicle.nominal_p.copy()
     if isinstance(p, dict):
@@ -137,7 +139,8 @@ def _p_vector(vehicle: Vehicle, p) -> np.ndarray:
     return out
 
 
-def _e_vector(ext) -> np.ndarray | None:
+def e_vector(ext) -> np.ndarray | None:
+    """The core's extension vector e (NE,) of an Extensions (or an array), None for none."""
     if ext is None:
         return None
     if isinstance(ext, Extensions):
@@ -145,7 +148,7 @@ def _e_vector(ext) -> np.ndarray | None:
     return np.ascontiguousarray(ext, dtype=np.float64)
 
 
-def _j_vector(ext) -> np.ndarray | None:
+def j_vector(ext) -> np.ndarray | None:
     """Joint array (9,) of an Extensions with joint effects, else None."""
     if isinstance(ext, Extensions) and ext.has_joint_effects():
         return ext.joint_vector()
@@ -282,9 +285,9 @@ def simulate_static(
     q, y, c, z, t = _core.static_path_joints(
         vehicle.core,
         loads,
-        _p_vector(vehicle, p),
-        _e_vector(ext),
-        _j_vector(ext),
+        p_vector(vehicle, p),
+        e_vector(ext),
+        j_vector(ext),
         e_rows=_e_rows(ext_rows, len(loads)),
     )
     return StaticResult(np.asarray(q), np.asarray(y), np.asarray(c), np.asarray(z), np.asarray(t))
@@ -347,14 +350,14 @@ def static_sensitivity(
     refit can start from zero). ext_rows as in `simulate_static` (dy/de is then per pose)."""
     loads = pose_loads(vehicle, poses)
     rows = _e_rows(ext_rows, len(loads))
-    j = _j_vector(ext)
+    j = j_vector(ext)
     if j is None and not joint_derivatives:
         y, dp, de, c = _core.static_path_sensitivity(
-            vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), e_rows=rows
+            vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), e_rows=rows
         )
         return StaticSensitivity(np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c))
     y, dp, de, dj, c = _core.static_path_joint_sensitivity(
-        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), j, e_rows=rows
+        vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), j, e_rows=rows
     )
     return StaticSensitivity(
         np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c), np.asarray(dj)
@@ -410,13 +413,13 @@ def simulate_dynamic(
         t,
         poses,
         t_out,
-        _p_vector(vehicle, p),
-        _e_vector(ext),
+        p_vector(vehicle, p),
+        e_vector(ext),
         rtol,
         atol,
         h_max,
         load,
-        joints=_j_vector(ext),
+        joints=j_vector(ext),
     )
     ev = [
         {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
