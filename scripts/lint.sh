@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# What CI checks besides the tests: formatting, clippy, ruff, the generated code and the stub.
+# What CI checks besides the tests: formatting, clippy, ruff, the generated code, the stub and
+# the package's types (mypy).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo fmt --all --check
@@ -12,3 +13,4 @@ else
   echo "casadi not installed: generated-code check skipped"
 fi
 python -m mypy.stubtest ladder_fast._core --allowlist .ci/stubtest-allowlist.txt
+python -m mypy  # the package, at the level of pyproject.toml [tool.mypy]

@@ -192,13 +192,19 @@ def _run_impulse(ctx: Context) -> dict:
             f"{_fmt_val(ch, m.amp_sim):>16}{_fmt_pct(m.amplitude_err_pct):>9}{alt}"
         )
     for res in (main, other):
-        m = res.metrics.get("phi1")
-        if m is not None and m.residual_peak_hz is not None:
+        pm = res.metrics.get("phi1")
+        # the peak, its amplitude and the value at the ladder frequency are found together
+        if (
+            pm is not None
+            and pm.residual_peak_hz is not None
+            and pm.residual_peak_amplitude is not None
+            and pm.residual_at_ladder is not None
+        ):
             label = "with mode" if res.with_mode else "without mode"
             ctx.say(
-                f"residual phi1 ({label}): spectral peak at {m.residual_peak_hz:.3f} Hz, "
-                f"amplitude {m.residual_peak_amplitude * 1e3:.4f} mrad; at the ladder frequency "
-                f"{m.residual_at_ladder * 1e3:.4f} mrad"
+                f"residual phi1 ({label}): spectral peak at {pm.residual_peak_hz:.3f} Hz, "
+                f"amplitude {pm.residual_peak_amplitude * 1e3:.4f} mrad; at the ladder frequency "
+                f"{pm.residual_at_ladder * 1e3:.4f} mrad"
             )
     for path in plots:
         ctx.say(f"plot: {path}")

@@ -16,6 +16,7 @@ from .framework import (
     Command,
     Context,
     InputError,
+    Progress,
     import_sim,
     load_params_file,
     load_recording_arg,
@@ -66,7 +67,7 @@ class _Bars:
         self.totals = totals
         self.name: str | None = None
         self.done = 0
-        self.bar = None
+        self.bar: Progress | None = None
 
     def __call__(self, run: str, iteration: int, total: int | None, cost: float) -> None:
         if run != self.name:
@@ -77,6 +78,7 @@ class _Bars:
                 total=self.totals.get(run, total), desc=f"identify {run}", unit="it"
             )
             self.bar.__enter__()
+        assert self.bar is not None
         self.bar.stage(f"cost {cost:.4g}")
         self.bar.update(iteration - self.done)
         self.done = iteration

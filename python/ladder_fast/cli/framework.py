@@ -37,6 +37,7 @@ __all__ = [
     "HelpFormatter",
     "InputError",
     "Parser",
+    "Progress",
     "check_numbers",
     "check_writable_file",
     "common_options",
@@ -99,7 +100,7 @@ class Context:
         its files (stdout; stderr when --json - takes stdout)."""
         print(text, file=self.summary)
 
-    def progress(self, total: int | None = None, desc: str = "", unit: str = "it") -> _Progress:
+    def progress(self, total: int | None = None, desc: str = "", unit: str = "it") -> Progress:
         """A progress bar on stderr for work over about a second, only on a terminal and without
         --quiet. Use as a context manager; `update()` per step, `stage(text)` to say what runs."""
         from tqdm import tqdm
@@ -114,13 +115,13 @@ class Context:
             delay=_PROGRESS_DELAY,
             leave=False,
         )
-        return _Progress(bar, enabled)
+        return Progress(bar, enabled)
 
 
 _PROGRESS_DELAY = 1.0  # s: shorter work shows no bar
 
 
-class _Progress:
+class Progress:
     """A tqdm bar that keeps its clock running while one long call (the Rust core) blocks."""
 
     def __init__(self, bar: Any, enabled: bool) -> None:
@@ -130,7 +131,7 @@ class _Progress:
         self._thread: threading.Thread | None = None
         self._start = time.monotonic()
 
-    def __enter__(self) -> _Progress:
+    def __enter__(self) -> Progress:
         if self._enabled:
             self._thread = threading.Thread(target=self._tick, daemon=True)
             self._thread.start()
@@ -167,8 +168,8 @@ class Command:
     run: Callable[[Context], dict]
 
 
-def common_options() -> argparse.ArgumentParser:
-    common = argparse.ArgumentParser(add_help=False)
+def common_options() -> Parser:
+    common = Parser(add_help=False)
     g = common.add_argument_group("common options")
     g.add_argument(
         "--vehicle",

@@ -152,13 +152,16 @@ class ScheduleGrid:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         out = []
-        labels = (("theta", "swing angle (deg)", True), ("alpha", "elevation (deg)", True))
+        labels: tuple[tuple[str, str, bool], ...] = (
+            ("theta", "swing angle (deg)", True),
+            ("alpha", "elevation (deg)", True),
+        )
         labels += (("L", "ladder length (m)", False),)
         for ax_i, (name, xlabel, degrees) in enumerate(labels):
             axis = self.axes[ax_i]
             if len(axis) < 2:
                 continue
-            sl = [0, 0, 0]
+            sl: list[int | slice] = [0, 0, 0]
             sl[ax_i] = slice(None)
             f = self.freq_hz[tuple(sl)]
             z = self.damping_ratio[tuple(sl)]
@@ -213,7 +216,7 @@ def gain_schedule(
     each increasing and inside the vehicle's ranges) at one payload (kg), with the n_modes
     lowest modes of the first grid point (default: all it has) followed across the grid by
     their shapes (MAC, optimal assignment between neighbouring points), not by sorting."""
-    axes = (_axis("thetas", thetas, "rad"), _axis("alphas", alphas, "rad"))
+    axes: tuple[np.ndarray, ...] = (_axis("thetas", thetas, "rad"), _axis("alphas", alphas, "rad"))
     axes += (_axis("lengths", lengths, "m"),)
     shape = tuple(len(a) for a in axes)
     models = np.empty(shape, dtype=object)

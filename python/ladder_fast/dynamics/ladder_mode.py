@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -129,7 +130,7 @@ def ladder_history(
     and u is the static load at the driven alpha(t). `freq_hz` replaces the vehicle file's mode
     frequency (Hz)."""
     t = _c(t)
-    d = _core.ladder_history(
+    d: dict[str, Any] = _core.ladder_history(
         vehicle.core,
         pose.theta,
         pose.length,

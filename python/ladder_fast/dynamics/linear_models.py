@@ -6,7 +6,7 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -389,7 +389,7 @@ def _grazing_notes(vehicle: Vehicle, lin: dict, u: np.ndarray, p: np.ndarray, ex
     if the flag were on, -kG dz_O) is within GRAZING_N of zero."""
     x = np.concatenate([lin["q"], np.zeros(len(Q_NAMES))])
     closed = _core.evaluate_state(vehicle.core, x, u, [True] * 4, p, e_vector(ext))
-    y_closed = np.asarray(closed["y"])  # type: ignore[call-overload]
+    y_closed = np.asarray(closed["y"])
     notes = []
     for m, name in enumerate(CORNERS):
         force = float(lin["y"][m]) if lin["contact"][m] else float(y_closed[m])
@@ -483,7 +483,7 @@ def linearize(
         outputs=outputs,
         contact=[bool(v) for v in lin["contact"]],
         modes=modes,
-        pose=pose,  # type: ignore[arg-type]
+        pose=pose,
         x0=x0,
         u0=u0,
         y0=np.asarray(y0, dtype=np.float64),
@@ -534,7 +534,10 @@ def load_linear_model(path: str | os.PathLike) -> LinearModel:
     ts = float(np.asarray(get("Ts")).ravel()[0])
     a = mats["A"]
     modes, overdamped = state_matrix_modes(a, states) if ts == 0 else ([], [])
-    pose = tuple(float(v) for v in np.asarray(get("pose")).ravel())
+    pose = cast(
+        "tuple[float, float, float, float]",
+        tuple(float(v) for v in np.asarray(get("pose")).ravel()),
+    )
     with_mode = "eta" in states
     return LinearModel(
         A=a,
@@ -546,7 +549,7 @@ def load_linear_model(path: str | os.PathLike) -> LinearModel:
         outputs=_names(get("outputs")),
         contact=[bool(v) for v in np.asarray(get("contact")).ravel()],
         modes=modes,
-        pose=pose,  # type: ignore[arg-type]
+        pose=pose,
         x0=np.asarray(get("x0"), dtype=np.float64).ravel(),
         u0=np.asarray(get("u0"), dtype=np.float64).ravel(),
         y0=np.asarray(get("y0"), dtype=np.float64).ravel(),

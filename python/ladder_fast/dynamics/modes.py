@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -87,7 +88,9 @@ def linearise(vehicle: Vehicle, pose, p=None, ext=None) -> dict:
     D} with K = -dr/dq, D = -dr/dqd on the equilibrium's contact branch (SI units per
     coordinate: kg and kg m^2, N/m and N m/rad, N s/m and N m s/rad)."""
     u = pose_loads(vehicle, np.asarray([pose], dtype=np.float64))[0]
-    d = _core.linearise(vehicle.core, np.ascontiguousarray(u), p_vector(vehicle, p), e_vector(ext))
+    d: dict[str, Any] = _core.linearise(
+        vehicle.core, np.ascontiguousarray(u), p_vector(vehicle, p), e_vector(ext)
+    )
     return {k: (np.asarray(v) if k != "contact" else list(v)) for k, v in d.items()}
 
 

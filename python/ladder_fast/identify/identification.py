@@ -592,8 +592,9 @@ def _refine(
     def evaluate(z: np.ndarray):
         p, off = unpack(z)
         r, jac, ys = problem.sample_residuals(p, off, jacobian=True)
+        assert jac is not None  # asked for
         jac = jac[:, space.idx]
-        if with_off:
+        if off_jac is not None:  # with_off
             jac = np.hstack([jac, off_jac])
         return r, jac, ys
 

@@ -6,6 +6,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -123,7 +124,7 @@ def critical_load(
             "critical_load: joint friction or play (Extensions.friction_torque / play) is not "
             "supported by the lift-off search; it assumes the elastic model"
         )
-    r = _core.critical_load(
+    r: dict[str, Any] = _core.critical_load(
         vehicle.core,
         float(theta),
         float(alpha),

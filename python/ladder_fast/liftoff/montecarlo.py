@@ -44,7 +44,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from scipy.special import ndtr
@@ -58,6 +58,7 @@ from . import liftoff
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+    from matplotlib.projections.polar import PolarAxes
 
 __all__ = [
     "DEFAULT_SPREAD",
@@ -346,7 +347,7 @@ def parse_spread(obj: Any, source: str, base: Spread = DEFAULT_SPREAD) -> tuple[
     if "theta_deg" in obj:
         theta = _dist(obj["theta_deg"], source, "theta_deg", math.radians(1.0))
         sources["theta"] = source
-    spread = Spread(cov, payload, ground, theta, sources)  # type: ignore[arg-type]
+    spread = Spread(cov, payload, ground, theta, sources)
     return spread, from_params
 
 
@@ -718,7 +719,7 @@ def run_montecarlo(
         raise ValueError("the vehicle must come from a file (sim.load_vehicle) to reach workers")
     spread = DEFAULT_SPREAD if spread is None else spread
     if seed is None:
-        seed = int(np.random.SeedSequence().entropy % (2**63))
+        seed = int(cast(int, np.random.SeedSequence().entropy) % (2**63))
     lo, hi = liftoff.ladder_length_range(vehicle, length_range)
     lengths_arr = _default_lengths(lo, hi) if lengths is None else np.asarray(lengths, float)
     p0 = sim.p_vector(vehicle, p)
@@ -828,7 +829,7 @@ def run_montecarlo(
         )
     sensitivity: dict[str, float | None] = {}
     for name in names:
-        vals = [s[name] for s in sens_all if s[name] is not None]
+        vals = [v for s in sens_all if (v := s[name]) is not None]
         sensitivity[name] = float(np.mean(vals)) if vals else None
     return MonteCarloResult(
         samples=int(samples),
@@ -880,7 +881,7 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
     nom = np.array([val(r["L_crit_nominal"]) for r in rows])
     fig = new_figure((6.5, 6.5))
     fig.subplots_adjust(left=0.1, right=0.9, bottom=0.14, top=0.84)
-    ax = fig.add_subplot(projection="polar")
+    ax = cast("PolarAxes", fig.add_subplot(projection="polar"))
     ax.set_theta_zero_location("N")
     ax.set_theta_direction(-1)
     closed = closes_circle([r["theta_deg"] for r in rows])
