@@ -109,7 +109,7 @@ def test_functions_are_the_modules_own():
 
 
 def test_identify_and_diagnose_stay_functions_after_a_submodule_import():
-    """`ladder_fast.identify` is a sub-package too: importing it first must not shadow the function."""
+    """`ladder_fast.identify` is a sub-package too: importing it must not hide the function."""
     r = _python(
         "import ladder_fast.identify, ladder_fast.diagnose.engine, inspect\n"
         "import ladder_fast as lf\n"

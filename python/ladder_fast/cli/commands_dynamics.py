@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,10 @@ from .framework import (
     params_vector,
     parse_pose,
 )
+
+if TYPE_CHECKING:
+    from ..dynamics.impulse import ImpulseComparison
+    from ..dynamics.modes import Mode
 
 __all__ = ["IMPULSE", "MODES"]
 
@@ -114,7 +119,7 @@ def _fmt_val(ch: str, v: float) -> str:
     return f"{v * 1e3:10.4f} mrad"
 
 
-def _comparison_json(res) -> dict:
+def _comparison_json(res: ImpulseComparison) -> dict:
     m = res.metrics
     return {
         "with_mode": res.with_mode,
@@ -300,7 +305,7 @@ def _add_modes_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _mode_json(m) -> dict:
+def _mode_json(m: Mode) -> dict:
     return {
         "freq_hz": m.freq_hz,
         "damping_ratio": m.damping_ratio,

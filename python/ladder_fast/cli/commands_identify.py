@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +26,9 @@ from .framework import (
     params_vector,
 )
 
+if TYPE_CHECKING:
+    from ..model.sim import Vehicle
+
 __all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file"]
 
 
@@ -40,7 +45,7 @@ def load_bounds_file(path: str) -> dict:
     return obj
 
 
-def _vehicle_for(ctx: Context, recs: list[Recording]):
+def _vehicle_for(ctx: Context, recs: list[Recording]) -> tuple[ModuleType, Vehicle, Path]:
     args = ctx.args
     first = recs[0]
     if args.vehicle is None:

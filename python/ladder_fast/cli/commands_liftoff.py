@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +25,10 @@ from .framework import (
     params_vector,
 )
 
+if TYPE_CHECKING:
+    from ..liftoff.montecarlo import Spread
+    from ..model.sim import Vehicle
+
 __all__ = ["LIFTOFF", "MONTECARLO", "SPREAD_HELP", "parse_angle_list", "parse_length_list"]
 
 #: The --spread file's keys (parsed by montecarlo.parse_spread).
@@ -37,7 +43,7 @@ spread spec (JSON object; every key optional, at least one):
 e.g. {"stiffness": {"kWF": 0.1}, "payload_kg": {"uniform": 30}, "ground_height_m": 0.002}"""
 
 
-def _vehicle_for_recordings(ctx: Context, recs: list[Recording]):
+def _vehicle_for_recordings(ctx: Context, recs: list[Recording]) -> tuple[Vehicle, Path]:
     args = ctx.args
     if args.vehicle is None:
         names = sorted({r.vehicle for r in recs})
@@ -266,7 +272,7 @@ def _add_montecarlo_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _spread_for(args, vehicle, params_obj):
+def _spread_for(args: argparse.Namespace, vehicle: Vehicle, params_obj: Any) -> Spread:
     from ..liftoff.montecarlo import (
         DEFAULT_SPREAD,
         load_spread_file,
@@ -287,7 +293,15 @@ def _spread_for(args, vehicle, params_obj):
     return spread
 
 
-def _check_payload_holds(sim, vehicle, vehicle_path, thetas, alpha_deg, payload, p) -> None:
+def _check_payload_holds(
+    sim: ModuleType,
+    vehicle: Vehicle,
+    vehicle_path: Path,
+    thetas: list[float],
+    alpha_deg: float,
+    payload: float,
+    p: np.ndarray,
+) -> None:
     """--payload within what the vehicle can carry: with nominal inputs the chassis must have a
     static equilibrium at the shortest ladder length at every angle (else it tips over and no
     critical length exists). The vehicle file gives no payload limit; this is the physical one."""

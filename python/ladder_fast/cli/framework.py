@@ -16,7 +16,8 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from ..io.io_safe import atomic_write, clip, protect, read_json
 from ..io.recording import Recording, read_recording, recording_paths
 from ..io.vehicles import bundled_recording, list_bundled
 from ..names import PARAM_NAMES
+
+if TYPE_CHECKING:
+    from ..model.sim import Vehicle
 
 __all__ = [
     "EXIT_BAD_INPUT",
@@ -442,7 +446,7 @@ def load_params_file(path: str | os.PathLike) -> dict[str, float]:
     return out
 
 
-def import_sim():
+def import_sim() -> ModuleType:
     """The simulator module (imported lazily: reading and checking input needs no native code)."""
     try:
         from ..model import sim
@@ -454,7 +458,7 @@ def import_sim():
     return sim
 
 
-def load_vehicle(sim, path: Path):
+def load_vehicle(sim: ModuleType, path: Path) -> Vehicle:
     """sim.load_vehicle, with any complaint about the file reported as bad input naming it."""
     protect(path)
     try:
@@ -466,7 +470,7 @@ def load_vehicle(sim, path: Path):
         raise InputError(message) from None
 
 
-def params_vector(vehicle, overrides: dict[str, float]) -> np.ndarray:
+def params_vector(vehicle: Vehicle, overrides: dict[str, float]) -> np.ndarray:
     """The vehicle's nominal p (10) with the given values put in by name."""
     p = np.array(vehicle.nominal_p, dtype=np.float64).copy()
     for name, value in overrides.items():

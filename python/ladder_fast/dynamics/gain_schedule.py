@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
-from ..model.sim import Vehicle
+from ..model.sim import Stiffness, Vehicle
 from ..names import CORNERS
 from .linear_models import LinearModel, linearize
 
@@ -187,12 +187,12 @@ class ScheduleGrid:
         return out
 
 
-def _flags(contact) -> str:
+def _flags(contact: Sequence[bool]) -> str:
     lifted = [c for c, on in zip(CORNERS, contact, strict=True) if not on]
     return "all in contact" if not lifted else "lifted " + ",".join(lifted)
 
 
-def _axis(name: str, values, unit: str) -> np.ndarray:
+def _axis(name: str, values: Sequence[float] | np.ndarray, unit: str) -> np.ndarray:
     a = np.atleast_1d(np.asarray(values, dtype=np.float64))
     if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)):
         raise InputError(f"{name}: one or more finite values ({unit}) expected, got {values!r}")
@@ -207,7 +207,7 @@ def gain_schedule(
     alphas: Sequence[float],
     lengths: Sequence[float],
     payload: float = 0.0,
-    p=None,
+    p: Stiffness = None,
     with_mode: bool = False,
     n_modes: int | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -276,8 +276,10 @@ def gain_schedule(
     )
 
 
-def _branch_note(axes, a: tuple[int, ...], b: tuple[int, ...], models) -> str:
-    def at(idx):
+def _branch_note(
+    axes: Sequence[np.ndarray], a: tuple[int, ...], b: tuple[int, ...], models: np.ndarray
+) -> str:
+    def at(idx: tuple[int, ...]) -> str:
         return (
             f"theta {math.degrees(axes[0][idx[0]]):.1f} deg, alpha "
             f"{math.degrees(axes[1][idx[1]]):.1f} deg, L {axes[2][idx[2]]:.2f} m"

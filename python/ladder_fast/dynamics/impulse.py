@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -17,7 +18,7 @@ from ..io.sensors import (
     noise_level,
     sensor_view,
 )
-from ..model.sim import Vehicle
+from ..model.sim import Stiffness, Vehicle
 from ..names import SCALE_CHANNELS, SENSOR_CHANNELS
 from .ladder_mode import (
     LadderRun,
@@ -250,12 +251,12 @@ def _pct(num: float, den: float, floor: float) -> float | None:
 def impulse_test(
     vehicle: Vehicle,
     rec: Recording,
-    p=None,
+    p: Stiffness = None,
     *,
     with_mode: bool = True,
     coupling: str = "one-way",
     dense_dt: float = DENSE_DT,
-    **sim_options,
+    **sim_options: Any,
 ) -> ImpulseComparison:
     """Simulate the impulse recording `rec` from the static equilibrium at its first row (the
     elevation drive from its alpha_rate_cmd, the ladder mode one- or two-way coupled, or

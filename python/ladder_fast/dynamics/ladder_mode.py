@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from .. import _core
 from ..io.recording import Recording, RecordingError
-from ..model.sim import Vehicle, check_poses, e_vector, p_vector
+from ..model.sim import ExtensionsArg, Stiffness, Vehicle, check_poses, e_vector, p_vector
 from ..names import CORNERS
 
 __all__ = [
@@ -56,7 +58,7 @@ def mode_frequency_hz(vehicle: Vehicle, length: float) -> float:
     return float(_core.ladder_mode_frequency(vehicle.core, float(length)))
 
 
-def _c(a) -> np.ndarray:
+def _c(a: npt.ArrayLike) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
@@ -185,7 +187,7 @@ class LadderRun:
         return self.x[:, :13]
 
 
-def _events(raw) -> list[dict]:
+def _events(raw: Sequence[tuple[float, int, bool]]) -> list[dict]:
     return [
         {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
         for te, m, lift in raw
@@ -209,8 +211,8 @@ def simulate_ladder_mode(
     *,
     with_mode: bool = True,
     coupling: str = "one-way",
-    p=None,
-    ext=None,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
     t0: float | None = None,
     table_dt: float = TABLE_DT,
     rtol: float = 1e-6,
@@ -330,7 +332,7 @@ def simulate_recording(
     vehicle: Vehicle,
     rec: Recording,
     t_out: np.ndarray | None = None,
-    **kwargs,
+    **kwargs: Any,
 ) -> LadderRun:
     """`simulate_ladder_mode` for a recording's elevation test: its constant pose, its
     alpha_rate_cmd, starting at rest at its first row (t, alpha); outputs at t_out (default the

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, cast
@@ -13,7 +14,16 @@ import numpy as np
 from .. import _core
 from ..errors import InputError
 from ..io.io_safe import atomic_write, mat_bytes, npz_bytes
-from ..model.sim import Vehicle, e_vector, p_vector, pose_loads
+from ..model.sim import (
+    ExtensionsArg,
+    Pose4,
+    PoseArg,
+    Stiffness,
+    Vehicle,
+    e_vector,
+    p_vector,
+    pose_loads,
+)
 from ..names import CORNERS, Q_NAMES, Y_NAMES
 from .modes import Mode, check_pose, fixed_base_frequency, state_space_modes
 
@@ -99,7 +109,7 @@ class LinearModel:
         """Eigenvalues of A (1/s; discrete: of the transition matrix)."""
         return np.linalg.eigvals(self.A)
 
-    def frequency_response(self, freq_hz) -> np.ndarray:
+    def frequency_response(self, freq_hz: Sequence[float] | np.ndarray) -> np.ndarray:
         """H(j 2 pi f) = C (j 2 pi f I - A)^-1 B + D at the frequencies (Hz) of a continuous
         model: (n_f, n_outputs, n_inputs), complex, in output units per input unit."""
         if self.sample_time is not None:
@@ -262,7 +272,9 @@ _BODE_GROUPS = (
 )
 
 
-def bode_table(model: LinearModel, freq_hz=None) -> dict[str, dict[str, np.ndarray]]:
+def bode_table(
+    model: LinearModel, freq_hz: Sequence[float] | np.ndarray | None = None
+) -> dict[str, dict[str, np.ndarray]]:
     """{input: {"freq_hz", then per output: NAME_gain (output units per input unit), and
     NAME_phase_deg (unwrapped)}} of a continuous model."""
     f = BODE_FREQ_HZ if freq_hz is None else np.asarray(freq_hz, dtype=np.float64)
@@ -277,7 +289,11 @@ def bode_table(model: LinearModel, freq_hz=None) -> dict[str, dict[str, np.ndarr
     return out
 
 
-def write_bode(model: LinearModel, folder: str | os.PathLike, freq_hz=None) -> list[Path]:
+def write_bode(
+    model: LinearModel,
+    folder: str | os.PathLike,
+    freq_hz: Sequence[float] | np.ndarray | None = None,
+) -> list[Path]:
     """Per input: bode_INPUT.csv (the `bode_table` columns) and bode_INPUT.png (gain and phase
     of the outrigger forces, tyre forces, inclinations and, with the mode, the strain gauge, the
     modes' frequencies marked) in folder; written atomically. Returns the paths."""
@@ -384,7 +400,9 @@ def state_matrix_modes(a: np.ndarray, states: list[str]) -> tuple[list[Mode], li
     return modes, overdamped
 
 
-def _grazing_notes(vehicle: Vehicle, lin: dict, u: np.ndarray, p: np.ndarray, ext) -> list[str]:
+def _grazing_notes(
+    vehicle: Vehicle, lin: dict, u: np.ndarray, p: np.ndarray, ext: ExtensionsArg
+) -> list[str]:
     """A note per outrigger whose force at the equilibrium (lifted: the ground spring's force
     if the flag were on, -kG dz_O) is within GRAZING_N of zero."""
     x = np.concatenate([lin["q"], np.zeros(len(Q_NAMES))])
@@ -408,11 +426,11 @@ def _arrays(d: dict[str, Any]) -> dict[str, Any]:
 
 def linearize(
     vehicle: Vehicle,
-    pose,
-    p=None,
+    pose: PoseArg,
+    p: Stiffness = None,
     with_mode: bool = False,
     *,
-    ext=None,
+    ext: ExtensionsArg = None,
     coupling: str = "one-way",
     ladder_hz: float | None = None,
 ) -> LinearModel:
@@ -427,7 +445,7 @@ def linearize(
     coupling "one-way" (the paper's, default) or "two-way" (ladder_mode.rs; the fixed-base
     ladder frequency calibrated so the coupled ladder mode has the vehicle file's, unless
     `ladder_hz` is given). p: 10 stiffnesses (array or {name: value}); ext: Extensions."""
-    pose = tuple(float(v) for v in pose)
+    pose = cast(Pose4, tuple(float(v) for v in pose))
     check_pose(vehicle, pose)
     theta, alpha, length, payload = pose
     pv = p_vector(vehicle, p)
@@ -535,7 +553,7 @@ def load_linear_model(path: str | os.PathLike) -> LinearModel:
     a = mats["A"]
     modes, overdamped = state_matrix_modes(a, states) if ts == 0 else ([], [])
     pose = cast(
-        "tuple[float, float, float, float]",
+        Pose4,
         tuple(float(v) for v in np.asarray(get("pose")).ravel()),
     )
     with_mode = "eta" in states

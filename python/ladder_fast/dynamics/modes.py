@@ -4,12 +4,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from .. import _core
-from ..model.sim import PoseError, Vehicle, check_poses, e_vector, p_vector, pose_loads
+from ..model.sim import (
+    ExtensionsArg,
+    Pose4,
+    PoseArg,
+    PoseError,
+    Stiffness,
+    Vehicle,
+    check_poses,
+    e_vector,
+    p_vector,
+    pose_loads,
+)
 from ..names import Q_NAMES
 
 __all__ = [
@@ -76,13 +87,15 @@ def default_pose(vehicle: Vehicle) -> tuple[float, float, float, float]:
     return (math.pi / 2, math.pi / 4, 0.5 * (lad["length_min"] + lad["length_max"]), 0.0)
 
 
-def check_pose(vehicle: Vehicle, pose, where: str | None = None) -> None:
+def check_pose(vehicle: Vehicle, pose: PoseArg, where: str | None = None) -> None:
     """PoseError unless the pose (theta (rad), alpha (rad), L (m), payload (kg)) is in radians
     and inside the vehicle's ranges: `sim.check_poses`, the one pose check, on one row."""
     check_poses(vehicle, [tuple(pose)], where or str(vehicle.path or vehicle.name))
 
 
-def linearise(vehicle: Vehicle, pose, p=None, ext=None) -> dict:
+def linearise(
+    vehicle: Vehicle, pose: PoseArg, p: Stiffness = None, ext: ExtensionsArg = None
+) -> dict:
     """The chassis linearised at the static equilibrium of a pose (theta (rad), alpha (rad),
     L (m), payload (kg); checked by `sim.check_poses`): {q (m, rad), contact, y (N, rad), M, K,
     D} with K = -dr/dq, D = -dr/dqd on the equilibrium's contact branch (SI units per
@@ -144,10 +157,10 @@ def _ladder_params(vehicle: Vehicle, length: float) -> tuple[float, float, float
 
 def coupled_modes(
     vehicle: Vehicle,
-    pose,
+    pose: PoseArg,
     lin: dict | None = None,
-    p=None,
-    ext=None,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
     ladder_hz: float | None = None,
 ) -> tuple[list[Mode], float]:
     """Modes of the chassis with the ladder mode attached (two-way coupling, 14 coordinates:
@@ -189,7 +202,13 @@ def coupled_modes(
     return modes, ladder.freq_hz
 
 
-def fixed_base_frequency(vehicle: Vehicle, pose, p=None, ext=None, tol: float = 1e-10) -> float:
+def fixed_base_frequency(
+    vehicle: Vehicle,
+    pose: PoseArg,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
+    tol: float = 1e-10,
+) -> float:
     """The ladder's fixed-base frequency (Hz) whose two-way coupled ladder mode at `pose` has the
     vehicle file's frequency: the vehicle file's value is what one observes on the truck, which
     already contains the chassis' compliance (secant iteration on the coupled eigenproblem)."""
@@ -213,13 +232,17 @@ def fixed_base_frequency(vehicle: Vehicle, pose, p=None, ext=None, tol: float = 
 
 
 def modal_analysis(
-    vehicle: Vehicle, pose=None, p=None, ext=None, coupled: bool = False
+    vehicle: Vehicle,
+    pose: PoseArg | None = None,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
+    coupled: bool = False,
 ) -> ModalResult:
     """Eigenfrequencies, damping ratios and mode shapes of the chassis linearised at the static
     equilibrium of `pose` (theta, alpha (rad), L (m), payload (kg); default `default_pose`),
     the ladder's first bending frequency at that length and the ratio of the lowest chassis
     frequency to it. With `coupled`, also the modes with the ladder mode attached (two-way)."""
-    pose = default_pose(vehicle) if pose is None else tuple(float(v) for v in pose)
+    pose = default_pose(vehicle) if pose is None else cast(Pose4, tuple(float(v) for v in pose))
     check_pose(vehicle, pose)
     lin = linearise(vehicle, pose, p, ext)
     modes, overdamped = state_space_modes(lin["M"], lin["K"], lin["D"], list(Q_NAMES))

@@ -6,6 +6,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.optimize import differential_evolution, minimize
@@ -470,7 +471,7 @@ def _run_de(
     def cost(x: np.ndarray) -> np.ndarray:  # x (n, S): the whole population at once
         return problem.grid_cost(space.p_sets(x.T))
 
-    def callback(intermediate_result) -> None:
+    def callback(intermediate_result: Any) -> None:
         generation[0] += 1
         if progress is not None:
             progress(name, generation[0], maxiter, float(intermediate_result.fun))
@@ -523,7 +524,7 @@ def _run_nelder_mead(
     def cost(x: np.ndarray) -> float:
         return float(problem.grid_cost(space.p_sets(x))[0])
 
-    def callback(intermediate_result) -> None:
+    def callback(intermediate_result: Any) -> None:
         iteration[0] += 1
         if progress is not None:
             progress(name, iteration[0], None, float(intermediate_result.fun))
@@ -589,7 +590,7 @@ def _refine(
         off = (z[n_p:].reshape(n_rec, 8) * sig_incl) if with_off else None
         return p, off
 
-    def evaluate(z: np.ndarray):
+    def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
         p, off = unpack(z)
         r, jac, ys = problem.sample_residuals(p, off, jacobian=True)
         assert jac is not None  # asked for

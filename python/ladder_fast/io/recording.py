@@ -11,6 +11,7 @@ import math
 import os
 import re
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -240,7 +241,7 @@ def _positive(value: Any, what: str, allow_zero: bool = False, upper: float = ma
     return v
 
 
-def _getter(table: Any, where: str):
+def _getter(table: Any, where: str) -> Callable[..., Any]:
     if not isinstance(table, dict):
         raise RecordingError(f"{where}: [sensors] must be a table")
 

@@ -95,7 +95,9 @@ class CriticalLoad:
         return f"the lift-off search failed: {self.message}"
 
 
-def ladder_length_range(vehicle: sim.Vehicle, length_range) -> tuple[float, float]:
+def ladder_length_range(
+    vehicle: sim.Vehicle, length_range: Sequence[float] | None
+) -> tuple[float, float]:
     """(L_min, L_max) of a ramp: `length_range` as given, else the vehicle's whole ladder range."""
     if length_range is None:
         return float(vehicle.ladder["length_min"]), float(vehicle.ladder["length_max"])
@@ -108,8 +110,8 @@ def critical_load(
     theta: float,
     alpha: float,
     payload: float = 0.0,
-    p=None,
-    ext=None,
+    p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
     length_range: tuple[float, float] | None = None,
 ) -> CriticalLoad:
     """Critical ladder length and moment of the pose (theta, alpha in rad, payload in kg) with
@@ -172,11 +174,11 @@ def critical_load_batch(
     theta, alpha (rad), payload (kg); p_sets (n, 10) and e_sets (n, 20) default to the
     nominal values. A failing sample is a status, never an exception."""
 
-    def c(a):
+    def c(a: Any) -> np.ndarray | None:
         return None if a is None else np.ascontiguousarray(a, dtype=np.float64)
 
     # no pose check that raises here: a bad sample is a status of its row (the core's contract)
-    poses = c(poses)
+    poses = np.ascontiguousarray(poses, dtype=np.float64)
     rng = ladder_length_range(vehicle, length_range)
     status, outrigger, length, moment, failures = _core.critical_load_batch(
         vehicle.core,
@@ -422,7 +424,11 @@ class LiftoffComparison:
 
 
 def compare_liftoff(
-    rec: Recording, vehicle: sim.Vehicle, p=None, ext=None, length_range=None
+    rec: Recording,
+    vehicle: sim.Vehicle,
+    p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
+    length_range: tuple[float, float] | None = None,
 ) -> LiftoffComparison:
     """Measured and simulated critical load of one lift-off ramp (stiffness p, default nominal)."""
     theta, alpha, payload = ramp_pose(rec)
@@ -479,8 +485,8 @@ def simulated_force_curve(
     payload: float,
     outrigger: str,
     lengths: np.ndarray,
-    p=None,
-    ext=None,
+    p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(Mabs (N m), FO of `outrigger` (N)) along the static path over `lengths` (m)."""
     lengths = np.asarray(lengths, dtype=np.float64)
@@ -499,8 +505,8 @@ def plot_liftoff(
     recs: Sequence[Recording],
     vehicle: sim.Vehicle,
     path: str | Path,
-    p=None,
-    ext=None,
+    p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
 ) -> Path:
     """The paper's Fig. 9: per ramp, the unloading outrigger's force over the moment - the
     readings (minus the plate weight), the line fit to the decreasing segment with its zero

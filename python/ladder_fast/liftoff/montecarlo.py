@@ -60,6 +60,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from matplotlib.projections.polar import PolarAxes
 
+    from ..identify.identification import IdentificationResult
+
 __all__ = [
     "DEFAULT_SPREAD",
     "INPUT_NAMES",
@@ -195,7 +197,9 @@ DEFAULT_SPREAD = Spread(
 )
 
 
-def spread_from_identification(result, base: Spread = DEFAULT_SPREAD) -> Spread:
+def spread_from_identification(
+    result: IdentificationResult, base: Spread = DEFAULT_SPREAD
+) -> Spread:
     """`base` with the stiffness covariance of an `identify.IdentificationResult` (covariance
     of ln p over its identified parameters, correlations kept; the fixed ones do not vary)."""
     cov = np.zeros((10, 10))
@@ -641,7 +645,7 @@ class MonteCarloResult:
         )
         lines = [head, f"{'(deg)':>7} {'(m)':>10} {'(m)':>8} {'(m)':>8} {'(m)':>8}"]
 
-        def f(v):
+        def f(v: float | None) -> str:
             if v is None:
                 return f"{'>' + format(self.length_range[1], 'g'):>8}"
             return f"{v:8.3f}"
@@ -677,7 +681,7 @@ def run_montecarlo(
     *,
     alpha_deg: float = 45.0,
     payload: float = 0.0,
-    p=None,
+    p: sim.Stiffness = None,
     spread: Spread | None = None,
     seed: int | None = 0,
     lengths: Sequence[float] | None = None,
@@ -872,7 +876,7 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
     rows = sorted(result.per_theta, key=lambda r: r["theta_deg"])
     th = np.radians([r["theta_deg"] for r in rows])
 
-    def val(v):
+    def val(v: float | None) -> float:
         return hi if v is None else v
 
     q05 = np.array([val(r["L_crit_quantiles"]["0.05"]) for r in rows])
@@ -886,7 +890,7 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
     ax.set_theta_direction(-1)
     closed = closes_circle([r["theta_deg"] for r in rows])
 
-    def ring(a):
+    def ring(a: np.ndarray) -> np.ndarray:
         return np.r_[a, a[:1]] if closed else a
 
     ax.fill_between(ring(th), ring(q05), ring(q95), color="C0", alpha=0.3, label="5-95 % band")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -201,7 +202,7 @@ def sensitivity_from_recording(
     p: np.ndarray | dict | None = None,
     *,
     stride: int = 1,
-    **kwargs,
+    **kwargs: Any,
 ) -> SensitivityResult:
     """`scaled_sensitivity` along a recording's logged poses (every `stride`-th row)."""
     if stride < 1:

@@ -11,20 +11,34 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, TypeAlias
 
 import numpy as np
 
 from .. import _core
 from ..errors import InputError
-from ..io.recording import ALPHA_LIMIT, THETA_LIMIT
+from ..io.recording import ALPHA_LIMIT, THETA_LIMIT, Recording
 from ..names import CORNERS, EXT_LAYOUT, JOINT_LAYOUT, PARAM_NAMES
 
 #: Slack at the ends of a vehicle's ranges: recordings log alpha to 1e-6 rad and L to 1e-4 m,
 #: so a pose logged at a range end may read a rounding step beyond it.
 ALPHA_TOL = 1e-5  # rad
 LENGTH_TOL = 1e-3  # m
+
+
+#: Stiffness as every function takes it: None (the vehicle's nominal), {name: value} over the
+#: nominal, or the 10 values in PARAM_NAMES order (N m/rad, N/m).
+Stiffness: TypeAlias = "np.ndarray | Sequence[float] | Mapping[str, float] | None"
+#: Model extensions: an Extensions, the core's vector e itself (NE,), or None (the nominal model).
+ExtensionsArg: TypeAlias = "Extensions | np.ndarray | Sequence[float] | None"
+#: One pose: theta (rad), alpha (rad), L (m), payload (kg).
+PoseArg: TypeAlias = "Sequence[float] | np.ndarray"
+Pose4: TypeAlias = "tuple[float, float, float, float]"
+#: Poses (n, >= 4) or one pose: theta (rad), alpha (rad), L (m), payload (kg)[, ...].
+Poses: TypeAlias = "np.ndarray | Sequence[Sequence[float]] | Sequence[float]"
 
 
 class PoseError(InputError):
@@ -121,7 +135,7 @@ class Extensions:
         )
 
 
-def p_vector(vehicle: Vehicle, p) -> np.ndarray:
+def p_vector(vehicle: Vehicle, p: Stiffness) -> np.ndarray:
     """The stiffness vector (10,) the core takes: the nominal one for None, {name: value} over
     the nominal one, or an array in PARAM_NAMES order."""
     if p is None:
@@ -139,7 +153,7 @@ def p_vector(vehicle: Vehicle, p) -> np.ndarray:
     return out
 
 
-def e_vector(ext) -> np.ndarray | None:
+def e_vector(ext: ExtensionsArg) -> np.ndarray | None:
     """The core's extension vector e (NE,) of an Extensions (or an array), None for none."""
     if ext is None:
         return None
@@ -148,14 +162,14 @@ def e_vector(ext) -> np.ndarray | None:
     return np.ascontiguousarray(ext, dtype=np.float64)
 
 
-def j_vector(ext) -> np.ndarray | None:
+def j_vector(ext: ExtensionsArg) -> np.ndarray | None:
     """Joint array (9,) of an Extensions with joint effects, else None."""
     if isinstance(ext, Extensions) and ext.has_joint_effects():
         return ext.joint_vector()
     return None
 
 
-def poses_from_recording(rec) -> np.ndarray:
+def poses_from_recording(rec: Recording) -> np.ndarray:
     """(n, 5) pose history of a recording: theta (rad), alpha (rad), L (m), payload (kg),
     alpha_rate_cmd (rad/s)."""
     return np.column_stack([rec.theta, rec.alpha, rec.L, rec.payload, rec.alpha_rate_cmd]).astype(
@@ -171,7 +185,7 @@ def _span(lo: float, hi: float) -> str:
     return f"{lo:g}-{hi:g}" if lo >= 0 else f"{lo:g} to {hi:g}"
 
 
-def check_poses(vehicle: Vehicle, poses, where: str | None = None) -> np.ndarray:
+def check_poses(vehicle: Vehicle, poses: Poses, where: str | None = None) -> np.ndarray:
     """The one pose check of the package: poses (n, >= 4) as (theta (rad), alpha (rad), L (m),
     payload (kg), ...) must be finite, in radians, and inside the vehicle's ranges (alpha within
     [ladder] elevation_min_deg .. elevation_max_deg, L within length_min .. length_max, payload
@@ -256,7 +270,7 @@ class StaticResult:
     friction_torque: np.ndarray | None = None
 
 
-def _e_rows(ext_rows, n: int) -> np.ndarray | None:
+def _e_rows(ext_rows: Any, n: int) -> np.ndarray | None:
     """Per-pose extension vectors (n, NE) for the core, or None."""
     if ext_rows is None:
         return None
@@ -270,7 +284,11 @@ def _e_rows(ext_rows, n: int) -> np.ndarray | None:
 
 
 def simulate_static(
-    vehicle: Vehicle, poses: np.ndarray, p=None, ext=None, ext_rows=None
+    vehicle: Vehicle,
+    poses: np.ndarray,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
+    ext_rows: Any = None,
 ) -> StaticResult:
     """Static equilibrium at every pose (n, >= 4: theta (rad), alpha (rad), L (m), payload
     (kg)), warm-started along the path; joint friction (Extensions.friction_torque) carries its
@@ -337,10 +355,10 @@ class StaticSensitivity:
 def static_sensitivity(
     vehicle: Vehicle,
     poses: np.ndarray,
-    p=None,
-    ext=None,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
     joint_derivatives: bool = False,
-    ext_rows=None,
+    ext_rows: Any = None,
 ) -> StaticSensitivity:
     """Static path through poses (n, >= 4: theta (rad), alpha (rad), L (m), payload (kg);
     checked by `check_poses`) and dy/dp, dy/de by the implicit-function theorem (flags held);
@@ -388,8 +406,8 @@ def simulate_dynamic(
     t: np.ndarray,
     poses: np.ndarray,
     t_out: np.ndarray | None = None,
-    p=None,
-    ext=None,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
     rtol: float = 1e-6,
     atol: float = 1e-9,
     h_max: float = 1.0,

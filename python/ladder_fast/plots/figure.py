@@ -3,12 +3,14 @@ positions, the residual band in noise units, fast PNG writing, polar closure and
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import Locator
 from matplotlib.transforms import offset_copy
 
 from ..io.io_safe import save_figure
@@ -71,7 +73,7 @@ def save_png(fig: Figure, path: Path, dpi: int = 100) -> Path:
     return save_figure(fig, path, dpi=dpi, pil_kwargs={"compress_level": 2})
 
 
-def closes_circle(theta_deg, period: float = 360.0) -> bool:
+def closes_circle(theta_deg: Sequence[float] | np.ndarray, period: float = 360.0) -> bool:
     """Whether angles (deg) sample the whole circle, so that a polar curve through them should
     join its last point to its first: three or more angles and a wrap-around gap from the last
     back to the first no wider than the widest step between them (within rounding; 0:360:30
@@ -84,7 +86,7 @@ def closes_circle(theta_deg, period: float = 360.0) -> bool:
     return bool(wrap <= steps.max() * (1.0 + 1e-9) + 1e-9 * period)
 
 
-def x_locator(x_label: str):
+def x_locator(x_label: str) -> Locator:
     """Ticks every 90 deg on a swing-angle axis (fewer, rounder ticks; each tick is costly to
     draw), else at most 6 nice ones."""
     from matplotlib.ticker import MaxNLocator, MultipleLocator
