@@ -28,15 +28,15 @@ PEER_TOLERANCES = ((1e-6, 1e-8), (1e-8, 1e-10))
 
 def sigma(vehicle: Any) -> np.ndarray:
     """Sensor noise (1 sigma, N and rad) of the 16 outputs, from the vehicle file."""
-    from ladder_fast.recording import SensorSettings
-    from ladder_fast.sensors import noise_levels
+    from ladder_fast.io.recording import SensorSettings
+    from ladder_fast.io.sensors import noise_levels
 
     return noise_levels(SensorSettings.from_vehicle(vehicle.sensors))
 
 
 def rust(vehicle: Any, t_end: float, tol: dict[str, float], repeats: int) -> dict[str, Any]:
     """simulate_dynamic over the sweep's pose history; best CPU and wall time of `repeats`."""
-    import ladder_fast.sim as sim
+    from ladder_fast.model import sim
 
     t, poses = cm.pose_history(t_end)
     best_cpu, best_wall, res = np.inf, np.inf, None
@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the results here (default benches/results/)")
     args = ap.parse_args(argv)
 
-    import ladder_fast.sim as sim
+    from ladder_fast.model import sim
 
     info = cm.machine_info()
     print(cm.machine_line(info))

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ladder_fast import _core, sim
+from ladder_fast import _core
+from ladder_fast.model import sim
 
 
 @pytest.fixture(scope="module")

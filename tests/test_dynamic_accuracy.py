@@ -9,10 +9,10 @@ import math
 
 import numpy as np
 import pytest
-from ladder_fast import sim
-from ladder_fast.ladder_mode import TABLE_DT, LadderPose, ladder_history
-from ladder_fast.recording import SensorSettings, read_recording
-from ladder_fast.sensors import noise_levels
+from ladder_fast.dynamics.ladder_mode import TABLE_DT, LadderPose, ladder_history
+from ladder_fast.io.recording import SensorSettings, read_recording
+from ladder_fast.io.sensors import noise_levels
+from ladder_fast.model import sim
 
 TIGHT = {"rtol": 1e-9, "atol": 1e-12}
 MAX_SIGMA = 0.15

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ladder_fast import sim
+from ladder_fast.model import sim
 
 T_END = 40.0  # s of the sweep per run (one lift-off and its touch-down at the stiff sets)
 
@@ -18,7 +18,7 @@ def vehicle(shared_dir):
 @pytest.fixture(scope="module")
 def sweep(shared_dir):
     """(t, poses) of the bundled sweep recording from 70 s on, for T_END s (its first events)."""
-    from ladder_fast.recording import read_recording
+    from ladder_fast.io.recording import read_recording
 
     rec = read_recording(shared_dir / "recordings" / "alpha_sweep_clean.csv.gz")
     rows = (rec.t >= 70.0) & (rec.t <= 70.0 + T_END)

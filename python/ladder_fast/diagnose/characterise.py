@@ -24,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import sim
-from .candidates import CORNERS, Column
+from ..model import sim
+from ..names import CORNERS
+from .candidates import Column
 from .data import CHANNELS
 
 __all__ = ["READINGS", "characterise", "fit_shape", "shape_of_series"]
@@ -650,7 +651,7 @@ def _static_q(pl, p, eff) -> np.ndarray | None:
 
             poses = static_poses(pl.vehicle, d, eff.payload)
             return np.asarray(sim.simulate_static(pl.vehicle, poses, p, eff.extensions()).q)
-        poses = pl._poses(eff)
+        poses = pl.poses(eff)
         if eff.path_dependent:
             return np.asarray(sim.simulate_static(pl.vehicle, poses, p, eff.extensions()).q)
         q = sim.simulate_static(pl.vehicle, poses[d.uniq], p, eff.extensions()).q

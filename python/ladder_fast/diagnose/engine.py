@@ -8,14 +8,14 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from .. import sim
 from ..errors import InputError
-from ..recording import Recording, read_recording
-from .candidates import CORNERS, Candidate, Context, library
+from ..io.recording import Recording, read_recording
+from ..model import sim
+from ..names import CORNERS, PARAM_NAMES
+from .candidates import Candidate, Context, library
 from .data import CHANNELS, RecordingData
 from .logger_faults import is_logger, prefer_logger, removes_structure, screen_logger
 from .model import Plant
@@ -34,7 +34,6 @@ from .residuals import (
 
 __all__ = ["DELTA_BIC_MIN", "Diagnosis", "Finding", "diagnose"]
 
-PARAM_NAMES = tuple(sim.PARAM_NAMES)
 #: A candidate is accepted when it lowers BIC by more than this (Kass & Raftery: > 10 is "very
 #: strong" evidence); calibrated on generated clean recordings (false alarms, see the bench).
 DELTA_BIC_MIN = 10.0
@@ -189,7 +188,7 @@ def _check_readings(datas: list[RecordingData]) -> None:
 def _as_vehicle(vehicle, recs: list[Recording]) -> sim.Vehicle:
     if isinstance(vehicle, sim.Vehicle):
         return vehicle
-    from ..vehicles import find_vehicle
+    from ..io.vehicles import find_vehicle
 
     first = recs[0]
     path = find_vehicle(
@@ -332,7 +331,7 @@ def diagnose(
         p_source = "the vehicle file's nominal values"
     identified = None
     if sweeps and params is None:
-        from ..identify import IdentificationError, identify
+        from ..identify.identification import IdentificationError, identify
 
         # no final Gauss-Newton there: the nominal fit below is that same step on the samples
         opts = {"on_bound": "warn", "seed": seed, "workers": workers, "refine": False}
@@ -1179,7 +1178,3 @@ def _evidence(
     if equivalent is not None:
         out["equivalent"] = equivalent
     return out
-
-
-def load_recordings(paths: Sequence[str | Path]) -> list[Recording]:
-    return [read_recording(p) for p in paths]

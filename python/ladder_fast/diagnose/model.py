@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import lfilter
 
-from .. import sim
+from ..model import sim
+from ..names import EXT_LAYOUT, JOINT_LAYOUT
 from .data import N_CH, STRAIN, RecordingData
 
 __all__ = [
@@ -26,40 +27,14 @@ _N_OUT = 4
 _N_SCALE = 8
 
 
-def _layout_of(method: str) -> dict[str, slice]:
-    """Where each field of sim.Extensions sits in the vector its `method` returns (vector():
-    the core's e, columns of dy_de; joint_vector(): the joint array, columns of dy_dj)."""
-    base = sim.Extensions()
-    if not hasattr(base, method):
-        return {}
-    try:
-        v0 = np.asarray(getattr(base, method)(), dtype=np.float64)
-    except (AttributeError, ValueError, TypeError):  # the native module predates the field
-        return {}
-    out: dict[str, slice] = {}
-    for f in dataclasses.fields(sim.Extensions):
-        value = np.atleast_1d(np.asarray(getattr(base, f.name), dtype=np.float64))
-        probe = dataclasses.replace(
-            base, **{f.name: (value + 1.0) if value.size > 1 else float(value[0]) + 1.0}
-        )
-        try:
-            v1 = np.asarray(getattr(probe, method)(), dtype=np.float64)
-        except (AttributeError, ValueError, TypeError):
-            continue
-        changed = np.flatnonzero(v1 != v0)
-        if changed.size:
-            out[f.name] = slice(int(changed[0]), int(changed[-1]) + 1)
-    return out
-
-
 def ext_layout() -> dict[str, slice]:
     """Fields of sim.Extensions in the core's extension vector e (dy_de's columns)."""
-    return _layout_of("vector")
+    return dict(EXT_LAYOUT)
 
 
 def joint_layout() -> dict[str, slice]:
-    """Fields of sim.Extensions in the core's joint array (dy_dj's columns), if any."""
-    return _layout_of("joint_vector")
+    """Fields of sim.Extensions in the core's joint array (dy_dj's columns)."""
+    return dict(JOINT_LAYOUT)
 
 
 def _ext_defaults() -> dict[str, np.ndarray]:
@@ -258,7 +233,7 @@ def backward_rate(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def _sensor_input(y: np.ndarray, data: RecordingData, eff: Effects | None = None) -> np.ndarray:
+def sensor_input(y: np.ndarray, data: RecordingData, eff: Effects | None = None) -> np.ndarray:
     """Plant outputs (n, 17) as the sensors take them in: the plate weight on the outrigger
     scales, and each scale's sample taken `delay` before its logger tick (linear between the
     ticks)."""
@@ -270,7 +245,7 @@ def _sensor_input(y: np.ndarray, data: RecordingData, eff: Effects | None = None
     return x
 
 
-def _lagged(x: np.ndarray, data: RecordingData, tau: np.ndarray) -> np.ndarray:
+def lagged(x: np.ndarray, data: RecordingData, tau: np.ndarray) -> np.ndarray:
     if not np.any(tau > 0):
         return x
     out = x.copy()
@@ -282,7 +257,7 @@ def _lagged(x: np.ndarray, data: RecordingData, tau: np.ndarray) -> np.ndarray:
 
 def sensor_view(y: np.ndarray, eff: Effects, data: RecordingData) -> np.ndarray:
     """(n, 17) what each channel reads of plant outputs y (n, 17), without noise or rounding."""
-    x = _lagged(_sensor_input(y, data, eff), data, eff.tau)
+    x = lagged(sensor_input(y, data, eff), data, eff.tau)
     v = (
         eff.gain[None, :] * x
         + eff.offset[None, :]
@@ -341,7 +316,7 @@ class Plant:
 
     # -- helpers -------------------------------------------------------------------------
 
-    def _poses(self, eff: Effects) -> np.ndarray:
+    def poses(self, eff: Effects) -> np.ndarray:
         poses = self.data.poses.copy()
         if eff.payload != 0.0:
             poses[:, 3] = np.maximum(poses[:, 3] + eff.payload, 0.0)
@@ -375,7 +350,7 @@ class Plant:
                 np.asarray(
                     sim.simulate_static(
                         self.vehicle,
-                        self._poses(eff),
+                        self.poses(eff),
                         p,
                         eff.extensions(),
                         ext_rows=eff.e_rows(self.data.t),
@@ -383,7 +358,7 @@ class Plant:
                 )
             )
         else:
-            poses = self._poses(eff)[self.data.uniq]
+            poses = self.poses(eff)[self.data.uniq]
             y_u = np.asarray(sim.simulate_static(self.vehicle, poses, p, eff.extensions()).y)
             y = self._with_strain(self._expand(y_u))
         if len(self._cache) > 64:
@@ -424,7 +399,7 @@ class Plant:
             kw = {"joint_derivatives": True} if joints else {}
             s = sim.static_sensitivity(
                 self.vehicle,
-                self._poses(eff),
+                self.poses(eff),
                 p,
                 eff.extensions(),
                 ext_rows=eff.e_rows(self.data.t),
@@ -434,7 +409,7 @@ class Plant:
             if joints:
                 dj = np.asarray(s.dy_dj)
         else:
-            poses = self._poses(eff)[self.data.uniq]
+            poses = self.poses(eff)[self.data.uniq]
             s = sim.static_sensitivity(self.vehicle, poses, p, eff.extensions())
             inv = self.data.inverse
             y, dp, de = np.asarray(s.y)[inv], np.asarray(s.dy_dp)[inv], np.asarray(s.dy_de)[inv]

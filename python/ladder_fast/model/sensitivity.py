@@ -5,12 +5,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from ..io.io_safe import save_figure
+from ..io.recording import Recording
+from ..names import PARAM_NAMES, SENSOR_CHANNELS
 from . import sim
-from .io_safe import save_figure
-from .recording import SENSOR_CHANNELS, Recording
 
 __all__ = [
     "SensitivityResult",
@@ -18,8 +20,6 @@ __all__ = [
     "scaled_sensitivity",
     "sensitivity_from_recording",
 ]
-
-PARAM_NAMES: tuple[str, ...] = tuple(sim.PARAM_NAMES)
 
 
 @dataclass
@@ -202,7 +202,7 @@ def sensitivity_from_recording(
     p: np.ndarray | dict | None = None,
     *,
     stride: int = 1,
-    **kwargs,
+    **kwargs: Any,
 ) -> SensitivityResult:
     """`scaled_sensitivity` along a recording's logged poses (every `stride`-th row)."""
     if stride < 1:

@@ -5,10 +5,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from .io_safe import save_figure
+from ..io.io_safe import save_figure
+from ..io.recording import Recording, RecordingError
+from ..io.sensors import (
+    DEFAULT_STRAIN_NOISE,
+    STRAIN_RESOLUTION,
+    noise_by_channel,
+    noise_level,
+    sensor_view,
+)
+from ..model.sim import Stiffness, Vehicle
+from ..names import SCALE_CHANNELS, SENSOR_CHANNELS
 from .ladder_mode import (
     LadderRun,
     command_changes,
@@ -18,15 +29,6 @@ from .ladder_mode import (
     simulate_recording,
 )
 from .modes import check_pose
-from .recording import SCALE_CHANNELS, SENSOR_CHANNELS, Recording, RecordingError
-from .sensors import (
-    DEFAULT_STRAIN_NOISE,
-    STRAIN_RESOLUTION,
-    noise_by_channel,
-    noise_level,
-    sensor_view,
-)
-from .sim import Vehicle
 
 __all__ = [
     "AMPLITUDE_SMOOTHING_S",
@@ -249,12 +251,12 @@ def _pct(num: float, den: float, floor: float) -> float | None:
 def impulse_test(
     vehicle: Vehicle,
     rec: Recording,
-    p=None,
+    p: Stiffness = None,
     *,
     with_mode: bool = True,
     coupling: str = "one-way",
     dense_dt: float = DENSE_DT,
-    **sim_options,
+    **sim_options: Any,
 ) -> ImpulseComparison:
     """Simulate the impulse recording `rec` from the static equilibrium at its first row (the
     elevation drive from its alpha_rate_cmd, the ladder mode one- or two-way coupled, or

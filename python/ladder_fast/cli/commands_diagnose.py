@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import argparse
 
-from .cli import (
+from ..io.vehicles import find_vehicle
+from .framework import (
     Command,
     Context,
     InputError,
@@ -13,9 +14,7 @@ from .cli import (
     load_params_file,
     load_recording_arg,
     load_vehicle,
-    register,
 )
-from .vehicles import find_vehicle
 
 __all__ = ["DIAGNOSE"]
 
@@ -77,8 +76,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(ctx: Context) -> dict:
-    from .diagnose import diagnose, library
-    from .diagnose.report import plot_diagnosis
+    from ..diagnose import diagnose, library
+    from ..diagnose.report import plot_diagnosis
 
     args = ctx.args
     if args.max_effects < 0:
@@ -147,13 +146,14 @@ def _run(ctx: Context) -> dict:
     return out
 
 
-DIAGNOSE = register(
-    Command(
-        name="diagnose",
-        help="locate a mismatch, name the missing physics, refit it",
-        description=_DESCRIPTION,
-        epilog=_EPILOG,
-        add_arguments=_add_arguments,
-        run=_run,
-    )
+DIAGNOSE = Command(
+    name="diagnose",
+    help="locate a mismatch, name the missing physics, refit it",
+    description=_DESCRIPTION,
+    epilog=_EPILOG,
+    add_arguments=_add_arguments,
+    run=_run,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (DIAGNOSE,)

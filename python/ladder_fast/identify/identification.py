@@ -6,22 +6,23 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.optimize import differential_evolution, minimize
 from scipy.stats import norm
 
-from ladder_fast.errors import InputError
-
-from . import sim
-from .preprocess import (
+from ..errors import InputError
+from ..io.preprocess import (
     DEFAULT_GRID_STEP_DEG,
     PreprocessError,
     SweepApproximation,
     approximate_sweep,
 )
-from .recording import INCL_CHANNELS, SENSOR_CHANNELS, Recording
-from .sensors import noise_levels
+from ..io.recording import Recording
+from ..io.sensors import noise_levels, with_plate_weight
+from ..model import sim
+from ..names import INCL_CHANNELS, PARAM_NAMES, SENSOR_CHANNELS
 
 __all__ = [
     "ALL_AT_ONCE_PARAMS",
@@ -37,7 +38,6 @@ __all__ = [
     "parse_bounds",
 ]
 
-PARAM_NAMES: tuple[str, ...] = tuple(sim.PARAM_NAMES)
 #: Run 1 (global, differential evolution): the parameters the sensitivity analysis ranks
 #: strongest; kT and kB stay at the vehicle file's FEM values, kG at its hard-ground value.
 RUN1_PARAMS = ("kL", "kWR", "kWF")
@@ -53,7 +53,6 @@ DEFAULT_SEED = 0
 #: A parameter closer than this to a bound (share of its log-range) is pinned there.
 PIN_TOLERANCE = 2e-3
 _Z95 = 1.959963984540054
-_N_OUT = 4
 _BAD_COST = 1e12
 
 #: progress(run name, iteration, total iterations or None, best cost so far)
@@ -223,8 +222,7 @@ class Problem:
             y, ok, _ = sim.static_outputs_batch(
                 self.vehicle, s.grid_poses, p_sets, workers=self.workers
             )
-            view = np.array(y, dtype=np.float64)
-            view[:, :, :_N_OUT] += s.plate
+            view = with_plate_weight(y, s.plate)
             # residual (k, ndir, m, 16)
             r = s.approx.values[None, :, :, :] - view[:, None, :, :]
             if self.estimate_offsets:
@@ -240,8 +238,7 @@ class Problem:
         out = []
         for s in self.sweeps:
             y, _, _ = sim.static_outputs_batch(self.vehicle, s.grid_poses, p[None, :])
-            view = np.array(y[0])
-            view[:, :_N_OUT] += s.plate
+            view = with_plate_weight(y[0], s.plate)
             r = s.approx.values[None, :, :, :] - view[None, None, :, :]
             o = _weighted_offsets(r, s.weights, self._incl)[0]
             out.append(dict(zip(INCL_CHANNELS, o.tolist(), strict=True)))
@@ -264,8 +261,7 @@ class Problem:
             else:
                 y, dy = np.asarray(sim.simulate_static(self.vehicle, s.poses, p).y), None
             ys.append(y)
-            view = y.copy()
-            view[:, :_N_OUT] += s.plate
+            view = with_plate_weight(y, s.plate)
             meas = s.measured.copy()
             if offsets is not None:
                 meas[:, self._incl] -= offsets[j][None, :]
@@ -294,8 +290,7 @@ class Problem:
         total = np.zeros(len(SENSOR_CHANNELS))
         count = np.zeros(len(SENSOR_CHANNELS))
         for j, (s, y) in enumerate(zip(self.sweeps, ys, strict=True)):
-            view = y.copy()
-            view[:, :_N_OUT] += s.plate
+            view = with_plate_weight(y, s.plate)
             meas = s.measured.copy()
             if offsets is not None:
                 meas[:, self._incl] -= offsets[j][None, :]
@@ -476,7 +471,7 @@ def _run_de(
     def cost(x: np.ndarray) -> np.ndarray:  # x (n, S): the whole population at once
         return problem.grid_cost(space.p_sets(x.T))
 
-    def callback(intermediate_result) -> None:
+    def callback(intermediate_result: Any) -> None:
         generation[0] += 1
         if progress is not None:
             progress(name, generation[0], maxiter, float(intermediate_result.fun))
@@ -529,7 +524,7 @@ def _run_nelder_mead(
     def cost(x: np.ndarray) -> float:
         return float(problem.grid_cost(space.p_sets(x))[0])
 
-    def callback(intermediate_result) -> None:
+    def callback(intermediate_result: Any) -> None:
         iteration[0] += 1
         if progress is not None:
             progress(name, iteration[0], None, float(intermediate_result.fun))
@@ -595,11 +590,12 @@ def _refine(
         off = (z[n_p:].reshape(n_rec, 8) * sig_incl) if with_off else None
         return p, off
 
-    def evaluate(z: np.ndarray):
+    def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
         p, off = unpack(z)
         r, jac, ys = problem.sample_residuals(p, off, jacobian=True)
+        assert jac is not None  # asked for
         jac = jac[:, space.idx]
-        if with_off:
+        if off_jac is not None:  # with_off
             jac = np.hstack([jac, off_jac])
         return r, jac, ys
 
@@ -667,7 +663,7 @@ def _noise_sandwich(problem: Problem, jac: np.ndarray, residual: np.ndarray) -> 
     wander)."""
     from scipy.fft import dct
 
-    from .diagnose.residuals import noise_spectrum
+    from ..diagnose.residuals import noise_spectrum
 
     out = np.zeros((jac.shape[1], jac.shape[1]))
     start = 0

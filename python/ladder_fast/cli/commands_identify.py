@@ -5,23 +5,29 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .cli import (
+from ..io.io_safe import read_json
+from ..io.recording import Recording
+from ..io.vehicles import find_vehicle
+from ..names import SENSOR_CHANNELS
+from .framework import (
     Command,
     Context,
     InputError,
+    Progress,
     import_sim,
     load_params_file,
     load_recording_arg,
     load_vehicle,
     params_vector,
-    register,
 )
-from .io_safe import read_json
-from .recording import SENSOR_CHANNELS, Recording
-from .vehicles import find_vehicle
+
+if TYPE_CHECKING:
+    from ..model.sim import Vehicle
 
 __all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file"]
 
@@ -39,7 +45,7 @@ def load_bounds_file(path: str) -> dict:
     return obj
 
 
-def _vehicle_for(ctx: Context, recs: list[Recording]):
+def _vehicle_for(ctx: Context, recs: list[Recording]) -> tuple[ModuleType, Vehicle, Path]:
     args = ctx.args
     first = recs[0]
     if args.vehicle is None:
@@ -66,7 +72,7 @@ class _Bars:
         self.totals = totals
         self.name: str | None = None
         self.done = 0
-        self.bar = None
+        self.bar: Progress | None = None
 
     def __call__(self, run: str, iteration: int, total: int | None, cost: float) -> None:
         if run != self.name:
@@ -77,6 +83,7 @@ class _Bars:
                 total=self.totals.get(run, total), desc=f"identify {run}", unit="it"
             )
             self.bar.__enter__()
+        assert self.bar is not None
         self.bar.stage(f"cost {cost:.4g}")
         self.bar.update(iteration - self.done)
         self.done = iteration
@@ -196,8 +203,8 @@ def _positive_int(value: int | None, option: str, upper: int | None = None) -> N
 
 
 def _run_identify(ctx: Context) -> dict:
-    from .identify import METHODS, identify
-    from .sensors import sensor_view
+    from ..identify.identification import METHODS, identify
+    from ..io.sensors import sensor_view
 
     args = ctx.args
     _positive_int(args.order, "--order")
@@ -210,7 +217,7 @@ def _run_identify(ctx: Context) -> dict:
     bounds = load_bounds_file(args.bounds) if args.bounds else None
     sim, vehicle, vehicle_path = _vehicle_for(ctx, recs)
     if bounds is not None:
-        from .identify import parse_bounds
+        from ..identify.identification import parse_bounds
 
         parse_bounds(vehicle, bounds, source=str(args.bounds))  # bad keys name the file
     maxiter = args.maxiter or (60 if args.method == "two-run" else 150)
@@ -237,8 +244,8 @@ def _run_identify(ctx: Context) -> dict:
 
     plots: list[Path] = []
     if args.plots:
-        from .plots import plot_channels
-        from .sensors import noise_levels
+        from ..io.sensors import noise_levels
+        from ..plots.channels import plot_channels
 
         fine = np.radians(np.linspace(0.0, 360.0, 361))
         for rec, sweep_y, approx in zip(recs, result.simulated, result.approximations, strict=True):
@@ -305,15 +312,13 @@ def _run_identify(ctx: Context) -> dict:
     return out
 
 
-IDENTIFY = register(
-    Command(
-        name="identify",
-        help="identify the stiffness from sweep recordings (two-run or all-at-once)",
-        description=_IDENTIFY_DESCRIPTION,
-        epilog=_IDENTIFY_EPILOG,
-        add_arguments=_add_identify_arguments,
-        run=_run_identify,
-    )
+IDENTIFY = Command(
+    name="identify",
+    help="identify the stiffness from sweep recordings (two-run or all-at-once)",
+    description=_IDENTIFY_DESCRIPTION,
+    epilog=_IDENTIFY_EPILOG,
+    add_arguments=_add_identify_arguments,
+    run=_run_identify,
 )
 
 
@@ -361,7 +366,7 @@ def _add_sensitivity_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run_sensitivity(ctx: Context) -> dict:
-    from .sensitivity import plot_eigenvalues, sensitivity_from_recording
+    from ..model.sensitivity import plot_eigenvalues, sensitivity_from_recording
 
     args = ctx.args
     _positive_int(args.stride, "--stride")
@@ -409,13 +414,14 @@ def _run_sensitivity(ctx: Context) -> dict:
     return out
 
 
-SENSITIVITY = register(
-    Command(
-        name="sensitivity",
-        help="scaled sensitivity analysis and identifiability of the stiffness",
-        description=_SENSITIVITY_DESCRIPTION,
-        epilog=_SENSITIVITY_EPILOG,
-        add_arguments=_add_sensitivity_arguments,
-        run=_run_sensitivity,
-    )
+SENSITIVITY = Command(
+    name="sensitivity",
+    help="scaled sensitivity analysis and identifiability of the stiffness",
+    description=_SENSITIVITY_DESCRIPTION,
+    epilog=_SENSITIVITY_EPILOG,
+    add_arguments=_add_sensitivity_arguments,
+    run=_run_sensitivity,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (IDENTIFY, SENSITIVITY)

@@ -5,11 +5,16 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .cli import (
-    PARAM_NAMES,
+from ..io.io_safe import clip, read_json
+from ..io.recording import Recording
+from ..io.vehicles import find_vehicle
+from ..names import CORNERS, PARAM_NAMES
+from .framework import (
     Command,
     Context,
     InputError,
@@ -18,11 +23,11 @@ from .cli import (
     load_recording_arg,
     load_vehicle,
     params_vector,
-    register,
 )
-from .io_safe import clip, read_json
-from .recording import Recording
-from .vehicles import find_vehicle
+
+if TYPE_CHECKING:
+    from ..liftoff.montecarlo import Spread
+    from ..model.sim import Vehicle
 
 __all__ = ["LIFTOFF", "MONTECARLO", "SPREAD_HELP", "parse_angle_list", "parse_length_list"]
 
@@ -38,7 +43,7 @@ spread spec (JSON object; every key optional, at least one):
 e.g. {"stiffness": {"kWF": 0.1}, "payload_kg": {"uniform": 30}, "ground_height_m": 0.002}"""
 
 
-def _vehicle_for_recordings(ctx: Context, recs: list[Recording]):
+def _vehicle_for_recordings(ctx: Context, recs: list[Recording]) -> tuple[Vehicle, Path]:
     args = ctx.args
     if args.vehicle is None:
         names = sorted({r.vehicle for r in recs})
@@ -99,7 +104,7 @@ def _add_liftoff_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run_liftoff(ctx: Context) -> dict:
-    from .liftoff import compare_liftoff, format_tables, plot_liftoff
+    from ..liftoff.liftoff import compare_liftoff, format_tables, plot_liftoff
 
     args = ctx.args
     recs = [load_recording_arg(r) for r in args.recordings]
@@ -133,15 +138,13 @@ def _run_liftoff(ctx: Context) -> dict:
     }
 
 
-LIFTOFF = register(
-    Command(
-        name="liftoff",
-        help="critical moment and length of lift-off ramps, measured vs simulated",
-        description=_LIFTOFF_DESCRIPTION,
-        epilog=_LIFTOFF_EPILOG,
-        add_arguments=_add_liftoff_arguments,
-        run=_run_liftoff,
-    )
+LIFTOFF = Command(
+    name="liftoff",
+    help="critical moment and length of lift-off ramps, measured vs simulated",
+    description=_LIFTOFF_DESCRIPTION,
+    epilog=_LIFTOFF_EPILOG,
+    add_arguments=_add_liftoff_arguments,
+    run=_run_liftoff,
 )
 
 
@@ -269,8 +272,13 @@ def _add_montecarlo_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _spread_for(args, vehicle, params_obj):
-    from .montecarlo import DEFAULT_SPREAD, load_spread_file, parse_spread, spread_from_params
+def _spread_for(args: argparse.Namespace, vehicle: Vehicle, params_obj: Any) -> Spread:
+    from ..liftoff.montecarlo import (
+        DEFAULT_SPREAD,
+        load_spread_file,
+        parse_spread,
+        spread_from_params,
+    )
 
     spread = DEFAULT_SPREAD
     from_params = True
@@ -285,7 +293,15 @@ def _spread_for(args, vehicle, params_obj):
     return spread
 
 
-def _check_payload_holds(sim, vehicle, vehicle_path, thetas, alpha_deg, payload, p) -> None:
+def _check_payload_holds(
+    sim: ModuleType,
+    vehicle: Vehicle,
+    vehicle_path: Path,
+    thetas: list[float],
+    alpha_deg: float,
+    payload: float,
+    p: np.ndarray,
+) -> None:
     """--payload within what the vehicle can carry: with nominal inputs the chassis must have a
     static equilibrium at the shortest ladder length at every angle (else it tips over and no
     critical length exists). The vehicle file gives no payload limit; this is the physical one."""
@@ -311,7 +327,7 @@ def _check_payload_holds(sim, vehicle, vehicle_path, thetas, alpha_deg, payload,
 
 
 def _run_montecarlo(ctx: Context) -> dict:
-    from .montecarlo import plot_outreach, run_montecarlo
+    from ..liftoff.montecarlo import plot_outreach, run_montecarlo
 
     args = ctx.args
     if not args.vehicle:
@@ -393,13 +409,11 @@ def _run_montecarlo(ctx: Context) -> dict:
         kind, x = next(iter(d.items()))
         return "fixed" if not x else f"{kind} {'sd' if kind == 'normal' else '+-'} {x:g} {unit}"
 
-    grounds = {dist(sp["ground_height_m"][c], "m") for c in ("RR", "RL", "FR", "FL")}
+    grounds = {dist(sp["ground_height_m"][c], "m") for c in CORNERS}
     ground = (
         grounds.pop()
         if len(grounds) == 1
-        else ", ".join(
-            f"{c} {dist(sp['ground_height_m'][c], 'm')}" for c in ("RR", "RL", "FR", "FL")
-        )
+        else ", ".join(f"{c} {dist(sp['ground_height_m'][c], 'm')}" for c in CORNERS)
     )
     ctx.say(
         "spread: stiffness "
@@ -440,13 +454,14 @@ def _run_montecarlo(ctx: Context) -> dict:
     return out
 
 
-MONTECARLO = register(
-    Command(
-        name="montecarlo",
-        help="Monte Carlo robustness of the critical ladder length (local cores or Dask)",
-        description=_MONTECARLO_DESCRIPTION,
-        epilog=_MONTECARLO_EPILOG.format(spread_help=SPREAD_HELP),
-        add_arguments=_add_montecarlo_arguments,
-        run=_run_montecarlo,
-    )
+MONTECARLO = Command(
+    name="montecarlo",
+    help="Monte Carlo robustness of the critical ladder length (local cores or Dask)",
+    description=_MONTECARLO_DESCRIPTION,
+    epilog=_MONTECARLO_EPILOG.format(spread_help=SPREAD_HELP),
+    add_arguments=_add_montecarlo_arguments,
+    run=_run_montecarlo,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (LIFTOFF, MONTECARLO)

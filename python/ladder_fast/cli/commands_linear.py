@@ -6,9 +6,9 @@ import argparse
 import math
 from pathlib import Path
 
-from .cli import (
-    OUTRIGGERS,
-    PARAM_NAMES,
+from ..io.vehicles import find_vehicle
+from ..names import OUTRIGGERS, PARAM_NAMES
+from .framework import (
     Command,
     Context,
     InputError,
@@ -17,9 +17,7 @@ from .cli import (
     load_vehicle,
     params_vector,
     parse_pose,
-    register,
 )
-from .vehicles import find_vehicle
 
 __all__ = ["LINEARIZE"]
 
@@ -102,8 +100,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(ctx: Context) -> dict:
-    from .linear_models import SUFFIXES, linearize, write_bode, zeros_json
-    from .modes import PoseError
+    from ..dynamics.linear_models import SUFFIXES, linearize, write_bode, zeros_json
+    from ..dynamics.modes import PoseError
 
     args = ctx.args
     if not args.vehicle:
@@ -180,13 +178,14 @@ def _run(ctx: Context) -> dict:
     }
 
 
-LINEARIZE = register(
-    Command(
-        name="linearize",
-        help="state-space model (A, B, C, D) about a pose's static equilibrium",
-        description=_DESCRIPTION,
-        epilog=_EPILOG,
-        add_arguments=_add_arguments,
-        run=_run,
-    )
+LINEARIZE = Command(
+    name="linearize",
+    help="state-space model (A, B, C, D) about a pose's static equilibrium",
+    description=_DESCRIPTION,
+    epilog=_EPILOG,
+    add_arguments=_add_arguments,
+    run=_run,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (LINEARIZE,)

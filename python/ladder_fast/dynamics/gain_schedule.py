@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .errors import InputError
+from ..errors import InputError
+from ..model.sim import Stiffness, Vehicle
+from ..names import CORNERS
 from .linear_models import LinearModel, linearize
-from .sim import CORNERS, Vehicle
 
 __all__ = ["ScheduleGrid", "gain_schedule", "mode_mac"]
 
@@ -104,10 +105,10 @@ class ScheduleGrid:
         def mix(attr: str) -> np.ndarray:
             return sum(wt * getattr(m, attr) for wt, m in corners)
 
-        from .linear_models import _state_matrix_modes
+        from .linear_models import state_matrix_modes
 
         a = mix("A")
-        modes, overdamped = _state_matrix_modes(a, first.states)
+        modes, overdamped = state_matrix_modes(a, first.states)
         notes = []
         branches = {tuple(m.contact) for _, m in corners}
         if len(branches) > 1:
@@ -146,18 +147,21 @@ class ScheduleGrid:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from .io_safe import save_figure
+        from ..io.io_safe import save_figure
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         out = []
-        labels = (("theta", "swing angle (deg)", True), ("alpha", "elevation (deg)", True))
+        labels: tuple[tuple[str, str, bool], ...] = (
+            ("theta", "swing angle (deg)", True),
+            ("alpha", "elevation (deg)", True),
+        )
         labels += (("L", "ladder length (m)", False),)
         for ax_i, (name, xlabel, degrees) in enumerate(labels):
             axis = self.axes[ax_i]
             if len(axis) < 2:
                 continue
-            sl = [0, 0, 0]
+            sl: list[int | slice] = [0, 0, 0]
             sl[ax_i] = slice(None)
             f = self.freq_hz[tuple(sl)]
             z = self.damping_ratio[tuple(sl)]
@@ -183,12 +187,12 @@ class ScheduleGrid:
         return out
 
 
-def _flags(contact) -> str:
+def _flags(contact: Sequence[bool]) -> str:
     lifted = [c for c, on in zip(CORNERS, contact, strict=True) if not on]
     return "all in contact" if not lifted else "lifted " + ",".join(lifted)
 
 
-def _axis(name: str, values, unit: str) -> np.ndarray:
+def _axis(name: str, values: Sequence[float] | np.ndarray, unit: str) -> np.ndarray:
     a = np.atleast_1d(np.asarray(values, dtype=np.float64))
     if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)):
         raise InputError(f"{name}: one or more finite values ({unit}) expected, got {values!r}")
@@ -203,7 +207,7 @@ def gain_schedule(
     alphas: Sequence[float],
     lengths: Sequence[float],
     payload: float = 0.0,
-    p=None,
+    p: Stiffness = None,
     with_mode: bool = False,
     n_modes: int | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -212,7 +216,7 @@ def gain_schedule(
     each increasing and inside the vehicle's ranges) at one payload (kg), with the n_modes
     lowest modes of the first grid point (default: all it has) followed across the grid by
     their shapes (MAC, optimal assignment between neighbouring points), not by sorting."""
-    axes = (_axis("thetas", thetas, "rad"), _axis("alphas", alphas, "rad"))
+    axes: tuple[np.ndarray, ...] = (_axis("thetas", thetas, "rad"), _axis("alphas", alphas, "rad"))
     axes += (_axis("lengths", lengths, "m"),)
     shape = tuple(len(a) for a in axes)
     models = np.empty(shape, dtype=object)
@@ -272,8 +276,10 @@ def gain_schedule(
     )
 
 
-def _branch_note(axes, a: tuple[int, ...], b: tuple[int, ...], models) -> str:
-    def at(idx):
+def _branch_note(
+    axes: Sequence[np.ndarray], a: tuple[int, ...], b: tuple[int, ...], models: np.ndarray
+) -> str:
+    def at(idx: tuple[int, ...]) -> str:
         return (
             f"theta {math.degrees(axes[0][idx[0]]):.1f} deg, alpha "
             f"{math.degrees(axes[1][idx[1]]):.1f} deg, L {axes[2][idx[2]]:.2f} m"

@@ -11,24 +11,34 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, TypeAlias
 
 import numpy as np
 
-from . import _core
-from .errors import InputError
-from .recording import ALPHA_LIMIT, THETA_LIMIT
-
-PARAM_NAMES: list[str] = list(_core.PARAM_NAMES)
-Q_NAMES: list[str] = list(_core.Q_NAMES)
-Y_NAMES: list[str] = list(_core.Y_NAMES)
-CORNERS = ("RR", "RL", "FR", "FL")
+from .. import _core
+from ..errors import InputError
+from ..io.recording import ALPHA_LIMIT, THETA_LIMIT, Recording
+from ..names import CORNERS, EXT_LAYOUT, JOINT_LAYOUT, PARAM_NAMES
 
 #: Slack at the ends of a vehicle's ranges: recordings log alpha to 1e-6 rad and L to 1e-4 m,
 #: so a pose logged at a range end may read a rounding step beyond it.
 ALPHA_TOL = 1e-5  # rad
 LENGTH_TOL = 1e-3  # m
+
+
+#: Stiffness as every function takes it: None (the vehicle's nominal), {name: value} over the
+#: nominal, or the 10 values in PARAM_NAMES order (N m/rad, N/m).
+Stiffness: TypeAlias = "np.ndarray | Sequence[float] | Mapping[str, float] | None"
+#: Model extensions: an Extensions, the core's vector e itself (NE,), or None (the nominal model).
+ExtensionsArg: TypeAlias = "Extensions | np.ndarray | Sequence[float] | None"
+#: One pose: theta (rad), alpha (rad), L (m), payload (kg).
+PoseArg: TypeAlias = "Sequence[float] | np.ndarray"
+Pose4: TypeAlias = "tuple[float, float, float, float]"
+#: Poses (n, >= 4) or one pose: theta (rad), alpha (rad), L (m), payload (kg)[, ...].
+Poses: TypeAlias = "np.ndarray | Sequence[Sequence[float]] | Sequence[float]"
 
 
 class PoseError(InputError):
@@ -110,19 +120,8 @@ class Extensions:
         tyre_factor x4, hinge_damping_factor x4, ground_damping_factor x4,
         tyre_damping_factor x4."""
         e = np.concatenate(
-            [
-                self.ground_outrigger,
-                self.ground_wheel,
-                self.kG_factor,
-                self.joint_k3,
-                self.tyre_k3,
-                self.hinge_factor,
-                self.tyre_factor,
-                self.hinge_damping_factor,
-                self.ground_damping_factor,
-                self.tyre_damping_factor,
-            ]
-        ).astype(np.float64)
+            [np.asarray(getattr(self, name), dtype=np.float64).reshape(-1) for name in EXT_LAYOUT]
+        )
         if e.shape != (_core.NE,):
             raise InputError(f"extensions must give 4 values per field, got {e.shape[0]} in all")
         return e
@@ -130,11 +129,7 @@ class Extensions:
     def joint_vector(self) -> np.ndarray:
         """(9,) joint array of the core: friction_torque x4, stick_stiffness, play x4."""
         j = np.concatenate(
-            [
-                np.asarray(self.friction_torque, dtype=np.float64).reshape(-1),
-                [float(self.stick_stiffness)],
-                np.asarray(self.play, dtype=np.float64).reshape(-1),
-            ]
+            [np.asarray(getattr(self, name), dtype=np.float64).reshape(-1) for name in JOINT_LAYOUT]
         )
         if j.shape != (_core.NJ,):
             raise InputError("friction_torque and play must give 4 values each")
@@ -147,7 +142,9 @@ class Extensions:
         )
 
 
-def _p_vector(vehicle: Vehicle, p) -> np.ndarray:
+def p_vector(vehicle: Vehicle, p: Stiffness) -> np.ndarray:
+    """The stiffness vector (10,) the core takes: the nominal one for None, {name: value} over
+    the nominal one, or an array in PARAM_NAMES order."""
     if p is None:
         return vehicle.nominal_p.copy()
     if isinstance(p, dict):
@@ -163,7 +160,8 @@ def _p_vector(vehicle: Vehicle, p) -> np.ndarray:
     return out
 
 
-def _e_vector(ext) -> np.ndarray | None:
+def e_vector(ext: ExtensionsArg) -> np.ndarray | None:
+    """The core's extension vector e (NE,) of an Extensions (or an array), None for none."""
     if ext is None:
         return None
     if isinstance(ext, Extensions):
@@ -171,14 +169,14 @@ def _e_vector(ext) -> np.ndarray | None:
     return np.ascontiguousarray(ext, dtype=np.float64)
 
 
-def _j_vector(ext) -> np.ndarray | None:
+def j_vector(ext: ExtensionsArg) -> np.ndarray | None:
     """Joint array (9,) of an Extensions with joint effects, else None."""
     if isinstance(ext, Extensions) and ext.has_joint_effects():
         return ext.joint_vector()
     return None
 
 
-def poses_from_recording(rec) -> np.ndarray:
+def poses_from_recording(rec: Recording) -> np.ndarray:
     """(n, 5) pose history of a recording: theta (rad), alpha (rad), L (m), payload (kg),
     alpha_rate_cmd (rad/s)."""
     return np.column_stack([rec.theta, rec.alpha, rec.L, rec.payload, rec.alpha_rate_cmd]).astype(
@@ -194,7 +192,7 @@ def _span(lo: float, hi: float) -> str:
     return f"{lo:g}-{hi:g}" if lo >= 0 else f"{lo:g} to {hi:g}"
 
 
-def check_poses(vehicle: Vehicle, poses, where: str | None = None) -> np.ndarray:
+def check_poses(vehicle: Vehicle, poses: Poses, where: str | None = None) -> np.ndarray:
     """The one pose check of the package: poses (n, >= 4) as (theta (rad), alpha (rad), L (m),
     payload (kg), ...) must be finite, in radians, and inside the vehicle's ranges (alpha within
     [ladder] elevation_min_deg .. elevation_max_deg, L within length_min .. length_max, payload
@@ -279,7 +277,7 @@ class StaticResult:
     friction_torque: np.ndarray | None = None
 
 
-def _e_rows(ext_rows, n: int) -> np.ndarray | None:
+def _e_rows(ext_rows: Any, n: int) -> np.ndarray | None:
     """Per-pose extension vectors (n, NE) for the core, or None."""
     if ext_rows is None:
         return None
@@ -293,7 +291,11 @@ def _e_rows(ext_rows, n: int) -> np.ndarray | None:
 
 
 def simulate_static(
-    vehicle: Vehicle, poses: np.ndarray, p=None, ext=None, ext_rows=None
+    vehicle: Vehicle,
+    poses: np.ndarray,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
+    ext_rows: Any = None,
 ) -> StaticResult:
     """Static equilibrium at every pose (n, >= 4: theta (rad), alpha (rad), L (m), payload
     (kg)), warm-started along the path; joint friction (Extensions.friction_torque) carries its
@@ -308,9 +310,9 @@ def simulate_static(
     q, y, c, z, t = _core.static_path_joints(
         vehicle.core,
         loads,
-        _p_vector(vehicle, p),
-        _e_vector(ext),
-        _j_vector(ext),
+        p_vector(vehicle, p),
+        e_vector(ext),
+        j_vector(ext),
         e_rows=_e_rows(ext_rows, len(loads)),
     )
     return StaticResult(np.asarray(q), np.asarray(y), np.asarray(c), np.asarray(z), np.asarray(t))
@@ -360,10 +362,10 @@ class StaticSensitivity:
 def static_sensitivity(
     vehicle: Vehicle,
     poses: np.ndarray,
-    p=None,
-    ext=None,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
     joint_derivatives: bool = False,
-    ext_rows=None,
+    ext_rows: Any = None,
 ) -> StaticSensitivity:
     """Static path through poses (n, >= 4: theta (rad), alpha (rad), L (m), payload (kg);
     checked by `check_poses`) and dy/dp, dy/de by the implicit-function theorem (flags held);
@@ -373,14 +375,14 @@ def static_sensitivity(
     refit can start from zero). ext_rows as in `simulate_static` (dy/de is then per pose)."""
     loads = pose_loads(vehicle, poses)
     rows = _e_rows(ext_rows, len(loads))
-    j = _j_vector(ext)
+    j = j_vector(ext)
     if j is None and not joint_derivatives:
         y, dp, de, c = _core.static_path_sensitivity(
-            vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), e_rows=rows
+            vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), e_rows=rows
         )
         return StaticSensitivity(np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c))
     y, dp, de, dj, c = _core.static_path_joint_sensitivity(
-        vehicle.core, loads, _p_vector(vehicle, p), _e_vector(ext), j, e_rows=rows
+        vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), j, e_rows=rows
     )
     return StaticSensitivity(
         np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c), np.asarray(dj)
@@ -411,8 +413,8 @@ def simulate_dynamic(
     t: np.ndarray,
     poses: np.ndarray,
     t_out: np.ndarray | None = None,
-    p=None,
-    ext=None,
+    p: Stiffness = None,
+    ext: ExtensionsArg = None,
     rtol: float = 1e-5,
     atol: float = 3e-9,
     h_max: float = 1.0,
@@ -437,13 +439,13 @@ def simulate_dynamic(
         t,
         poses,
         t_out,
-        _p_vector(vehicle, p),
-        _e_vector(ext),
+        p_vector(vehicle, p),
+        e_vector(ext),
         rtol,
         atol,
         h_max,
         load,
-        joints=_j_vector(ext),
+        joints=j_vector(ext),
     )
     ev = [
         {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
@@ -454,11 +456,11 @@ def simulate_dynamic(
 
 def simulate_dynamic_batch(
     vehicle: Vehicle,
-    t,
-    poses,
-    t_out=None,
-    p=None,
-    ext=None,
+    t: Any,
+    poses: Any,
+    t_out: Any = None,
+    p: Any = None,
+    ext: Any = None,
     rtol: float = 1e-5,
     atol: float = 3e-9,
     h_max: float = 1.0,
@@ -484,7 +486,7 @@ def simulate_dynamic_batch(
         raise InputError(f"per-run lists of different lengths: {sizes}")
     k = next(iter(sizes.values()), 1)
 
-    def entry(name: str, i: int):
+    def entry(name: str, i: int) -> Any:
         return args[name][i] if per_run[name] else args[name]
 
     runs: list[tuple | str] = []
@@ -493,15 +495,15 @@ def simulate_dynamic_batch(
             ti = np.ascontiguousarray(entry("t", i), dtype=np.float64)
             to = entry("t_out", i)
             e = entry("ext", i)
-            if _j_vector(e) is not None:
+            if j_vector(e) is not None:
                 raise InputError("joint friction and play are static-only (ext of this run)")
             runs.append(
                 (
                     ti,
                     check_poses(vehicle, entry("poses", i)),
                     ti.copy() if to is None else np.ascontiguousarray(to, dtype=np.float64),
-                    _p_vector(vehicle, entry("p", i)),
-                    _e_vector(e),
+                    p_vector(vehicle, entry("p", i)),
+                    e_vector(e),
                 )
             )
         except (InputError, ValueError, TypeError) as err:

@@ -6,18 +6,19 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ladder_fast.errors import InputError
-
-from . import _core, sim
-from .io_safe import save_figure
-from .recording import OUTRIGGER_CHANNELS, Recording
-from .sensors import noise_level
+from .. import _core
+from ..errors import InputError
+from ..io.io_safe import save_figure
+from ..io.recording import Recording
+from ..io.sensors import noise_level
+from ..model import sim
+from ..names import CORNERS, OUTRIGGER_CHANNELS
 
 __all__ = [
-    "CORNERS",
     "STATUSES",
     "CriticalLoad",
     "CriticalLoadBatch",
@@ -28,6 +29,7 @@ __all__ = [
     "critical_load",
     "critical_load_batch",
     "format_tables",
+    "ladder_length_range",
     "measured_critical_load",
     "plot_liftoff",
     "ramp_moments",
@@ -35,7 +37,6 @@ __all__ = [
     "simulated_force_curve",
 ]
 
-CORNERS = sim.CORNERS
 #: Status names of the core, indexed by the status codes of `critical_load_batch`.
 STATUSES: tuple[str, ...] = tuple(_core.LIFTOFF_STATUS)
 LIFTOFF, NO_LIFTOFF, UNLOADED_AT_START, FAILED = range(4)
@@ -94,7 +95,10 @@ class CriticalLoad:
         return f"the lift-off search failed: {self.message}"
 
 
-def _range(vehicle: sim.Vehicle, length_range) -> tuple[float, float]:
+def ladder_length_range(
+    vehicle: sim.Vehicle, length_range: Sequence[float] | None
+) -> tuple[float, float]:
+    """(L_min, L_max) of a ramp: `length_range` as given, else the vehicle's whole ladder range."""
     if length_range is None:
         return float(vehicle.ladder["length_min"]), float(vehicle.ladder["length_max"])
     lo, hi = (float(x) for x in length_range)
@@ -106,15 +110,15 @@ def critical_load(
     theta: float,
     alpha: float,
     payload: float = 0.0,
-    p=None,
-    ext=None,
+    p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
     length_range: tuple[float, float] | None = None,
 ) -> CriticalLoad:
     """Critical ladder length and moment of the pose (theta, alpha in rad, payload in kg) with
     stiffness p (vector, {name: value} or None = nominal) and extensions `ext` (sim.Extensions
     or the vector e), searched over `length_range` (m; default the vehicle's length_min..max).
     Never raises for a stable pose: the status says so."""
-    rng = _range(vehicle, length_range)
+    rng = ladder_length_range(vehicle, length_range)
     # the package's one pose check (radians, the vehicle's ranges), at the search's first length
     sim.check_poses(vehicle, [[theta, alpha, rng[0], payload]], where="critical_load")
     if isinstance(ext, sim.Extensions) and getattr(ext, "has_joint_effects", lambda: False)():
@@ -122,13 +126,13 @@ def critical_load(
             "critical_load: joint friction or play (Extensions.friction_torque / play) is not "
             "supported by the lift-off search; it assumes the elastic model"
         )
-    r = _core.critical_load(
+    r: dict[str, Any] = _core.critical_load(
         vehicle.core,
         float(theta),
         float(alpha),
         float(payload),
-        sim._p_vector(vehicle, p),
-        sim._e_vector(ext),
+        sim.p_vector(vehicle, p),
+        sim.e_vector(ext),
         rng,
     )
     m = r["outrigger"]
@@ -170,12 +174,12 @@ def critical_load_batch(
     theta, alpha (rad), payload (kg); p_sets (n, 10) and e_sets (n, 20) default to the
     nominal values. A failing sample is a status, never an exception."""
 
-    def c(a):
+    def c(a: Any) -> np.ndarray | None:
         return None if a is None else np.ascontiguousarray(a, dtype=np.float64)
 
     # no pose check that raises here: a bad sample is a status of its row (the core's contract)
-    poses = c(poses)
-    rng = _range(vehicle, length_range)
+    poses = np.ascontiguousarray(poses, dtype=np.float64)
+    rng = ladder_length_range(vehicle, length_range)
     status, outrigger, length, moment, failures = _core.critical_load_batch(
         vehicle.core,
         poses,
@@ -420,7 +424,11 @@ class LiftoffComparison:
 
 
 def compare_liftoff(
-    rec: Recording, vehicle: sim.Vehicle, p=None, ext=None, length_range=None
+    rec: Recording,
+    vehicle: sim.Vehicle,
+    p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
+    length_range: tuple[float, float] | None = None,
 ) -> LiftoffComparison:
     """Measured and simulated critical load of one lift-off ramp (stiffness p, default nominal)."""
     theta, alpha, payload = ramp_pose(rec)
@@ -477,8 +485,8 @@ def simulated_force_curve(
     payload: float,
     outrigger: str,
     lengths: np.ndarray,
-    p=None,
-    ext=None,
+    p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(Mabs (N m), FO of `outrigger` (N)) along the static path over `lengths` (m)."""
     lengths = np.asarray(lengths, dtype=np.float64)
@@ -497,8 +505,8 @@ def plot_liftoff(
     recs: Sequence[Recording],
     vehicle: sim.Vehicle,
     path: str | Path,
-    p=None,
-    ext=None,
+    p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
 ) -> Path:
     """The paper's Fig. 9: per ramp, the unloading outrigger's force over the moment - the
     readings (minus the plate weight), the line fit to the decreasing segment with its zero

@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .cli import (
-    OUTRIGGERS,
-    PARAM_NAMES,
+from ..io.vehicles import find_vehicle
+from ..names import OUTRIGGERS, PARAM_NAMES, Q_NAMES
+from .framework import (
     Command,
     Context,
     InputError,
@@ -20,9 +21,11 @@ from .cli import (
     load_vehicle,
     params_vector,
     parse_pose,
-    register,
 )
-from .vehicles import find_vehicle
+
+if TYPE_CHECKING:
+    from ..dynamics.impulse import ImpulseComparison
+    from ..dynamics.modes import Mode
 
 __all__ = ["IMPULSE", "MODES"]
 
@@ -116,7 +119,7 @@ def _fmt_val(ch: str, v: float) -> str:
     return f"{v * 1e3:10.4f} mrad"
 
 
-def _comparison_json(res) -> dict:
+def _comparison_json(res: ImpulseComparison) -> dict:
     m = res.metrics
     return {
         "with_mode": res.with_mode,
@@ -137,7 +140,7 @@ def _comparison_json(res) -> dict:
 
 
 def _run_impulse(ctx: Context) -> dict:
-    from .impulse import DEFINITIONS, check_impulse_recording, impulse_test, plot_impulse
+    from ..dynamics.impulse import DEFINITIONS, check_impulse_recording, impulse_test, plot_impulse
 
     args = ctx.args
     rec = load_recording_arg(args.recording)
@@ -194,13 +197,19 @@ def _run_impulse(ctx: Context) -> dict:
             f"{_fmt_val(ch, m.amp_sim):>16}{_fmt_pct(m.amplitude_err_pct):>9}{alt}"
         )
     for res in (main, other):
-        m = res.metrics.get("phi1")
-        if m is not None and m.residual_peak_hz is not None:
+        pm = res.metrics.get("phi1")
+        # the peak, its amplitude and the value at the ladder frequency are found together
+        if (
+            pm is not None
+            and pm.residual_peak_hz is not None
+            and pm.residual_peak_amplitude is not None
+            and pm.residual_at_ladder is not None
+        ):
             label = "with mode" if res.with_mode else "without mode"
             ctx.say(
-                f"residual phi1 ({label}): spectral peak at {m.residual_peak_hz:.3f} Hz, "
-                f"amplitude {m.residual_peak_amplitude * 1e3:.4f} mrad; at the ladder frequency "
-                f"{m.residual_at_ladder * 1e3:.4f} mrad"
+                f"residual phi1 ({label}): spectral peak at {pm.residual_peak_hz:.3f} Hz, "
+                f"amplitude {pm.residual_peak_amplitude * 1e3:.4f} mrad; at the ladder frequency "
+                f"{pm.residual_at_ladder * 1e3:.4f} mrad"
             )
     for path in plots:
         ctx.say(f"plot: {path}")
@@ -242,15 +251,13 @@ def _run_impulse(ctx: Context) -> dict:
     return out
 
 
-IMPULSE = register(
-    Command(
-        name="impulse",
-        help="simulate an impulse test with the ladder mode and compare with the recording",
-        description=_IMPULSE_DESCRIPTION,
-        epilog=_IMPULSE_EPILOG,
-        add_arguments=_add_impulse_arguments,
-        run=_run_impulse,
-    )
+IMPULSE = Command(
+    name="impulse",
+    help="simulate an impulse test with the ladder mode and compare with the recording",
+    description=_IMPULSE_DESCRIPTION,
+    epilog=_IMPULSE_EPILOG,
+    add_arguments=_add_impulse_arguments,
+    run=_run_impulse,
 )
 
 
@@ -298,7 +305,7 @@ def _add_modes_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _mode_json(m) -> dict:
+def _mode_json(m: Mode) -> dict:
     return {
         "freq_hz": m.freq_hz,
         "damping_ratio": m.damping_ratio,
@@ -308,7 +315,7 @@ def _mode_json(m) -> dict:
 
 
 def _run_modes(ctx: Context) -> dict:
-    from .modes import PoseError, default_pose, modal_analysis
+    from ..dynamics.modes import PoseError, default_pose, modal_analysis
 
     args = ctx.args
     if not args.vehicle:
@@ -358,7 +365,7 @@ def _run_modes(ctx: Context) -> dict:
             "payload": payload,
         },
         "contact": contact,
-        "q0": dict(zip(sim.Q_NAMES, np.asarray(res.q0).tolist(), strict=True)),
+        "q0": dict(zip(Q_NAMES, np.asarray(res.q0).tolist(), strict=True)),
         "overdamped": res.overdamped,
         "params": dict(zip(PARAM_NAMES, p.tolist(), strict=True)),
         "params_file": args.params,
@@ -378,13 +385,14 @@ def _run_modes(ctx: Context) -> dict:
     return out
 
 
-MODES = register(
-    Command(
-        name="modes",
-        help="eigenfrequencies, damping ratios and mode shapes of the linearised chassis",
-        description=_MODES_DESCRIPTION,
-        epilog=_MODES_EPILOG,
-        add_arguments=_add_modes_arguments,
-        run=_run_modes,
-    )
+MODES = Command(
+    name="modes",
+    help="eigenfrequencies, damping ratios and mode shapes of the linearised chassis",
+    description=_MODES_DESCRIPTION,
+    epilog=_MODES_EPILOG,
+    add_arguments=_add_modes_arguments,
+    run=_run_modes,
 )
+
+#: The commands of this module, in the order of `ladder-fast --help`.
+COMMANDS = (IMPULSE, MODES)

@@ -44,18 +44,23 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from scipy.special import ndtr
 
-from ladder_fast.errors import InputError
-
-from . import _core, liftoff, sim
-from .io_safe import read_json
+from .. import _core
+from ..errors import InputError
+from ..io.io_safe import read_json
+from ..model import sim
+from ..names import CORNERS, PARAM_NAMES
+from . import liftoff
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+    from matplotlib.projections.polar import PolarAxes
+
+    from ..identify.identification import IdentificationResult
 
 __all__ = [
     "DEFAULT_SPREAD",
@@ -73,8 +78,6 @@ __all__ = [
     "spread_from_params",
 ]
 
-PARAM_NAMES: tuple[str, ...] = tuple(sim.PARAM_NAMES)
-CORNERS = sim.CORNERS
 #: Every input of a study, in the order of its standard-normal columns.
 INPUT_NAMES: tuple[str, ...] = (
     PARAM_NAMES + ("payload",) + tuple(f"ground_{c}" for c in CORNERS) + ("theta",)
@@ -194,7 +197,9 @@ DEFAULT_SPREAD = Spread(
 )
 
 
-def spread_from_identification(result, base: Spread = DEFAULT_SPREAD) -> Spread:
+def spread_from_identification(
+    result: IdentificationResult, base: Spread = DEFAULT_SPREAD
+) -> Spread:
     """`base` with the stiffness covariance of an `identify.IdentificationResult` (covariance
     of ln p over its identified parameters, correlations kept; the fixed ones do not vary)."""
     cov = np.zeros((10, 10))
@@ -346,7 +351,7 @@ def parse_spread(obj: Any, source: str, base: Spread = DEFAULT_SPREAD) -> tuple[
     if "theta_deg" in obj:
         theta = _dist(obj["theta_deg"], source, "theta_deg", math.radians(1.0))
         sources["theta"] = source
-    spread = Spread(cov, payload, ground, theta, sources)  # type: ignore[arg-type]
+    spread = Spread(cov, payload, ground, theta, sources)
     return spread, from_params
 
 
@@ -640,7 +645,7 @@ class MonteCarloResult:
         )
         lines = [head, f"{'(deg)':>7} {'(m)':>10} {'(m)':>8} {'(m)':>8} {'(m)':>8}"]
 
-        def f(v):
+        def f(v: float | None) -> str:
             if v is None:
                 return f"{'>' + format(self.length_range[1], 'g'):>8}"
             return f"{v:8.3f}"
@@ -676,7 +681,7 @@ def run_montecarlo(
     *,
     alpha_deg: float = 45.0,
     payload: float = 0.0,
-    p=None,
+    p: sim.Stiffness = None,
     spread: Spread | None = None,
     seed: int | None = 0,
     lengths: Sequence[float] | None = None,
@@ -718,10 +723,10 @@ def run_montecarlo(
         raise ValueError("the vehicle must come from a file (sim.load_vehicle) to reach workers")
     spread = DEFAULT_SPREAD if spread is None else spread
     if seed is None:
-        seed = int(np.random.SeedSequence().entropy % (2**63))
-    lo, hi = liftoff._range(vehicle, length_range)
+        seed = int(cast(int, np.random.SeedSequence().entropy) % (2**63))
+    lo, hi = liftoff.ladder_length_range(vehicle, length_range)
     lengths_arr = _default_lengths(lo, hi) if lengths is None else np.asarray(lengths, float)
-    p0 = sim._p_vector(vehicle, p)
+    p0 = sim.p_vector(vehicle, p)
     e0 = sim.Extensions().vector()
     varied = tuple(INPUT_NAMES.index(n) for n in spread.varied())
     plan = StudyPlan(
@@ -828,7 +833,7 @@ def run_montecarlo(
         )
     sensitivity: dict[str, float | None] = {}
     for name in names:
-        vals = [s[name] for s in sens_all if s[name] is not None]
+        vals = [v for s in sens_all if (v := s[name]) is not None]
         sensitivity[name] = float(np.mean(vals)) if vals else None
     return MonteCarloResult(
         samples=int(samples),
@@ -865,13 +870,13 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
     clockwise seen from above) with the 5-95 % Monte Carlo band and the nominal curve; angles
     where the ladder's full length is stable are drawn at length_max. The curves are closed
     (last angle joined to the first) when the angles sample the whole circle."""
-    from .plots import closes_circle, new_figure
+    from ..plots.figure import closes_circle, new_figure
 
     hi = result.length_range[1]
     rows = sorted(result.per_theta, key=lambda r: r["theta_deg"])
     th = np.radians([r["theta_deg"] for r in rows])
 
-    def val(v):
+    def val(v: float | None) -> float:
         return hi if v is None else v
 
     q05 = np.array([val(r["L_crit_quantiles"]["0.05"]) for r in rows])
@@ -880,12 +885,12 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
     nom = np.array([val(r["L_crit_nominal"]) for r in rows])
     fig = new_figure((6.5, 6.5))
     fig.subplots_adjust(left=0.1, right=0.9, bottom=0.14, top=0.84)
-    ax = fig.add_subplot(projection="polar")
+    ax = cast("PolarAxes", fig.add_subplot(projection="polar"))
     ax.set_theta_zero_location("N")
     ax.set_theta_direction(-1)
     closed = closes_circle([r["theta_deg"] for r in rows])
 
-    def ring(a):
+    def ring(a: np.ndarray) -> np.ndarray:
         return np.r_[a, a[:1]] if closed else a
 
     ax.fill_between(ring(th), ring(q05), ring(q95), color="C0", alpha=0.3, label="5-95 % band")
@@ -906,6 +911,6 @@ def outreach_figure(result: MonteCarloResult) -> Figure:
 
 def plot_outreach(result: MonteCarloResult, path: str | Path) -> Path:
     """Write `outreach_figure` as PNG to path."""
-    from .plots import save_png
+    from ..plots.figure import save_png
 
     return save_png(outreach_figure(result), Path(path), dpi=110)

@@ -4,17 +4,28 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
-from . import _core
-from .errors import InputError
-from .io_safe import atomic_write, mat_bytes, npz_bytes
+from .. import _core
+from ..errors import InputError
+from ..io.io_safe import atomic_write, mat_bytes, npz_bytes
+from ..model.sim import (
+    ExtensionsArg,
+    Pose4,
+    PoseArg,
+    Stiffness,
+    Vehicle,
+    e_vector,
+    p_vector,
+    pose_loads,
+)
+from ..names import CORNERS, Q_NAMES, Y_NAMES
 from .modes import Mode, check_pose, fixed_base_frequency, state_space_modes
-from .sim import CORNERS, Q_NAMES, Y_NAMES, Vehicle, _e_vector, _p_vector, pose_loads
 
 __all__ = [
     "BODE_FREQ_HZ",
@@ -25,6 +36,7 @@ __all__ = [
     "bode_table",
     "load_linear_model",
     "linearize",
+    "state_matrix_modes",
     "state_names",
     "write_bode",
     "zeros_json",
@@ -97,7 +109,7 @@ class LinearModel:
         """Eigenvalues of A (1/s; discrete: of the transition matrix)."""
         return np.linalg.eigvals(self.A)
 
-    def frequency_response(self, freq_hz) -> np.ndarray:
+    def frequency_response(self, freq_hz: Sequence[float] | np.ndarray) -> np.ndarray:
         """H(j 2 pi f) = C (j 2 pi f I - A)^-1 B + D at the frequencies (Hz) of a continuous
         model: (n_f, n_outputs, n_inputs), complex, in output units per input unit."""
         if self.sample_time is not None:
@@ -260,7 +272,9 @@ _BODE_GROUPS = (
 )
 
 
-def bode_table(model: LinearModel, freq_hz=None) -> dict[str, dict[str, np.ndarray]]:
+def bode_table(
+    model: LinearModel, freq_hz: Sequence[float] | np.ndarray | None = None
+) -> dict[str, dict[str, np.ndarray]]:
     """{input: {"freq_hz", then per output: NAME_gain (output units per input unit), and
     NAME_phase_deg (unwrapped)}} of a continuous model."""
     f = BODE_FREQ_HZ if freq_hz is None else np.asarray(freq_hz, dtype=np.float64)
@@ -275,11 +289,15 @@ def bode_table(model: LinearModel, freq_hz=None) -> dict[str, dict[str, np.ndarr
     return out
 
 
-def write_bode(model: LinearModel, folder: str | os.PathLike, freq_hz=None) -> list[Path]:
+def write_bode(
+    model: LinearModel,
+    folder: str | os.PathLike,
+    freq_hz: Sequence[float] | np.ndarray | None = None,
+) -> list[Path]:
     """Per input: bode_INPUT.csv (the `bode_table` columns) and bode_INPUT.png (gain and phase
     of the outrigger forces, tyre forces, inclinations and, with the mode, the strain gauge, the
     modes' frequencies marked) in folder; written atomically. Returns the paths."""
-    from .plots import new_figure, save_png
+    from ..plots.figure import new_figure, save_png
 
     folder = Path(folder)
     written: list[Path] = []
@@ -350,7 +368,7 @@ def mode_json(m: Mode) -> dict:
     }
 
 
-def _state_matrix_modes(a: np.ndarray, states: list[str]) -> tuple[list[Mode], list[float]]:
+def state_matrix_modes(a: np.ndarray, states: list[str]) -> tuple[list[Mode], list[float]]:
     """Modes of x' = A x as `modes.state_space_modes` reports them, for any A whose position
     states are the names without the suffix _dot (the shape is over those)."""
     pos = [i for i, n in enumerate(states) if not n.endswith("_dot")]
@@ -382,12 +400,14 @@ def _state_matrix_modes(a: np.ndarray, states: list[str]) -> tuple[list[Mode], l
     return modes, overdamped
 
 
-def _grazing_notes(vehicle: Vehicle, lin: dict, u: np.ndarray, p: np.ndarray, ext) -> list[str]:
+def _grazing_notes(
+    vehicle: Vehicle, lin: dict, u: np.ndarray, p: np.ndarray, ext: ExtensionsArg
+) -> list[str]:
     """A note per outrigger whose force at the equilibrium (lifted: the ground spring's force
     if the flag were on, -kG dz_O) is within GRAZING_N of zero."""
     x = np.concatenate([lin["q"], np.zeros(len(Q_NAMES))])
-    closed = _core.evaluate_state(vehicle.core, x, u, [True] * 4, p, _e_vector(ext))
-    y_closed = np.asarray(closed["y"])  # type: ignore[call-overload]
+    closed = _core.evaluate_state(vehicle.core, x, u, [True] * 4, p, e_vector(ext))
+    y_closed = np.asarray(closed["y"])
     notes = []
     for m, name in enumerate(CORNERS):
         force = float(lin["y"][m]) if lin["contact"][m] else float(y_closed[m])
@@ -406,11 +426,11 @@ def _arrays(d: dict[str, Any]) -> dict[str, Any]:
 
 def linearize(
     vehicle: Vehicle,
-    pose,
-    p=None,
+    pose: PoseArg,
+    p: Stiffness = None,
     with_mode: bool = False,
     *,
-    ext=None,
+    ext: ExtensionsArg = None,
     coupling: str = "one-way",
     ladder_hz: float | None = None,
 ) -> LinearModel:
@@ -425,11 +445,11 @@ def linearize(
     coupling "one-way" (the paper's, default) or "two-way" (ladder_mode.rs; the fixed-base
     ladder frequency calibrated so the coupled ladder mode has the vehicle file's, unless
     `ladder_hz` is given). p: 10 stiffnesses (array or {name: value}); ext: Extensions."""
-    pose = tuple(float(v) for v in pose)
+    pose = cast(Pose4, tuple(float(v) for v in pose))
     check_pose(vehicle, pose)
     theta, alpha, length, payload = pose
-    pv = _p_vector(vehicle, p)
-    ev = _e_vector(ext)
+    pv = p_vector(vehicle, p)
+    ev = e_vector(ext)
     u = np.ascontiguousarray(pose_loads(vehicle, np.asarray([pose]))[0])
     notes: list[str] = []
     freq: float | None = None
@@ -466,7 +486,7 @@ def linearize(
         a, b, c = lin["A"], np.asarray(lin["B"]).reshape(-1, 1), lin["C"]
         states, inputs = state_names(True), list(MODE_INPUT)
         outputs = list(Y_NAMES) + MODE_OUTPUT
-        modes, overdamped = _state_matrix_modes(a, states)
+        modes, overdamped = state_matrix_modes(a, states)
         x0 = np.concatenate([lin["q"], np.zeros(len(Q_NAMES)), [alpha, 0.0, 0.0, 0.0]])
         u0 = np.zeros(1)
         y0 = np.concatenate([lin["y"], [0.0]])
@@ -481,7 +501,7 @@ def linearize(
         outputs=outputs,
         contact=[bool(v) for v in lin["contact"]],
         modes=modes,
-        pose=pose,  # type: ignore[arg-type]
+        pose=pose,
         x0=x0,
         u0=u0,
         y0=np.asarray(y0, dtype=np.float64),
@@ -531,8 +551,11 @@ def load_linear_model(path: str | os.PathLike) -> LinearModel:
     notes = _names(raw["notes"]) if "notes" in raw else []
     ts = float(np.asarray(get("Ts")).ravel()[0])
     a = mats["A"]
-    modes, overdamped = _state_matrix_modes(a, states) if ts == 0 else ([], [])
-    pose = tuple(float(v) for v in np.asarray(get("pose")).ravel())
+    modes, overdamped = state_matrix_modes(a, states) if ts == 0 else ([], [])
+    pose = cast(
+        Pose4,
+        tuple(float(v) for v in np.asarray(get("pose")).ravel()),
+    )
     with_mode = "eta" in states
     return LinearModel(
         A=a,
@@ -544,7 +567,7 @@ def load_linear_model(path: str | os.PathLike) -> LinearModel:
         outputs=_names(get("outputs")),
         contact=[bool(v) for v in np.asarray(get("contact")).ravel()],
         modes=modes,
-        pose=pose,  # type: ignore[arg-type]
+        pose=pose,
         x0=np.asarray(get("x0"), dtype=np.float64).ravel(),
         u0=np.asarray(get("u0"), dtype=np.float64).ravel(),
         y0=np.asarray(get("y0"), dtype=np.float64).ravel(),

@@ -1,0 +1,153 @@
+"""The package's layout holds: imports inside `cli/` flow one way (framework <- commands <- app),
+no module imports another's private name, and the model's vocabulary is defined once."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import ladder_fast
+
+PACKAGE = Path(ladder_fast.__file__).resolve().parent
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path) -> list[tuple[str, list[str]]]:
+    """(absolute module, imported names) of every `from X import ...` in the file, at any depth."""
+    mod = _module_name(path)
+    base = mod.split(".") if path.name == "__init__.py" else mod.split(".")[:-1]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                head = base[: len(base) - node.level + 1]
+                target = ".".join(head + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            out.append((target, [a.name for a in node.names]))
+        elif isinstance(node, ast.Import):
+            out += [(a.name, []) for a in node.names]
+    return out
+
+
+def _cli_targets(path: Path) -> set[str]:
+    """The modules of ladder_fast.cli a file imports (`from . import x` counts x)."""
+    found = set()
+    for target, names in _imports(path):
+        if target == "ladder_fast.cli":
+            found |= {f"ladder_fast.cli.{n}" for n in names}
+        elif target.startswith("ladder_fast.cli."):
+            found.add(target)
+    return found
+
+
+def test_cli_imports_flow_one_way():
+    cli = PACKAGE / "cli"
+    assert _cli_targets(cli / "framework.py") == set()
+    commands = sorted(cli.glob("commands_*.py"))
+    assert len(commands) >= 6
+    for path in commands:
+        assert _cli_targets(path) <= {"ladder_fast.cli.framework"}, path.name
+    app = _cli_targets(cli / "app.py")
+    assert {f"ladder_fast.cli.{p.stem}" for p in commands} <= app
+    assert _cli_targets(cli / "__init__.py") == {"ladder_fast.cli.app"}
+    # nothing outside cli/ imports it (studies and the diagnosis never reach the command line)
+    for path in PACKAGE.rglob("*.py"):
+        if cli not in path.parents and path.parent != PACKAGE:
+            assert not any(t.startswith("ladder_fast.cli") for t, _ in _imports(path)), path
+
+
+def test_names_agree_with_the_core():
+    from ladder_fast import _core, names
+    from ladder_fast.model import sim
+
+    assert names.PARAM_NAMES == tuple(_core.PARAM_NAMES)
+    assert names.Q_NAMES == tuple(_core.Q_NAMES)
+    assert names.Y_NAMES == tuple(_core.Y_NAMES)
+    assert names.JOINT_PARAM_NAMES == tuple(_core.JOINT_PARAM_NAMES)
+    assert (names.NE, names.NJ) == (_core.NE, _core.NJ)
+    # the layouts tile e and the joint array, and each field lands where the layout says
+    for layout, size, method in (
+        (names.EXT_LAYOUT, names.NE, "vector"),
+        (names.JOINT_LAYOUT, names.NJ, "joint_vector"),
+    ):
+        covered = sorted(i for s in layout.values() for i in range(size)[s])
+        assert covered == list(range(size))
+        for field, where in layout.items():
+            ext = sim.Extensions()
+            width = where.stop - where.start
+            value = 7.0 if width == 1 else [7.0 + k for k in range(width)]
+            setattr(ext, field, value)
+            got = getattr(ext, method)()
+            assert list(got[where]) == ([7.0] if width == 1 else value), field
+
+
+def _top_level_assignments(path: Path) -> set[str]:
+    names = set()
+    for node in ast.parse(path.read_text()).body:
+        targets = node.targets if isinstance(node, ast.Assign) else []
+        if isinstance(node, ast.AnnAssign):
+            targets = [node.target]
+        names |= {t.id for t in targets if isinstance(t, ast.Name)}
+    return names
+
+
+def test_the_vocabulary_is_defined_once():
+    """PARAM_NAMES, CORNERS, the channel names and the extension layout live in names.py; every
+    other module imports them."""
+    vocabulary = {
+        "PARAM_NAMES",
+        "Q_NAMES",
+        "Y_NAMES",
+        "CORNERS",
+        "OUTRIGGERS",
+        "WHEELS",
+        "OUTRIGGER_CHANNELS",
+        "TYRE_CHANNELS",
+        "SCALE_CHANNELS",
+        "INCL_CHANNELS",
+        "SENSOR_CHANNELS",
+        "STRAIN_COLUMN",
+        "EXT_LAYOUT",
+        "JOINT_LAYOUT",
+    }
+    for path in PACKAGE.rglob("*.py"):
+        if path.name == "names.py":
+            continue
+        again = _top_level_assignments(path) & vocabulary
+        assert not again, f"{path.relative_to(PACKAGE)} defines {sorted(again)} again"
+
+
+def _package_module(dotted: str) -> bool:
+    rel = Path(*dotted.split(".")[1:]) if dotted.startswith("ladder_fast.") else None
+    return rel is not None and (
+        (PACKAGE / rel).with_suffix(".py").is_file() or (PACKAGE / rel / "__init__.py").is_file()
+    )
+
+
+def test_no_private_name_crosses_a_module():
+    """`from m import _x` and `m._x` on a module of the package are refused (the native module
+    `_core` is the binding's one public face, so it is not private in this sense)."""
+    offenders = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        modules = set()  # local names bound to package modules
+        for target, names in _imports(path):
+            for n in names:
+                if n.startswith("_") and n != "_core":
+                    offenders.append(f"{path.relative_to(PACKAGE)}: from {target} import {n}")
+                if _package_module(f"{target}.{n}"):
+                    modules.add(n)
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in modules
+                and node.attr.startswith("_")
+                and not node.attr.startswith("__")
+            ):
+                offenders.append(f"{path.relative_to(PACKAGE)}: {node.value.id}.{node.attr}")
+    assert not offenders, offenders
