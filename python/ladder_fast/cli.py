@@ -358,7 +358,7 @@ def _check_numbers(args: argparse.Namespace) -> None:
 
 
 #: Options (argparse dests) that name input files of a command.
-_INPUT_OPTIONS = ("recording", "recordings", "params", "bounds", "spread", "vehicle")
+_INPUT_OPTIONS = ("recording", "recordings", "params", "bounds", "spread", "vehicle", "maneuver")
 
 
 def _input_paths(args: argparse.Namespace) -> list[Path]:
@@ -936,6 +936,7 @@ register(
 from . import (  # noqa: E402, F401
     commands_diagnose,  # diagnose
     commands_dynamics,  # impulse, modes
+    commands_envelope,  # envelope
     commands_identify,  # identify, sensitivity
     commands_liftoff,  # liftoff, montecarlo
     commands_linear,  # linearize

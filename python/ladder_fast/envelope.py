@@ -453,7 +453,7 @@ def envelope_figure(env: Envelope):
     bx = fig.add_subplot(1, 2, 2)
     bx.plot(deg, loss, "o-", color="C3", ms=3)
     bx.set_xlabel("swing angle theta (deg)")
-    bx.set_ylabel("margin lost to dynamics (%)  = 100 (1 - L_dyn / L_static)")
+    bx.set_ylabel("margin lost to dynamics: 100 (1 - L_dyn / L_static) (%)")
     bx.set_ylim(bottom=0.0)
     bx.grid(True, alpha=0.3)
     bx.set_title(f"maneuver: {env.maneuver.name}", fontsize="medium")
