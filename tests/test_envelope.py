@@ -219,3 +219,18 @@ def test_cli_json_never_replaces_the_maneuver_table(tmp_path, capsys, slow_table
     assert code == 2
     assert "would replace the input" in capsys.readouterr().err
     assert table.read_text().startswith("t,elevation_rate")
+
+
+def test_the_run_is_long_enough(vehicle, monkeypatch):
+    # each run ends when the drive has settled and the ladder mode swung two more periods;
+    # 30 s more of free oscillation finds no later extreme (measured: 0.6 mm at 120 deg)
+    from ladder_fast import maneuvers
+
+    m = get_maneuver("elevation_start_stop", vehicle)
+    base = dynamic_envelope(vehicle, [120.0], m, tol=0.005).rows[0]
+    short = maneuvers.Maneuver.settle_time
+    monkeypatch.setattr(
+        maneuvers.Maneuver, "settle_time", lambda self, tau, per: short(self, tau, per) + 30.0
+    )
+    longer = dynamic_envelope(vehicle, [120.0], m, tol=0.005).rows[0]
+    assert longer.L_crit_dynamic == pytest.approx(base.L_crit_dynamic, abs=0.005)

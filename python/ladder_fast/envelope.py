@@ -207,7 +207,7 @@ class Envelope:
             static = f(r.L_crit_static, ".3f", r.static_status)
             dyn = f(r.L_crit_dynamic, ".3f", r.dynamic_status)
             loss = f(r.loss_pct, ".1f", "-")
-            fmin = f(r.min_force_margin, ".0f", "-")
+            fmin = f(r.min_force_margin, ".1f", "-")
             lines.append(
                 f"{r.theta_deg:7.1f} {static:>14} {dyn:>9} {loss:>6}% {r.outrigger or '-':>9} "
                 f"{fmin:>8} N"
@@ -353,7 +353,8 @@ def dynamic_envelope(
         searches.append(s)
     runs = steps = 0
     n_workers = workers or min(32, max(1, _cpu_count()))
-    with ThreadPoolExecutor(max_workers=n_workers) as pool:
+    pool = ThreadPoolExecutor(max_workers=n_workers)
+    try:
         while steps < _MAX_STEPS:
             jobs = [(s, x) for s in searches if not s.done for x in s.proposals()]
             if not jobs:
@@ -382,6 +383,9 @@ def dynamic_envelope(
                 if id(s) in results:
                     s.take(results[id(s)])
                     s.row.runs += len(results[id(s)])
+    finally:
+        # Ctrl-C (or a failed run): drop the queued runs, wait only for the running ones
+        pool.shutdown(wait=True, cancel_futures=True)
     for s in searches:
         s.finish(l_min, l_max)
         if s.row.L_crit_static is not None and s.row.L_crit_dynamic is not None:
