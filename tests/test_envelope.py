@@ -234,3 +234,16 @@ def test_the_run_is_long_enough(vehicle, monkeypatch):
     )
     longer = dynamic_envelope(vehicle, [120.0], m, tol=0.005).rows[0]
     assert longer.L_crit_dynamic == pytest.approx(base.L_crit_dynamic, abs=0.005)
+
+
+def test_unloaded_at_length_min(vehicle):
+    # alpha 0 deg, theta 40 deg: statically 12.57 m (0.57 m above length_min), under the
+    # full-rate start an outrigger unloads even at length_min; with 150 kg statically too
+    m = get_maneuver("elevation_start_stop", vehicle)
+    (r,) = dynamic_envelope(vehicle, [40.0], m, alpha_deg=0.0, tol=0.05).rows
+    assert (r.static_status, r.dynamic_status) == (LIMIT, BELOW_RANGE)
+    assert 12.0 < r.L_crit_static < 13.0 and r.L_crit_dynamic is None
+    assert run_maneuver(vehicle, m, math.radians(40.0), 0.0, 12.0).lifts
+    (r,) = dynamic_envelope(vehicle, [40.0], m, alpha_deg=0.0, payload=150.0).rows
+    assert (r.static_status, r.dynamic_status) == (BELOW_RANGE, BELOW_RANGE)
+    assert r.runs == 0 and r.L_crit_static is None

@@ -55,7 +55,9 @@ examples:
 --theta-deg: a list (90,120,150) or START:STOP:STEP (STOP excluded). Defaults: --alpha-deg 45,
 --payload 0 kg, --maneuver elevation_start_stop, --tol 0.01 m.
 An angle where no length of the vehicle's range unloads an outrigger reports "no limit in
-range" (L_crit null), not an error.
+range" (L_crit null), not an error. --plot FILE writes the polar outreach diagram (static and
+dynamic limit, beside it the margin lost in percent); --plots DIR the same as
+DIR/envelope_outreach.png.
 
 JSON keys: command, version, vehicle, wall_s, per_theta (list of {theta_deg, L_crit_static,
 L_crit_dynamic (m), outrigger, min_force_margin (N, the least FO over the run at

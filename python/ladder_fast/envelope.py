@@ -196,20 +196,21 @@ class Envelope:
 
     def table(self) -> str:
         lines = [
-            f"{'theta':>7} {'L_crit static':>14} {'dynamic':>9} {'lost':>7} {'outrigger':>9} "
+            f"{'theta':>7} {'L_crit static':>14} {'dynamic':>14} {'lost':>7} {'outrigger':>9} "
             f"{'min FO':>9}"
         ]
 
         def f(x, fmt, none):
             return none if x is None else format(x, fmt)
 
+        short = {NO_LIMIT: "none in range", BELOW_RANGE: "< length_min"}
         for r in self.rows:
-            static = f(r.L_crit_static, ".3f", r.static_status)
-            dyn = f(r.L_crit_dynamic, ".3f", r.dynamic_status)
+            static = f(r.L_crit_static, ".3f", short.get(r.static_status, r.static_status))
+            dyn = f(r.L_crit_dynamic, ".3f", short.get(r.dynamic_status, r.dynamic_status))
             loss = f(r.loss_pct, ".1f", "-")
             fmin = f(r.min_force_margin, ".1f", "-")
             lines.append(
-                f"{r.theta_deg:7.1f} {static:>14} {dyn:>9} {loss:>6}% {r.outrigger or '-':>9} "
+                f"{r.theta_deg:7.1f} {static:>14} {dyn:>14} {loss:>6}% {r.outrigger or '-':>9} "
                 f"{fmin:>8} N"
             )
         return "\n".join(lines)
