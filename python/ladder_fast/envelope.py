@@ -349,8 +349,8 @@ def dynamic_envelope(
     for row in rows:
         if row.static_status == BELOW_RANGE:
             continue
-        hi = row.L_crit_static if row.static_status == LIMIT else l_max
-        s = _Search(row, l_min, float(hi), row.static_status == LIMIT, tol)
+        hi = l_max if row.L_crit_static is None else row.L_crit_static
+        s = _Search(row, l_min, hi, row.L_crit_static is not None, tol)
         searches.append(s)
     runs = steps = 0
     n_workers = workers or min(32, max(1, _cpu_count()))
