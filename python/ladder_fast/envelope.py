@@ -64,7 +64,8 @@ def _check_alpha_path(vehicle: sim.Vehicle, maneuver: Maneuver, alpha0: float) -
     """The drive must keep alpha within the vehicle's elevation range over the whole run."""
     tau = float(vehicle.ladder["elevation_time_constant"])
     t_end = maneuver.settle_time(tau, 0.0)
-    t = np.linspace(0.0, t_end, 2001)
+    # a first-order drive under a held command is monotone: its extremes lie at command rows
+    t = np.unique(np.r_[np.linspace(0.0, t_end, 2001), maneuver.t[maneuver.t <= t_end]])
     lad = vehicle.ladder
     L = float(lad["length_min"])
     h = ladder_history(

@@ -47,7 +47,9 @@ __all__ = [
 #: Bounds of a user's table, checked before it is parsed (a command table is small).
 MAX_TABLE_BYTES = 16 * 2**20
 MAX_TABLE_ROWS = 100_000
-MAX_DURATION_S = 3600.0
+#: Longest table (s): each run tabulates its load every 2 ms (ladder_mode.TABLE_DT), and a time
+#: axis of the core holds at most 1,000,000 samples.
+MAX_DURATION_S = 600.0
 #: The columns of a maneuver table, in this order.
 TABLE_COLUMNS = ("t", "elevation_rate")
 #: Slack on the drive's maximum rate (deg/s): a table written with the rounded limit passes.
