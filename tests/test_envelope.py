@@ -124,6 +124,7 @@ BAD_TABLES = [
     ("t,elevation_rate\n0,nan\n", ["row 2", "not finite"]),
     ("t,elevation_rate\n0,1,2\n", ["row 2", "3 cells"]),
     ("t,elevation_rate\n", ["no command rows"]),
+    ("t,elevation_rate\n0,1\n700,0\n", ["row 3", "spans 700 s", "at most 600 s"]),
     ("", ["empty"]),
 ]
 
