@@ -22,6 +22,7 @@ from ..io.vehicles import list_bundled
 from . import (
     commands_diagnose,
     commands_dynamics,
+    commands_envelope,
     commands_identify,
     commands_liftoff,
     commands_linear,
@@ -60,6 +61,7 @@ COMMANDS: dict[str, Command] = {
         commands_simulate,  # simulate
         commands_diagnose,  # diagnose
         commands_dynamics,  # impulse, modes
+        commands_envelope,  # envelope
         commands_identify,  # identify, sensitivity
         commands_liftoff,  # liftoff, montecarlo
         commands_linear,  # linearize

@@ -5,12 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from ..io.io_safe import clip, read_json
+from ..io.io_safe import read_json
 from ..io.recording import Recording
 from ..io.vehicles import find_vehicle
 from ..names import CORNERS, PARAM_NAMES
@@ -18,18 +15,25 @@ from .framework import (
     Command,
     Context,
     InputError,
+    check_payload_holds,
     import_sim,
     load_params_file,
     load_recording_arg,
     load_vehicle,
     params_vector,
+    parse_angle_list,
 )
 
 if TYPE_CHECKING:
     from ..liftoff.montecarlo import Spread
     from ..model.sim import Vehicle
 
-__all__ = ["LIFTOFF", "MONTECARLO", "SPREAD_HELP", "parse_angle_list", "parse_length_list"]
+__all__ = [
+    "LIFTOFF",
+    "MONTECARLO",
+    "SPREAD_HELP",
+    "parse_length_list",
+]
 
 #: The --spread file's keys (parsed by montecarlo.parse_spread).
 SPREAD_HELP = """\
@@ -188,38 +192,6 @@ length_range, chunks, block_size, sensitivity_method, quantile_method, failures,
 """
 
 
-_MAX_ANGLES = 721  # a half-degree grid over a full turn
-
-
-def parse_angle_list(text: str, option: str = "--theta-deg") -> list[float]:
-    """'90,120,150' or 'START:STOP:STEP' (STOP excluded) -> degrees."""
-    text = text.strip()
-    parts: list[float] = []
-    try:
-        if ":" in text:
-            parts = [float(x) for x in text.split(":")]
-            if len(parts) != 3 or not parts[2] > 0 or not parts[1] > parts[0]:
-                raise ValueError
-        else:
-            values = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise InputError(
-            f"{option} {text!r}: expected a list of degrees (90,120,150) or START:STOP:STEP "
-            "with STOP > START and STEP > 0"
-        ) from None
-    if parts:
-        count = (parts[1] - parts[0]) / parts[2]  # before allocating: 0:1e12:1 is no list
-        if not count <= _MAX_ANGLES:
-            raise InputError(f"{option} {clip(text, 40)!r}: about {count:.3g} angles; at most "
-                             f"{_MAX_ANGLES}")  # fmt: skip
-        values = list(np.arange(parts[0], parts[1] - 1e-9, parts[2]))
-    if not values or not all(math.isfinite(v) for v in values):
-        raise InputError(f"{option} {text!r}: give at least one finite angle")
-    if len(values) > _MAX_ANGLES:
-        raise InputError(f"{option} {text!r}: {len(values)} angles; at most {_MAX_ANGLES}")
-    return [float(v) for v in values]
-
-
 def parse_length_list(text: str) -> list[float]:
     """--lengths '20,24,28' -> metres."""
     try:
@@ -293,39 +265,6 @@ def _spread_for(args: argparse.Namespace, vehicle: Vehicle, params_obj: Any) -> 
     return spread
 
 
-def _check_payload_holds(
-    sim: ModuleType,
-    vehicle: Vehicle,
-    vehicle_path: Path,
-    thetas: list[float],
-    alpha_deg: float,
-    payload: float,
-    p: np.ndarray,
-) -> None:
-    """--payload within what the vehicle can carry: with nominal inputs the chassis must have a
-    static equilibrium at the shortest ladder length at every angle (else it tips over and no
-    critical length exists). The vehicle file gives no payload limit; this is the physical one."""
-    length_min = float(vehicle.ladder["length_min"])
-    poses = np.array(
-        [[math.radians(th), math.radians(alpha_deg), length_min, payload, 0.0] for th in thetas]
-    )
-    try:
-        sim.simulate_static(vehicle, poses, p=p)
-    except (RuntimeError, ValueError):
-        pass
-    else:
-        return
-    for th, pose in zip(thetas, poses, strict=True):  # name the first angle that fails
-        try:
-            sim.simulate_static(vehicle, pose[None, :], p=p)
-        except (RuntimeError, ValueError):
-            raise InputError(
-                f"--payload {payload:g} kg: more than vehicle {vehicle.name} ({vehicle_path}) "
-                f"carries: no static equilibrium (it tips over) at theta {th:g} deg, alpha "
-                f"{alpha_deg:g} deg, even at the shortest ladder length {length_min:g} m"
-            ) from None
-
-
 def _run_montecarlo(ctx: Context) -> dict:
     from ..liftoff.montecarlo import plot_outreach, run_montecarlo
 
@@ -347,7 +286,7 @@ def _run_montecarlo(ctx: Context) -> dict:
     overrides = load_params_file(args.params) if args.params else {}
     params_obj = read_json(args.params) if args.params else None
     p = params_vector(vehicle, overrides)
-    _check_payload_holds(sim, vehicle, vehicle_path, thetas, args.alpha_deg, args.payload, p)
+    check_payload_holds(sim, vehicle, vehicle_path, thetas, args.alpha_deg, args.payload, p)
     spread = _spread_for(args, vehicle, params_obj)
     lengths = parse_length_list(args.lengths) if args.lengths else None
     block = 1024

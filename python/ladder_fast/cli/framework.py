@@ -43,6 +43,7 @@ __all__ = [
     "Parser",
     "Progress",
     "check_numbers",
+    "check_payload_holds",
     "check_writable_file",
     "common_options",
     "fail",
@@ -50,6 +51,7 @@ __all__ = [
     "input_paths",
     "is_bad_input",
     "is_bundled_arg",
+    "parse_angle_list",
     "is_simulation_failure",
     "join_negative_values",
     "jsonable",
@@ -275,7 +277,7 @@ def check_numbers(args: argparse.Namespace) -> None:
 
 
 #: Options (argparse dests) that name input files of a command.
-_INPUT_OPTIONS = ("recording", "recordings", "params", "bounds", "spread", "vehicle")
+_INPUT_OPTIONS = ("recording", "recordings", "params", "bounds", "spread", "vehicle", "maneuver")
 
 
 def input_paths(args: argparse.Namespace) -> list[Path]:
@@ -476,3 +478,69 @@ def params_vector(vehicle: Vehicle, overrides: dict[str, float]) -> np.ndarray:
     for name, value in overrides.items():
         p[PARAM_NAMES.index(name)] = value
     return p
+
+
+#: The most swing angles one option takes: a half-degree grid over a full turn.
+_MAX_ANGLES = 721
+
+
+def parse_angle_list(text: str, option: str = "--theta-deg") -> list[float]:
+    """'90,120,150' or 'START:STOP:STEP' (STOP excluded) -> degrees."""
+    text = text.strip()
+    parts: list[float] = []
+    try:
+        if ":" in text:
+            parts = [float(x) for x in text.split(":")]
+            if len(parts) != 3 or not parts[2] > 0 or not parts[1] > parts[0]:
+                raise ValueError
+        else:
+            values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise InputError(
+            f"{option} {text!r}: expected a list of degrees (90,120,150) or START:STOP:STEP "
+            "with STOP > START and STEP > 0"
+        ) from None
+    if parts:
+        count = (parts[1] - parts[0]) / parts[2]  # before allocating: 0:1e12:1 is no list
+        if not count <= _MAX_ANGLES:
+            raise InputError(f"{option} {clip(text, 40)!r}: about {count:.3g} angles; at most "
+                             f"{_MAX_ANGLES}")  # fmt: skip
+        values = list(np.arange(parts[0], parts[1] - 1e-9, parts[2]))
+    if not values or not all(math.isfinite(v) for v in values):
+        raise InputError(f"{option} {text!r}: give at least one finite angle")
+    if len(values) > _MAX_ANGLES:
+        raise InputError(f"{option} {text!r}: {len(values)} angles; at most {_MAX_ANGLES}")
+    return [float(v) for v in values]
+
+
+def check_payload_holds(
+    sim: ModuleType,
+    vehicle: Vehicle,
+    vehicle_path: Path,
+    thetas: list[float],
+    alpha_deg: float,
+    payload: float,
+    p: np.ndarray,
+) -> None:
+    """--payload within what the vehicle can carry: with nominal inputs the chassis must have a
+    static equilibrium at the shortest ladder length at every angle (else it tips over and no
+    critical length exists). The vehicle file gives no payload limit; this is the physical one."""
+    length_min = float(vehicle.ladder["length_min"])
+    poses = np.array(
+        [[math.radians(th), math.radians(alpha_deg), length_min, payload, 0.0] for th in thetas]
+    )
+    try:
+        sim.simulate_static(vehicle, poses, p=p)
+    except (RuntimeError, ValueError):
+        pass
+    else:
+        return
+    for th, pose in zip(thetas, poses, strict=True):  # name the first angle that fails
+        try:
+            sim.simulate_static(vehicle, pose[None, :], p=p)
+        except (RuntimeError, ValueError):
+            raise InputError(
+                f"--payload {payload:g} kg: more than vehicle {vehicle.name} ({vehicle_path}) "
+                f"carries: no static equilibrium (it tips over) at theta {th:g} deg, alpha "
+                f"{alpha_deg:g} deg, even at the shortest ladder length {length_min:g} m"
+            ) from None
