@@ -10,6 +10,7 @@ import pytest
 from effects_injector import make_liftoff, make_sweep, variant_vehicle
 from ladder_fast.diagnose import diagnose
 from ladder_fast.model import sim
+from ladder_fast.names import NE
 
 
 @pytest.fixture(scope="module")
@@ -95,9 +96,9 @@ def test_settling_moves_the_plate_force_linearly_in_time(alpha):
 @pytest.mark.parametrize(
     "rows, message",
     [
-        (np.zeros((3, 28)), "ext_rows must have shape"),
+        (np.zeros((3, NE)), "ext_rows must have shape"),
         (np.zeros((11, 20)), "ext_rows must have shape"),
-        (np.full((11, 28), np.nan), "e_rows row 0"),
+        (np.full((11, NE), np.nan), "e_rows row 0"),
     ],
 )
 def test_bad_ext_rows_are_input_errors(alpha, rows, message):

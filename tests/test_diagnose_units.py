@@ -18,7 +18,7 @@ from ladder_fast.diagnose.refit import Component, ExtendedModel, lm_fit, screen
 from ladder_fast.diagnose.residuals import ljung_box, smooth_projection
 from ladder_fast.model import sim
 
-# INTERFACE.md's table: effect -> parameter names
+# INTERFACE.md's table, and the README's extension of it: effect -> parameter names
 INTERFACE_CATALOGUE = {
     "sensor_offset": ("value",),
     "sensor_gain": ("value",),
@@ -44,6 +44,9 @@ INTERFACE_CATALOGUE = {
     "setup_settling": ("rate",),
     "setup_creep": ("value", "tau"),
     "setup_slip": ("value", "time"),
+    "hinge_damping": ("factor",),
+    "ground_damping": ("factor",),
+    "tyre_damping": ("factor",),
 }
 
 
