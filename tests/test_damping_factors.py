@@ -69,3 +69,16 @@ def test_tyre_damping_factor_damps_the_ringing(vehicle):
         else:  # the same equilibrium about which it rings (the damping does no static work)
             np.testing.assert_allclose(fw.mean(axis=0), mean1, rtol=0.03)
     assert ring[4.0] < 0.5 * ring[1.0], ring
+
+
+def test_damping_candidates_are_outside_the_default_search():
+    """The damping factors are modelled and offered as candidates on request, not searched by
+    default (see diagnose.candidates.library)."""
+    from ladder_fast.diagnose.candidates import CATALOGUE, DAMPING_CANDIDATES, library
+
+    names = {c.effect for c in (cls() for cls in DAMPING_CANDIDATES)}
+    assert names == {"hinge_damping", "ground_damping", "tyre_damping"}
+    assert not names & {c.effect for c in library()} and not names & set(CATALOGUE)
+    for cls in DAMPING_CANDIDATES:
+        c = cls()
+        assert c.names == ("factor",) and c.field in sim.Extensions().__dataclass_fields__

@@ -44,9 +44,6 @@ INTERFACE_CATALOGUE = {
     "setup_settling": ("rate",),
     "setup_creep": ("value", "tau"),
     "setup_slip": ("value", "time"),
-    "hinge_damping": ("factor",),
-    "ground_damping": ("factor",),
-    "tyre_damping": ("factor",),
 }
 
 

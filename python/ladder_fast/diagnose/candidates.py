@@ -1036,14 +1036,18 @@ def library() -> list[Candidate]:
         TyreProgressive(),
         HingeStiffness(),
         TyreStiffness(),
-        HingeDamping(),
-        GroundDamping(),
-        TyreDamping(),
+        # HingeDamping, GroundDamping, TyreDamping are not searched: on generated impulse tests
+        # they are barely observable, and where a plate lifts and lands the ground damping
+        # took up a small model difference (a random case named ground_damping x1.9 on a
+        # clean ladder-mode test). Listed in DAMPING_CANDIDATES for a caller who asks.
         PayloadError(),
         LadderMode(),
         UnmodelledMode(),
     ]
 
+
+#: The per-location damping factors as candidates, outside the default search (see library).
+DAMPING_CANDIDATES = (HingeDamping, GroundDamping, TyreDamping)
 
 #: effect name -> candidate class (INTERFACE.md's table)
 CATALOGUE: dict[str, type[Candidate]] = {c.effect: type(c) for c in library()}
