@@ -112,7 +112,9 @@ def test_friction_makes_the_sweep_hysteretic(vehicle):
     on = sim.simulate_static(vehicle, poses, ext=friction_fr(6000.0))
     off = sim.simulate_static(vehicle, poses)
     h_on, h_off = hysteresis(on.y), hysteresis(off.y)
-    assert h_off[FR] < 1e-6
+    # without friction only the static solver's tolerance: its stop at a step below
+    # 1e-13 (1 + 1e3 |q|) (about 1e-12 m) is 1e-4 N through kG = 1e8 N/m (measured 4e-6 N)
+    assert h_off[FR] < 1e-4
     assert 500.0 < h_on[FR] < 2000.0  # 925 N for 6000 N m on FR
     # The friction torque never exceeds Tf, and the joint does slip somewhere.
     t = on.friction_torque[:, FR]

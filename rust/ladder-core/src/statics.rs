@@ -51,10 +51,19 @@ fn residual(model: &Model, q: &VecQ, u: &[f64; 3], s: &Contact, z: &[f64; 4]) ->
     r
 }
 
-/// A Newton step below this (relative to 1 + |q|) is in the asymptotic regime: the next steps
-/// reuse its stiffness factorisation (a chord step costs one residual, a fifth of a full step:
-/// the system is nearly linear, so the chord contracts by orders of magnitude per step).
-const CHORD_REGIME: f64 = 1e-6;
+/// A Newton step below this (relative to 1 + |q|) is close enough for chord steps: the next
+/// steps reuse its stiffness factorisation (a chord step costs one residual, a fifth of a full
+/// step). The system is nearly linear, so the chord contracts by orders of magnitude per step
+/// even from the predictor's start at 5-degree pose steps; a step that does not contract
+/// tenfold refreshes the factorisation. (At 1e-6 the 5-degree path refactored 1.3 times a
+/// pose; at 1e-2 once every 8 poses, 6.0 M -> 4.6 M instructions.)
+const CHORD_REGIME: f64 = 1e-2;
+
+/// `CHORD_REGIME` of a model with joint friction or play (the value before the wider regime).
+const CHORD_REGIME_JOINTS: f64 = 1e-6;
+
+/// Safety factor of the chord iteration's rate-based stop (Hairer & Wanner use 1e-1 to 1e-2).
+const STOP_SAFETY: f64 = 1e-2;
 
 /// As `residual`, with the stiffness Jacobian dr/dq.
 fn residual_and_jacobian(
@@ -125,6 +134,14 @@ fn solve_equilibrium(
     carried: &mut CarriedLu,
 ) -> Result<Equilibrium> {
     let joints = !model.joints.is_none();
+    // Joint laws are piecewise linear: across a kink a carried factorisation is on the wrong
+    // piece, so with joints the chord starts only near the solution and the stop waits for a
+    // small step (measured: the rate-based stop left 4e-6 relative torque error in play).
+    let chord_regime = if joints {
+        CHORD_REGIME_JOINTS
+    } else {
+        CHORD_REGIME
+    };
     let mut q = *q0;
     let mut s = *s0;
     let mut seen: Vec<Contact> = Vec::new();
@@ -185,12 +202,25 @@ fn solve_equilibrium(
             }
             q += dq;
             let step = dq.amax();
-            if step <= opts.step_tol * (1.0 + 1e3 * q.amax()) {
+            let tol = opts.step_tol * (1.0 + 1e3 * q.amax());
+            // A chord iteration contracts linearly by rate = step / last_step: the error left
+            // after this step is about step rate / (1 - rate) (Hairer & Wanner's stopping rule
+            // for simplified Newton, with their safety factor: the rate of two steps is only an
+            // estimate), so a step that leaves far less than tol ends the iteration without one
+            // more residual to confirm it.
+            let rate = step / last_step;
+            if step <= tol
+                || (was_chord
+                    && !joints
+                    && rate < 0.5
+                    && step * rate / (1.0 - rate) <= STOP_SAFETY * tol
+                    && last_step.is_finite())
+            {
                 converged = true;
                 break;
             }
             let contracting = !was_chord || step <= 0.1 * last_step;
-            if !contracting || step > CHORD_REGIME * (1.0 + q.amax()) {
+            if !contracting || step > chord_regime * (1.0 + q.amax()) {
                 chord = None;
             }
             last_step = step;
@@ -319,12 +349,7 @@ pub fn static_path_rows(
         // Start from the secant through the last two equilibria of the same contact branch
         // (a path's loads change smoothly: a third fewer Newton steps); a load that jumps
         // (a reversal, a new test phase) falls back on the last equilibrium.
-        let start = match (i >= 2).then(|| (&out[i - 2], &out[i - 1])) {
-            Some((a, b)) if a.contact == b.contact && secant_fits(&loads[i - 2..=i]) => {
-                2.0 * b.q - a.q
-            }
-            _ => q,
-        };
+        let start = predictor(&out, &loads[..=i]).unwrap_or(q);
         let eq = solve_equilibrium(&m_i, u, &start, &s, &z, opts, &mut carried).map_err(|e| {
             LadderError::NoEquilibrium {
                 msg: format!("load {i} of the path: {e}"),
@@ -336,6 +361,25 @@ pub fn static_path_rows(
         out.push(eq);
     }
     Ok(out)
+}
+
+/// The start of the next equilibrium of a path from the last ones on the same contact branch:
+/// the parabola through the last three when four loads are evenly spaced (about 10x closer
+/// than the secant at 5-degree steps: one chord step fewer), else the secant through the last
+/// two, else None.
+fn predictor(out: &[Equilibrium], loads: &[[f64; 3]]) -> Option<VecQ> {
+    let i = out.len();
+    if i < 2 {
+        return None;
+    }
+    let (b, c) = (&out[i - 2], &out[i - 1]);
+    if b.contact != c.contact || !secant_fits(&loads[i - 2..=i]) {
+        return None;
+    }
+    if i >= 3 && out[i - 3].contact == c.contact && secant_fits(&loads[i - 3..i]) {
+        return Some(3.0 * c.q - 3.0 * b.q + out[i - 3].q);
+    }
+    Some(2.0 * c.q - b.q)
 }
 
 /// Whether three loads lie close to a straight line with even spacing (u2 - u1 ~ u1 - u0), so

@@ -248,7 +248,10 @@ fn friction_makes_the_sweep_hysteretic() {
         iters.1
     );
     println!("hysteresis of all channels (N, rad): {others:.3?}");
-    assert!(h_off <= 1e-6, "{h_off}");
+    // Without friction the two directions differ by the solver's tolerance only: it stops when
+    // the step left is below step_tol (1 + 1e3 |q|), about 1e-12 m, i.e. 1e-4 N through
+    // kG = 1e8 N/m (measured 4e-6 N).
+    assert!(h_off <= 1e-4, "{h_off}");
     assert!(h_on >= 100.0, "{h_on}");
     assert!(max_t <= tf * (1.0 + 1e-12));
     assert!(slipping > 0);

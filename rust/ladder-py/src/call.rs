@@ -6,7 +6,7 @@ use ladder_core::batch::panic_message;
 use ladder_core::LadderError;
 use pyo3::prelude::*;
 use std::panic::AssertUnwindSafe;
-use std::sync::{Condvar, Mutex};
+use std::sync::{Condvar, Mutex, OnceLock};
 
 /// How often the calling thread looks for a pending signal (Ctrl-C) while the core works.
 const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(40);
@@ -24,26 +24,20 @@ pub(crate) fn run_core<T: Send>(
     py: Python<'_>,
     f: impl FnOnce() -> Result<T, LadderError> + Send,
 ) -> PyResult<T> {
+    let pool = match worker_pool() {
+        Ok(pool) => pool,
+        Err(msg) => return Err(to_py(LadderError::Internal { msg: msg.clone() })),
+    };
     let done = (Mutex::new(false), Condvar::new());
-    let outcome = std::thread::scope(|scope| {
-        let worker = std::thread::Builder::new()
-            .name("ladder-core".into())
-            .stack_size(WORKER_STACK)
-            .spawn_scoped(scope, || {
-                let r = std::panic::catch_unwind(AssertUnwindSafe(f));
-                *done.0.lock().unwrap_or_else(|p| p.into_inner()) = true;
-                done.1.notify_all();
-                r
-            });
-        let worker = match worker {
-            Ok(w) => w,
-            Err(e) => {
-                return Err(to_py(LadderError::Internal {
-                    msg: format!("cannot start the core's thread: {e}"),
-                }))
-            }
-        };
-        let mut signal: Option<PyErr> = None;
+    let slot: Mutex<Option<std::thread::Result<Result<T, LadderError>>>> = Mutex::new(None);
+    let mut signal: Option<PyErr> = None;
+    pool.in_place_scope(|scope| {
+        scope.spawn(|_| {
+            let r = std::panic::catch_unwind(AssertUnwindSafe(f));
+            *slot.lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+            *done.0.lock().unwrap_or_else(|p| p.into_inner()) = true;
+            done.1.notify_all();
+        });
         loop {
             let finished = py.detach(|| {
                 let guard = done.0.lock().unwrap_or_else(|p| p.into_inner());
@@ -63,23 +57,46 @@ pub(crate) fn run_core<T: Send>(
                 }
             }
         }
-        let joined = worker.join();
-        if let Some(e) = signal {
-            ladder_core::interrupt::clear();
-            return Err(e);
-        }
-        Ok(joined)
-    })?;
+    });
+    if let Some(e) = signal {
+        ladder_core::interrupt::clear();
+        return Err(e);
+    }
+    let outcome = slot.into_inner().unwrap_or_else(|p| p.into_inner());
     match outcome {
-        Ok(Ok(Ok(v))) => Ok(v),
-        Ok(Ok(Err(e))) => Err(to_py(e)),
-        Ok(Err(panic)) | Err(panic) => Err(to_py(LadderError::Internal {
+        Some(Ok(Ok(v))) => Ok(v),
+        Some(Ok(Err(e))) => Err(to_py(e)),
+        Some(Err(panic)) => Err(to_py(LadderError::Internal {
             msg: format!(
                 "internal error in the core (a bug, please report it): {}",
                 panic_message(&*panic)
             ),
         })),
+        None => Err(to_py(LadderError::Internal {
+            msg: "the core's worker returned no result (a bug, please report it)".into(),
+        })),
     }
+}
+
+/// The core's worker threads, started once: starting a thread (with its 64 MiB stack) for
+/// every call cost about 80 us of CPU and 230 us of wall time on a loaded 2-core machine,
+/// a quarter of a 145-pose static path. One thread per CPU, so calls from several Python
+/// threads (the envelope's bisections) run side by side; a batch inside a call spreads over
+/// the same pool.
+fn worker_pool() -> Result<&'static rayon::ThreadPool, &'static String> {
+    static POOL: OnceLock<Result<rayon::ThreadPool, String>> = OnceLock::new();
+    POOL.get_or_init(|| {
+        let n = std::thread::available_parallelism()
+            .map_or(2, |n| n.get())
+            .max(2);
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .stack_size(WORKER_STACK)
+            .thread_name(|i| format!("ladder-core-{i}"))
+            .build()
+            .map_err(|e| format!("cannot start the core's threads: {e}"))
+    })
+    .as_ref()
 }
 
 /// `run_core` for a core function that cannot fail.

@@ -34,11 +34,16 @@ pub(crate) fn rows<const N: usize>(
             v.shape()
         )));
     }
-    v.rows()
-        .into_iter()
+    let out = raw_rows::<N>(a, what)?;
+    // The row's name is formatted only for a bad row (a path of many rows is checked often).
+    if let Some((i, r)) = out
+        .iter()
         .enumerate()
-        .map(|(i, r)| fixed::<N>(&r.to_vec(), &format!("{what} row {i}")))
-        .collect()
+        .find(|(_, r)| !r.iter().all(|x| x.is_finite()))
+    {
+        fixed::<N>(r, &format!("{what} row {i}"))?;
+    }
+    Ok(out)
 }
 
 /// Rows of an (n, N) array, checked for shape only: a batch checks each row on its own.
