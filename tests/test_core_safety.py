@@ -359,3 +359,38 @@ def test_ctrl_c_stops_a_long_core_call(shared_dir, tmp_path, kind):
     assert "interrupted" in out and "next call ok True" in out, (out, err)
     print(f"{kind}: {reaction:.3f} s from SIGINT to exit")  # shown with pytest -s
     assert reaction < 2.0, f"{kind}: {reaction:.2f} s from SIGINT to exit"
+
+
+_FORK_DEMO = """
+import os, sys
+import numpy as np
+from ladder_fast.model import sim
+v = sim.load_vehicle(VEHICLE)
+pose = np.array([[0.3, 0.6, 20.0, 100.0]])
+parent = sim.simulate_static(v, pose).y
+pid = os.fork()
+if pid == 0:
+    # the child inherits the parent's core threads as memory only: it needs threads of its own
+    child = sim.simulate_static(v, pose).y
+    os._exit(0 if np.array_equal(child, parent) else 4)
+_, status = os.waitpid(pid, 0)
+print("child exit", os.waitstatus_to_exitcode(status), flush=True)
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_can_call_the_core(shared_dir, tmp_path):
+    """A process forked after a core call (multiprocessing's default on Linux) gets core
+    threads of its own and the same result, instead of waiting for threads it does not have."""
+    code = _FORK_DEMO.replace("VEHICLE", repr(str(shared_dir / "vehicles" / "alpha.toml")))
+    env = dict(os.environ, PYTHONPATH=str(PACKAGE_PARENT))
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "child exit 0" in proc.stdout, (proc.stdout, proc.stderr)

@@ -6,7 +6,7 @@ use ladder_core::batch::panic_message;
 use ladder_core::LadderError;
 use pyo3::prelude::*;
 use std::panic::AssertUnwindSafe;
-use std::sync::{Condvar, Mutex, OnceLock};
+use std::sync::{Arc, Condvar, Mutex};
 
 /// How often the calling thread looks for a pending signal (Ctrl-C) while the core works.
 const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(40);
@@ -26,7 +26,7 @@ pub(crate) fn run_core<T: Send>(
 ) -> PyResult<T> {
     let pool = match worker_pool() {
         Ok(pool) => pool,
-        Err(msg) => return Err(to_py(LadderError::Internal { msg: msg.clone() })),
+        Err(msg) => return Err(to_py(LadderError::Internal { msg })),
     };
     let done = (Mutex::new(false), Condvar::new());
     let slot: Mutex<Option<std::thread::Result<Result<T, LadderError>>>> = Mutex::new(None);
@@ -78,25 +78,37 @@ pub(crate) fn run_core<T: Send>(
     }
 }
 
-/// The core's worker threads, started once: starting a thread (with its 64 MiB stack) for
-/// every call cost about 80 us of CPU and 230 us of wall time on a loaded 2-core machine,
-/// a quarter of a 145-pose static path. One thread per CPU, so calls from several Python
-/// threads (the envelope's bisections) run side by side; a batch inside a call spreads over
-/// the same pool.
-fn worker_pool() -> Result<&'static rayon::ThreadPool, &'static String> {
-    static POOL: OnceLock<Result<rayon::ThreadPool, String>> = OnceLock::new();
-    POOL.get_or_init(|| {
-        let n = std::thread::available_parallelism()
-            .map_or(2, |n| n.get())
-            .max(2);
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .stack_size(WORKER_STACK)
-            .thread_name(|i| format!("ladder-core-{i}"))
-            .build()
-            .map_err(|e| format!("cannot start the core's threads: {e}"))
-    })
-    .as_ref()
+/// The core's worker threads, started once per process: starting a thread (with its 64 MiB
+/// stack) for every call cost about 80 us of CPU and 230 us of wall time on a loaded 2-core
+/// machine, a quarter of a 145-pose static path. One thread per CPU, so calls from several
+/// Python threads (the envelope's bisections) run side by side; a batch inside a call spreads
+/// over the same pool. A child made by `fork` inherits the parent's pool without its threads
+/// (a job sent there would never run), so a new process id gets a new pool.
+fn worker_pool() -> Result<Arc<rayon::ThreadPool>, String> {
+    static POOL: Mutex<Option<(u32, Arc<rayon::ThreadPool>)>> = Mutex::new(None);
+    let pid = std::process::id();
+    let mut slot = POOL.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((owner, pool)) = slot.as_ref() {
+        if *owner == pid {
+            return Ok(Arc::clone(pool));
+        }
+    }
+    let n = std::thread::available_parallelism()
+        .map_or(2, |n| n.get())
+        .max(2);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .stack_size(WORKER_STACK)
+        .thread_name(|i| format!("ladder-core-{i}"))
+        .build()
+        .map(Arc::new)
+        .map_err(|e| format!("cannot start the core's threads: {e}"))?;
+    if let Some((_, inherited)) = slot.replace((pid, Arc::clone(&pool))) {
+        // the parent's pool: its threads do not exist here, so it is never dropped (dropping
+        // would signal threads that are not there)
+        std::mem::forget(inherited);
+    }
+    Ok(pool)
 }
 
 /// `run_core` for a core function that cannot fail.
