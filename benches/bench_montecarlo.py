@@ -34,14 +34,15 @@ def _vehicle():
 
 
 def _samples(vehicle, n: int, seed: int = 0):
-    """n Monte Carlo samples of the study (poses (n, 3), p (n, 10), e (n, 20)), angles cycling."""
+    """n Monte Carlo samples of the study (poses (n, 3), p (n, 10), e (n, NE)), angles cycling."""
     from ladder_fast.liftoff import montecarlo as mc
+    from ladder_fast.model import sim
 
     plan = mc.StudyPlan(
         vehicle_toml=VEHICLE_PATH.read_text(),
         vehicle_source=str(VEHICLE_PATH),
         p0=vehicle.nominal_p,
-        e0=np.r_[np.zeros(8), np.ones(4), np.zeros(8)],
+        e0=sim.Extensions().vector(),  # the nominal extension vector (its layout: names.py)
         spread=mc.DEFAULT_SPREAD,
         theta=np.radians(THETAS_DEG),
         alpha=math.radians(ALPHA_DEG),
