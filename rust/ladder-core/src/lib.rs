@@ -12,6 +12,7 @@ pub mod load;
 pub mod modal;
 pub mod model;
 pub mod simulate;
+pub mod slewing;
 pub mod statics;
 pub mod time_axis;
 pub mod vehicle;

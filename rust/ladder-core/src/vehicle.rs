@@ -185,7 +185,26 @@ pub struct Ladder {
     pub elevation_rate_max: f64,
     /// s.
     pub elevation_time_constant: f64,
+    /// Slew drive (optional keys, docs/LADDER_MODES.md): maximum slew rate, rad/s
+    /// (`slew_rate_max_deg`, default 6 deg/s: one turn a minute).
+    pub slew_rate_max: f64,
+    /// s: time of the drive's ramp from rest to `slew_rate_max` (default 2 s).
+    pub slew_ramp_time: f64,
+    /// s: ramp time of an emergency stop from `slew_rate_max` (default 0.5 s).
+    pub slew_emergency_ramp_time: f64,
+    /// First horizontal bending mode (optional keys; defaults: the vertical mode's values):
+    /// Hz at `mode_length_ref`.
+    pub horizontal_mode_freq_ref: f64,
+    pub horizontal_mode_freq_exponent: f64,
+    pub horizontal_mode_damping_ratio: f64,
+    /// kg.
+    pub horizontal_mode_mass: f64,
 }
+
+/// Defaults of the optional slew keys of `[ladder]` (docs/LADDER_MODES.md).
+pub const SLEW_RATE_MAX_DEG_DEFAULT: f64 = 6.0;
+pub const SLEW_RAMP_TIME_DEFAULT: f64 = 2.0;
+pub const SLEW_EMERGENCY_RAMP_TIME_DEFAULT: f64 = 0.5;
 
 /// `[sensors]` (MODEL.md sec. 8).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -395,6 +414,14 @@ impl<'a> Node<'a> {
     fn number(&self, cx: &Cx, k: &str, range: Range) -> Result<f64> {
         let v = self.get(cx, k)?;
         check_number(cx, &self.key(k), v, range)
+    }
+
+    /// An optional number: `default` when the key is absent, else checked as `number`.
+    fn number_or(&self, cx: &Cx, k: &str, range: Range, default: f64) -> Result<f64> {
+        match self.table.get(k) {
+            None => Ok(default),
+            Some(v) => check_number(cx, &self.key(k), v, range),
+        }
     }
 
     /// A number in degrees in the file (key `k` ends in `_deg`), returned in radians.
@@ -837,6 +864,57 @@ fn parse_ladder(cx: &Cx, n: &Node) -> Result<Ladder> {
         mode_mass: n.number(cx, "mode_mass", Range::Positive)?,
         elevation_rate_max: n.degrees(cx, "elevation_rate_max_deg")?,
         elevation_time_constant: n.number(cx, "elevation_time_constant", Range::Positive)?,
+        slew_rate_max: n
+            .number_or(
+                cx,
+                "slew_rate_max_deg",
+                Range::Positive,
+                SLEW_RATE_MAX_DEG_DEFAULT,
+            )?
+            .to_radians(),
+        slew_ramp_time: n.number_or(
+            cx,
+            "slew_ramp_time",
+            Range::Positive,
+            SLEW_RAMP_TIME_DEFAULT,
+        )?,
+        slew_emergency_ramp_time: n.number_or(
+            cx,
+            "slew_emergency_ramp_time",
+            Range::Positive,
+            SLEW_EMERGENCY_RAMP_TIME_DEFAULT,
+        )?,
+        horizontal_mode_freq_ref: 0.0,
+        horizontal_mode_freq_exponent: 0.0,
+        horizontal_mode_damping_ratio: 0.0,
+        horizontal_mode_mass: 0.0,
+    };
+    let l = Ladder {
+        horizontal_mode_freq_ref: n.number_or(
+            cx,
+            "horizontal_mode_freq_ref",
+            Range::Positive,
+            l.mode_freq_ref,
+        )?,
+        horizontal_mode_freq_exponent: n.number_or(
+            cx,
+            "horizontal_mode_freq_exponent",
+            Range::Any,
+            l.mode_freq_exponent,
+        )?,
+        horizontal_mode_damping_ratio: n.number_or(
+            cx,
+            "horizontal_mode_damping_ratio",
+            Range::NonNegative,
+            l.mode_damping_ratio,
+        )?,
+        horizontal_mode_mass: n.number_or(
+            cx,
+            "horizontal_mode_mass",
+            Range::Positive,
+            l.mode_mass,
+        )?,
+        ..l
     };
     if l.length_max < l.length_min {
         return Err(cx.err(
@@ -876,6 +954,13 @@ fn parse_ladder(cx: &Cx, n: &Node) -> Result<Ladder> {
             "mode_mass",
             "elevation_rate_max_deg",
             "elevation_time_constant",
+            "slew_rate_max_deg",
+            "slew_ramp_time",
+            "slew_emergency_ramp_time",
+            "horizontal_mode_freq_ref",
+            "horizontal_mode_freq_exponent",
+            "horizontal_mode_damping_ratio",
+            "horizontal_mode_mass",
         ],
     )?;
     Ok(l)

@@ -18,7 +18,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2}
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-fn options(rtol: f64, atol: f64, h_max: f64) -> PyResult<DynamicOptions> {
+pub(crate) fn options(rtol: f64, atol: f64, h_max: f64) -> PyResult<DynamicOptions> {
     if !(rtol > 0.0 && atol > 0.0 && h_max > 0.0) {
         return Err(input_err(format!(
             "rtol, atol and h_max must be > 0 (got {rtol}, {atol}, {h_max})"
@@ -44,14 +44,14 @@ pub(crate) fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py,
     Ok(d)
 }
 
-fn events_list(events: &[ContactEvent]) -> Vec<(f64, usize, bool)> {
+pub(crate) fn events_list(events: &[ContactEvent]) -> Vec<(f64, usize, bool)> {
     events
         .iter()
         .map(|e| (e.t, e.outrigger, e.liftoff))
         .collect()
 }
 
-fn ladder_of(
+pub(crate) fn ladder_of(
     py: Python<'_>,
     vehicle: &PyVehicle,
     theta: f64,
@@ -68,7 +68,7 @@ fn ladder_of(
     })
 }
 
-fn command_of(
+pub(crate) fn command_of(
     py: Python<'_>,
     t_cmd: PyReadonlyArray1<'_, f64>,
     rate: PyReadonlyArray1<'_, f64>,

@@ -4,7 +4,7 @@
 //! Files: `error` (core errors as the classes of `ladder_fast.errors`), `call` (the one path
 //! into the core), `convert` (shared argument conversion), `vehicle` (the Vehicle class), and one
 //! file per feature, each registering its functions: `statics`, `simulate`, `model`,
-//! `dynamics`, `joints`, `liftoff`.
+//! `dynamics`, `joints`, `liftoff`, `slewing`.
 
 mod call;
 mod convert;
@@ -14,6 +14,7 @@ mod joints;
 mod liftoff;
 mod model;
 mod simulate;
+mod slewing;
 mod statics;
 mod vehicle;
 
@@ -43,5 +44,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dynamics::register(m)?;
     joints::register(m)?;
     liftoff::register(m)?;
+    slewing::register(m)?;
     Ok(())
 }

@@ -74,6 +74,19 @@ impl PyVehicle {
             ("mode_mass", l.mode_mass),
             ("elevation_rate_max", l.elevation_rate_max),
             ("elevation_time_constant", l.elevation_time_constant),
+            ("slew_rate_max", l.slew_rate_max),
+            ("slew_ramp_time", l.slew_ramp_time),
+            ("slew_emergency_ramp_time", l.slew_emergency_ramp_time),
+            ("horizontal_mode_freq_ref", l.horizontal_mode_freq_ref),
+            (
+                "horizontal_mode_freq_exponent",
+                l.horizontal_mode_freq_exponent,
+            ),
+            (
+                "horizontal_mode_damping_ratio",
+                l.horizontal_mode_damping_ratio,
+            ),
+            ("horizontal_mode_mass", l.horizontal_mode_mass),
         ] {
             d.set_item(k, v)?;
         }

@@ -1,0 +1,267 @@
+"""Slewing (docs/LADDER_MODES.md): the slew drive's ramp, the first horizontal bending mode and the
+slewing inertia loads against closed forms; a slow slew gives the static path; the optional
+[ladder] keys and their bad values."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ladder_fast.dynamics.ladder_mode import LadderPose, simulate_ladder_mode
+from ladder_fast.dynamics.slewing import (
+    horizontal_mode_frequency_hz,
+    maneuver_history,
+    simulate_maneuver,
+)
+from ladder_fast.errors import VehicleError
+from ladder_fast.model import sim
+
+G = 9.81
+ALPHA = math.radians(45.0)
+
+
+@pytest.fixture(scope="module")
+def vehicle(shared_dir: Path) -> sim.Vehicle:
+    return sim.load_vehicle(shared_dir / "vehicles" / "alpha.toml")
+
+
+def _levers(lad: dict, alpha: float, length: float) -> tuple[float, float, float, float]:
+    """(a_l, h_l, a_c, h_c) written out from MODEL.md sec. 6 (independently of the core)."""
+    s_l = lad["com_at_min"] + lad["com_per_length"] * (length - lad["length_min"])
+    return (
+        lad["pivot_offset"] + s_l * math.cos(alpha),
+        s_l * math.sin(alpha),
+        lad["pivot_offset"] + length * math.cos(alpha),
+        length * math.sin(alpha),
+    )
+
+
+def _trapezoid(vehicle: sim.Vehicle, rate: float | None = None, accel: float | None = None,
+               run: float | None = None) -> tuple[list, list, list]:  # fmt: skip
+    lad = vehicle.ladder
+    rate = lad["slew_rate_max"] if rate is None else rate
+    accel = lad["slew_rate_max"] / lad["slew_ramp_time"] if accel is None else accel
+    run = rate / accel if run is None else run
+    return [0.0, run], [rate, 0.0], [accel, accel]
+
+
+def test_defaults_of_the_optional_keys(vehicle):
+    lad = vehicle.ladder
+    assert lad["slew_rate_max"] == pytest.approx(math.radians(6.0))
+    assert (lad["slew_ramp_time"], lad["slew_emergency_ramp_time"]) == (2.0, 0.5)
+    for k in ("freq_ref", "freq_exponent", "damping_ratio", "mass"):
+        key = "mode_" + k
+        assert lad["horizontal_" + key] == lad[key]
+    assert horizontal_mode_frequency_hz(vehicle, 24.0) == pytest.approx(
+        0.55 * (30.0 / 24.0) ** 1.6, rel=1e-12
+    )
+
+
+def test_drive_ramp_and_closed_form_loads_of_the_rigid_set(vehicle):
+    # rigid set (no modes): u = static load at theta(t) + tangential + centrifugal, closed form
+    lad = vehicle.ladder
+    L, payload, theta0 = 24.0, 120.0, math.radians(30.0)
+    st, sr, sa = _trapezoid(vehicle, run=3.0)
+    t = np.linspace(0.0, 8.0, 801)
+    h = maneuver_history(vehicle, LadderPose(theta0, L, payload), ALPHA, t,
+                         slew=(st, sr, sa), with_modes=False)  # fmt: skip
+    rm, a = lad["slew_rate_max"], lad["slew_rate_max"] / lad["slew_ramp_time"]
+    # the trapezoid: ramp 2 s, full rate 1 s, ramp down 2 s (the stop command at 3 s)
+    np.testing.assert_allclose(h.kinks, [0.0, 2.0, 3.0, 5.0], atol=1e-12)
+    ref_rate = np.clip(np.minimum(a * t, a * (5.0 - t)), 0.0, rm)
+    np.testing.assert_allclose(h.thetadot, ref_rate, atol=1e-12)
+    assert h.theta[-1] - theta0 == pytest.approx(rm * 3.0, rel=1e-12)  # area of the trapezoid
+    a_l, h_l, a_c, h_c = _levers(lad, ALPHA, L)
+    m_l, m_c = lad["mass"], lad["cage_mass"] + payload
+    j = m_l * a_l * h_l + m_c * a_c * h_c  # kg m^2
+    tang = -j * h.thetaddot
+    cent = j * h.thetadot**2
+    np.testing.assert_allclose(h.tangential_moment, tang, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(h.centrifugal_moment, cent, rtol=1e-12, atol=1e-9)
+    assert np.all(h.mode_moment == 0.0)
+    mabs = G * (m_l * a_l + m_c * a_c)
+    th = h.theta
+    ref = np.c_[
+        np.full_like(t, -G * (m_l + m_c)),
+        mabs * np.sin(th) + tang * np.cos(th) + cent * np.sin(th),
+        mabs * np.cos(th) - tang * np.sin(th) + cent * np.cos(th),
+    ]
+    np.testing.assert_allclose(h.u, ref, rtol=1e-12, atol=1e-6)
+    # sizes at full rate (L 24 m, 45 deg, 120 kg): centrifugal 1.15 % of the overturning moment
+    assert cent.max() / mabs == pytest.approx(0.0115, abs=1e-4)
+
+
+def test_horizontal_mode_rings_at_its_frequency_after_the_stop(vehicle):
+    L = 24.0
+    st, sr, sa = _trapezoid(vehicle)
+    t = np.linspace(0.0, 30.0, 30001)
+    h = maneuver_history(vehicle, LadderPose(1.0, L, 0.0), ALPHA, t, slew=(st, sr, sa))
+    f = horizontal_mode_frequency_hz(vehicle, L)
+    zeta = vehicle.ladder["horizontal_mode_damping_ratio"]
+    free = t > h.kinks[-1] + 0.5
+    xi, tf = h.xi[free], t[free]
+    # zero crossings (linear interpolation) -> damped period
+    s = np.flatnonzero(np.sign(xi[:-1]) != np.sign(xi[1:]))
+    tz = tf[s] - xi[s] * (tf[s + 1] - tf[s]) / (xi[s + 1] - xi[s])
+    period = 2.0 * np.mean(np.diff(tz))
+    f_d = f * math.sqrt(1.0 - zeta**2)
+    assert 1.0 / period == pytest.approx(f_d, rel=1e-5)
+    # decay of the free oscillation: log decrement 2 pi zeta / sqrt(1 - zeta^2) per period
+    peaks = [np.abs(xi[a:b]).max() for a, b in zip(s[:-2:2], s[2::2], strict=True)]
+    dec = np.log(peaks[0] / peaks[-1]) / (len(peaks) - 1)
+    assert dec == pytest.approx(2 * math.pi * zeta / math.sqrt(1 - zeta**2), rel=0.02)
+    # the mode's moment is the modal spring seen at the tip's height: -m_h h_c xiddot
+    _, _, a_c, h_c = _levers(vehicle.ladder, ALPHA, L)
+    np.testing.assert_allclose(
+        h.mode_moment, -vehicle.ladder["horizontal_mode_mass"] * h_c * h.xiddot, rtol=1e-12
+    )
+    # during the ramp the deflection oscillates about the quasi-static -a_c thetaddot / omega^2
+    w = 2 * math.pi * f
+    ramp = (t > 0.2) & (t < h.kinks[1])
+    xs = -a_c * h.thetaddot[ramp][0] / w**2
+    assert xs < 0 and np.all(h.xi[ramp] <= 0.0) and h.xi[ramp].min() >= 2.05 * xs
+
+
+def test_mode_is_exact_against_a_fine_rk4(vehicle):
+    # the matrix exponential against an independent fixed-step RK4 of the mode equation
+    L = 18.0
+    st, sr, sa = _trapezoid(vehicle, run=1.3)
+    t = np.linspace(0.0, 6.0, 601)
+    h = maneuver_history(vehicle, LadderPose(0.0, L, 200.0), ALPHA, t, slew=(st, sr, sa))
+    w = 2 * math.pi * horizontal_mode_frequency_hz(vehicle, L)
+    z = vehicle.ladder["horizontal_mode_damping_ratio"]
+    a_c = _levers(vehicle.ladder, ALPHA, L)[2]
+
+    def rhs(y: np.ndarray, thdd: float) -> np.ndarray:
+        return np.array([y[1], -a_c * thdd - 2 * z * w * y[1] - w * w * y[0]])
+
+    y = np.zeros(2)
+    dt = 1e-4
+    out = [0.0]
+    fine = np.arange(0.0, 6.0 + dt / 2, dt)
+    # thetaddot is piecewise constant: taken at each step's middle
+    h_fine = maneuver_history(vehicle, LadderPose(0.0, L, 200.0), ALPHA, fine[:-1] + dt / 2,
+                              slew=(st, sr, sa), t0=0.0)  # fmt: skip
+    for i in range(len(fine) - 1):
+        a = h_fine.thetaddot[i]
+        k1 = rhs(y, a)
+        k2 = rhs(y + dt / 2 * k1, a)
+        k3 = rhs(y + dt / 2 * k2, a)
+        k4 = rhs(y + dt * k3, a)
+        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if (i + 1) % 100 == 0:
+            out.append(y[0])
+    np.testing.assert_allclose(h.xi, out, atol=1e-6 * np.abs(h.xi).max())
+
+
+def test_slow_slew_gives_the_static_path(vehicle):
+    # 0.6 deg/s reached in 10 s (a hundredth of the drive's acceleration), 40 s: quasi-static
+    L, payload = 22.0, 100.0
+    rate, accel = math.radians(0.6), math.radians(0.06)
+    st, sr, sa = [0.0, 30.0], [rate, 0.0], [accel, accel]
+    t = np.arange(0.0, 45.0, 0.05)
+    pose = LadderPose(math.radians(60.0), L, payload)
+    run = simulate_maneuver(vehicle, pose, ALPHA, t, slew=(st, sr, sa), rtol=1e-6, atol=1e-9)
+    assert not run.events
+    static = sim.simulate_static(
+        vehicle, np.c_[run.history.theta, np.full_like(t, ALPHA), np.full_like(t, L),
+                       np.full_like(t, payload)],
+    )  # fmt: skip
+    fo_err = np.abs(run.y[:, :8] - static.y[:, :8]).max()
+    # The loads beyond the static ones: tangential j thetaddot (+ the mode's quasi-static share
+    # m_h h_c a_c thetaddot) and centrifugal j thetadot^2, 420 N m against an overturning
+    # moment of 131 kN m (0.3 %). A moment M shifts the plate forces by about M / b, b the
+    # support's half width (about 2 m): bound extra / 2 m (210 N). Measured: 46 N.
+    a_l, h_l, a_c, h_c = _levers(vehicle.ladder, ALPHA, L)
+    j = vehicle.ladder["mass"] * a_l * h_l + (vehicle.ladder["cage_mass"] + payload) * a_c * h_c
+    extra = (j + vehicle.ladder["horizontal_mode_mass"] * h_c * a_c) * accel + j * rate**2
+    assert 300.0 < extra < 500.0
+    assert fo_err < extra / 2.0, fo_err
+    # ... and it is the slewing load that makes it: twice as slow a ramp, half the deviation
+    st2, sa2 = [0.0, 30.0], [accel / 2, accel / 2]
+    run2 = simulate_maneuver(vehicle, pose, ALPHA, t, slew=(st2, sr, sa2), rtol=1e-6, atol=1e-9)
+    static2 = sim.simulate_static(
+        vehicle, np.c_[run2.history.theta, np.full_like(t, ALPHA), np.full_like(t, L),
+                       np.full_like(t, payload)],
+    )  # fmt: skip
+    during = (t > 2.0) & (t < 18.0)  # in the ramp of both: the tangential load steady
+    e1 = np.abs(run.y[during, :4] - static.y[during, :4]).max()
+    e2 = np.abs(run2.y[during, :4] - static2.y[during, :4]).max()
+    assert e2 / e1 == pytest.approx(0.5, abs=0.1)
+
+
+def test_without_slewing_the_maneuver_path_is_the_ladder_mode_run(vehicle):
+    # the elevation start/stop through the slewing path equals the one-way ladder-mode run
+    lad = vehicle.ladder
+    pose = LadderPose(math.radians(120.0), 20.0, 0.0)
+    t = np.arange(0.0, 6.0, 0.01)
+    tc, rc = np.array([0.0, 0.5]), np.array([lad["elevation_rate_max"], 0.0])
+    a = simulate_ladder_mode(vehicle, pose, tc, rc, ALPHA, t, t0=0.0, rtol=1e-7, atol=1e-10)
+    b = simulate_maneuver(vehicle, pose, ALPHA, t, elevation=(tc, rc), rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(b.u, a.u, rtol=1e-12, atol=1e-6)
+    assert np.abs(b.y[:, :8] - a.y[:, :8]).max() < 0.5  # N, of plate forces ~ 30 kN
+    assert np.all(b.history.theta == pose.theta) and np.all(b.history.xi == 0.0)
+
+
+def test_slew_stop_loads_the_chassis_sideways(vehicle):
+    # at full rate and ramp the set's loads reach the chassis: the stop rings the horizontal
+    # mode, and the plate forces swing by several hundred N more than statically
+    L = 24.0
+    st, sr, sa = _trapezoid(vehicle)
+    t = np.arange(0.0, 14.0, 0.01)
+    pose = LadderPose(math.radians(150.0), L, 0.0)
+    run = simulate_maneuver(vehicle, pose, ALPHA, t, slew=(st, sr, sa))
+    static = sim.simulate_static(
+        vehicle, np.c_[run.history.theta, np.full_like(t, ALPHA), np.full_like(t, L),
+                       np.zeros_like(t)],
+    )  # fmt: skip
+    dev = np.abs(run.y[:, :4] - static.y[:, :4]).max()
+    assert dev > 300.0
+    # after the stop the plate force oscillates at the horizontal mode's frequency
+    f = horizontal_mode_frequency_hz(vehicle, L)
+    late = t > run.history.kinks[-1] + 1.0
+    sig = run.y[late, 3] - run.y[late, 3].mean()
+    spec = np.abs(np.fft.rfft(sig * np.hanning(len(sig)), n=2**16))
+    freqs = np.fft.rfftfreq(2**16, d=0.01)
+    assert freqs[int(np.argmax(spec))] == pytest.approx(f, rel=0.03)
+
+
+BAD_KEYS = [
+    ("slew_rate_max_deg = -1.0", "ladder.slew_rate_max_deg"),
+    ("slew_ramp_time = 0.0", "ladder.slew_ramp_time"),
+    ('slew_emergency_ramp_time = "fast"', "ladder.slew_emergency_ramp_time"),
+    ("horizontal_mode_freq_ref = 0.0", "ladder.horizontal_mode_freq_ref"),
+    ("horizontal_mode_damping_ratio = -0.1", "ladder.horizontal_mode_damping_ratio"),
+    ("horizontal_mode_mass = -5.0", "ladder.horizontal_mode_mass"),
+    ("slew_rate_max = 6.0", "did you mean `slew_rate_max_deg`"),
+]
+
+
+@pytest.mark.parametrize("line,words", BAD_KEYS)
+def test_bad_slew_keys(shared_dir, tmp_path, line, words):
+    text = (shared_dir / "vehicles" / "alpha.toml").read_text()
+    text = text.replace("[sensors]", f"{line}\n\n[sensors]", 1)
+    path = tmp_path / "v.toml"
+    path.write_text(text)
+    with pytest.raises(VehicleError) as err:
+        sim.load_vehicle(path)
+    assert words in str(err.value) and "v.toml" in str(err.value)
+
+
+def test_given_slew_keys_are_used(shared_dir, tmp_path):
+    text = (shared_dir / "vehicles" / "alpha.toml").read_text()
+    extra = (
+        "slew_rate_max_deg = 4.0\nslew_ramp_time = 3.0\nslew_emergency_ramp_time = 0.8\n"
+        "horizontal_mode_freq_ref = 0.8\nhorizontal_mode_freq_exponent = 1.2\n"
+        "horizontal_mode_damping_ratio = 0.04\nhorizontal_mode_mass = 300.0\n"
+    )
+    path = tmp_path / "v.toml"
+    path.write_text(text.replace("[sensors]", extra + "\n[sensors]", 1))
+    v = sim.load_vehicle(path)
+    lad = v.ladder
+    assert lad["slew_rate_max"] == pytest.approx(math.radians(4.0))
+    assert (lad["slew_ramp_time"], lad["slew_emergency_ramp_time"]) == (3.0, 0.8)
+    assert (lad["horizontal_mode_damping_ratio"], lad["horizontal_mode_mass"]) == (0.04, 300.0)
+    assert horizontal_mode_frequency_hz(v, 20.0) == pytest.approx(0.8 * 1.5**1.2, rel=1e-12)
