@@ -53,7 +53,8 @@ def test_slow_maneuver_gives_the_static_limit(vehicle, slow_table):
         assert r.L_crit_dynamic == pytest.approx(r.L_crit_static, rel=5e-3)
 
 
-@pytest.mark.parametrize("name", sorted(MANEUVERS))
+# the elevation maneuvers (the slew ones: tests/test_slewing.py)
+@pytest.mark.parametrize("name", sorted(n for n in MANEUVERS if n.startswith("elevation")))
 def test_full_rate_stop_is_shorter_and_confirmed_either_side(vehicle, name):
     m = get_maneuver(name, vehicle)
     env = dynamic_envelope(vehicle, [120.0], m, tol=0.02)

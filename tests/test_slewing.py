@@ -4,12 +4,16 @@ slewing inertia loads against closed forms; a slow slew gives the static path; t
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from ladder_fast import cli
+from ladder_fast.dynamics.envelope import LIMIT, dynamic_envelope, run_maneuver
 from ladder_fast.dynamics.ladder_mode import LadderPose, simulate_ladder_mode
+from ladder_fast.dynamics.maneuvers import ManeuverError, get_maneuver, read_maneuver_table
 from ladder_fast.dynamics.slewing import (
     horizontal_mode_frequency_hz,
     maneuver_history,
@@ -171,13 +175,13 @@ def test_slow_slew_gives_the_static_path(vehicle):
     )  # fmt: skip
     fo_err = np.abs(run.y[:, :8] - static.y[:, :8]).max()
     # The loads beyond the static ones: tangential j thetaddot (+ the mode's quasi-static share
-    # m_h h_c a_c thetaddot) and centrifugal j thetadot^2, 420 N m against an overturning
-    # moment of 131 kN m (0.3 %). A moment M shifts the plate forces by about M / b, b the
-    # support's half width (about 2 m): bound extra / 2 m (210 N). Measured: 46 N.
+    # m_h h_c a_c thetaddot) and centrifugal j thetadot^2, 250 N m against an overturning
+    # moment of 131 kN m (0.2 %). A moment M shifts the plate forces by about M / b, b the
+    # support's half width (about 2 m): bound extra / 2 m (123 N). Measured: 46 N.
     a_l, h_l, a_c, h_c = _levers(vehicle.ladder, ALPHA, L)
     j = vehicle.ladder["mass"] * a_l * h_l + (vehicle.ladder["cage_mass"] + payload) * a_c * h_c
     extra = (j + vehicle.ladder["horizontal_mode_mass"] * h_c * a_c) * accel + j * rate**2
-    assert 300.0 < extra < 500.0
+    assert 200.0 < extra < 300.0
     assert fo_err < extra / 2.0, fo_err
     # ... and it is the slewing load that makes it: twice as slow a ramp, half the deviation
     st2, sa2 = [0.0, 30.0], [accel / 2, accel / 2]
@@ -265,3 +269,99 @@ def test_given_slew_keys_are_used(shared_dir, tmp_path):
     assert (lad["slew_ramp_time"], lad["slew_emergency_ramp_time"]) == (3.0, 0.8)
     assert (lad["horizontal_mode_damping_ratio"], lad["horizontal_mode_mass"]) == (0.04, 300.0)
     assert horizontal_mode_frequency_hz(v, 20.0) == pytest.approx(0.8 * 1.5**1.2, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# Slewing maneuvers: named ones, the user table, the envelope under a slew stop
+
+
+def test_named_slew_maneuvers_from_the_vehicle_limits(vehicle):
+    lad = vehicle.ladder
+    rm = lad["slew_rate_max"]
+    a, ae = rm / lad["slew_ramp_time"], rm / lad["slew_emergency_ramp_time"]
+    m = get_maneuver("slew_start_stop", vehicle)
+    assert m.slews and np.all(m.rate == 0.0)
+    np.testing.assert_allclose(m.slew_t, [0.0, lad["slew_ramp_time"]])
+    np.testing.assert_allclose(m.slew_rate, [rm, 0.0])
+    np.testing.assert_allclose(m.slew_accel, [a, a])
+    e = get_maneuver("slew_emergency_stop", vehicle)
+    np.testing.assert_allclose(e.slew_accel, [a, ae])
+    assert e.slew_t[1] == pytest.approx(lad["slew_ramp_time"] + 1.0)
+    j = e.to_json()
+    assert j["slew_rate_deg_s"][0] == pytest.approx(6.0)
+    assert j["slew_accel_deg_s2"] == pytest.approx([3.0, 12.0])
+    # the run ends two periods of the slower mode after the drive has stopped
+    assert m.settle_time(0.35, 1.0) == pytest.approx(2.0 + 2.0 + 2.0)
+
+
+def test_slew_table_is_the_named_maneuver(vehicle, tmp_path):
+    path = tmp_path / "my_slew.csv"
+    path.write_text("t,slew_rate\n0,6\n2,0\n")
+    m = read_maneuver_table(path, vehicle)
+    ref = get_maneuver("slew_start_stop", vehicle)
+    for k in ("slew_t", "slew_rate", "slew_accel"):
+        np.testing.assert_allclose(getattr(m, k), getattr(ref, k), rtol=1e-12)
+    assert np.all(m.rate == 0.0) and m.source == str(path)
+    both = tmp_path / "both.csv"
+    both.write_text("t,elevation_rate,slew_rate\n0,1.5,-3\n4,0,0\n")
+    b = read_maneuver_table(both, vehicle)
+    np.testing.assert_allclose(b.rate, np.radians([1.5, 0.0]))
+    np.testing.assert_allclose(b.slew_rate, np.radians([-3.0, 0.0]))
+
+
+BAD_SLEW_TABLES = [
+    ("t,slew_rate\n0,7\n", ["row 2", "column 'slew_rate'", "slew_rate_max_deg"]),
+    ("t,slew_rate,slew_rate\n0,1,1\n", ["row 1", "column 'slew_rate' twice"]),
+    ("t,elevation_rate,slew_rate\n0,1\n", ["row 2", "2 cells, expected 3"]),
+    ("t,slew\n0,1\n", ["row 1", "unknown column 'slew'", "t,slew_rate"]),
+    ("slew_rate,t\n0,1\n", ["row 1", "out of order"]),
+    ("t,slew_rate\n0,1\n1,x\n", ["row 3", "column 'slew_rate'", "not a number"]),
+]
+
+
+@pytest.mark.parametrize("text,words", BAD_SLEW_TABLES)
+def test_bad_slew_table(vehicle, tmp_path, text, words):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ManeuverError) as err:
+        read_maneuver_table(path, vehicle)
+    for w in [str(path), *words]:
+        assert w in str(err.value)
+
+
+def test_unknown_maneuver_names_the_slew_ones(vehicle):
+    with pytest.raises(ManeuverError) as err:
+        get_maneuver("slew_stop", vehicle)
+    assert "slew_start_stop" in str(err.value) and "slew_emergency_stop" in str(err.value)
+
+
+@pytest.mark.parametrize("name", ["slew_start_stop", "slew_emergency_stop"])
+def test_slew_stop_limit_is_below_the_static_one_and_confirmed(vehicle, name):
+    m = get_maneuver(name, vehicle)
+    env = dynamic_envelope(vehicle, [150.0], m, tol=0.01)
+    (r,) = env.rows
+    assert r.static_status == LIMIT and r.dynamic_status == LIMIT
+    # measured at 150 deg: 24.47 m static; 24.25 m (start/stop), 23.61 m (emergency stop)
+    assert r.L_crit_dynamic < r.L_crit_static - 0.1
+    if name == "slew_emergency_stop":
+        assert r.L_crit_dynamic < r.L_crit_static - 0.5
+    theta = math.radians(r.theta_deg)
+    below = run_maneuver(vehicle, m, theta, ALPHA, r.L_crit_dynamic - 0.1)
+    above = run_maneuver(vehicle, m, theta, ALPHA, r.L_crit_dynamic + 0.1)
+    assert not below.lifts and below.min_force > 0
+    assert above.lifts and above.outrigger == "FL"
+    # statically that length holds: it is the slew that lifts the plate
+    static = sim.simulate_static(vehicle, [[theta, ALPHA, r.L_crit_dynamic + 0.1, 0.0]])
+    assert static.y[0, 3] > 0.0
+
+
+def test_cli_envelope_slew_json(tmp_path, capsys):
+    out_json = tmp_path / "env.json"
+    args = ["--theta-deg", "150", "--maneuver", "slew_start_stop", "--tol", "0.05"]
+    code = cli.main(["envelope", "--vehicle", "alpha", *args, "--json", str(out_json), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    d = json.loads(out_json.read_text())
+    assert d["maneuver"]["name"] == "slew_start_stop"
+    assert d["maneuver"]["slew_rate_deg_s"] == pytest.approx([6.0, 0.0])
+    (row,) = d["per_theta"]
+    assert row["L_crit_dynamic"] < row["L_crit_static"]

@@ -28,28 +28,37 @@ longest ladder length at which no outrigger fully unloads (force FO stays > 0).
 
 Static: the lift-off of the static path over the vehicle's length range (as `liftoff`).
 Dynamic: dynamic simulations of MODEL.md with the maneuver's load history (the elevation drive
-and the ladder's first vertical bending mode, sec. 7, one-way), each from the static equilibrium
-at rest, run until the response has shown every extreme (the drive settled, then two periods of
-the ladder mode). The dynamic limit is bracketed between length_min and the static limit (a
-run at the static limit starts with an outrigger unloaded) and narrowed to --tol by runs at two
-lengths per angle per step (a secant step on the least outrigger force, else the thirds of the
-bracket), every angle of a step in parallel. L_crit_dynamic is the bracket's holding end.
+and the ladder's first vertical bending mode, sec. 7; a slew: also the slew drive's ramp, the
+first horizontal bending mode and the slewing inertia loads, docs/LADDER_MODES.md; one-way),
+each from the static equilibrium at rest, run until the response has shown every extreme (the
+drives settled, then two periods of the slower ladder mode). The dynamic limit is bracketed
+between length_min and the static limit (a run at the static limit starts with an outrigger
+unloaded) and narrowed to --tol by runs at two lengths per angle per step (a secant step on the
+least outrigger force, else the thirds of the bracket), every angle of a step in parallel.
+L_crit_dynamic is the bracket's holding end.
 
-Maneuvers (all raise the ladder, as the impulse test):
+Maneuvers (the elevation ones raise the ladder, as the impulse test; the slew ones turn it
+clockwise seen from above, from rest at each swing angle of the list):
   elevation_start_stop      the drive at its maximum rate ([ladder] elevation_rate_max_deg)
                             for 0.5 s from rest, then stopped (the impulse test; default)
   elevation_emergency_stop  the drive at full rate for 3 s (up to speed), then the command
                             dropped to zero at once
-  FILE.csv                  your own: header t,elevation_rate (s, deg/s), one command per row,
-                            each held until the next row; |rate| <= the drive's maximum
-Slewing maneuvers are not available yet: they need the ladder's horizontal bending mode, which
-the model does not contain.
+  slew_start_stop           the slew drive from rest to its maximum rate ([ladder]
+                            slew_rate_max_deg, default 6 deg/s) with its ramp (slew_ramp_time,
+                            default 2 s), then stopped with the same ramp
+  slew_emergency_stop       the slew drive up to its maximum rate, 1 s at it, then stopped with
+                            the emergency ramp (slew_emergency_ramp_time, default 0.5 s)
+  FILE.csv                  your own: header t,elevation_rate or t,slew_rate or
+                            t,elevation_rate,slew_rate (s, deg/s), one command per row, each
+                            held until the next row; |rate| <= the drive's maximum; a slew rate
+                            is reached with the drive's ramp
 """
 
 _EPILOG = """\
 examples:
   ladder-fast envelope --vehicle alpha --theta-deg 0:360:10 --params params.json --plot env.png
   ladder-fast envelope --vehicle alpha --theta-deg 90,120,180 --maneuver elevation_emergency_stop
+  ladder-fast envelope --vehicle alpha --theta-deg 0:360:10 --maneuver slew_start_stop
   ladder-fast envelope --vehicle alpha --theta-deg 120 --maneuver my_stop.csv --json env.json
 
 --theta-deg: a list (90,120,150) or START:STOP:STEP (STOP excluded). Defaults: --alpha-deg 45,
@@ -63,7 +72,8 @@ JSON keys: command, version, vehicle, wall_s, per_theta (list of {theta_deg, L_c
 L_crit_dynamic (m), outrigger, min_force_margin (N, the least FO over the run at
 L_crit_dynamic), static_status, dynamic_status ("limit", "no limit in range", "unloaded at
 length_min"), loss_pct (100 (1 - L_crit_dynamic / L_crit_static)), bracket, runs, notes}),
-maneuver (name, description, source, t, elevation_rate_deg_s), alpha_deg, payload,
+maneuver (name, description, source, t, elevation_rate_deg_s; a slew also slew_t,
+slew_rate_deg_s, slew_accel_deg_s2), alpha_deg, payload,
 length_range, tol_m, dynamic_runs, bisection_steps, definitions, params_file, plots.
 """
 
@@ -80,7 +90,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         "--maneuver",
         default="elevation_start_stop",
         metavar="NAME",
-        help="elevation_start_stop (default), elevation_emergency_stop, or a CSV table",
+        help="elevation_start_stop (default), elevation_emergency_stop, slew_start_stop, "
+        "slew_emergency_stop, or a CSV table",
     )
     p.add_argument("--params", metavar="P.json", help="stiffness (identify's JSON or {'p': ...})")
     p.add_argument("--plot", metavar="FILE", help="write the polar outreach diagram (PNG) to FILE")

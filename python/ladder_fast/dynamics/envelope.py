@@ -23,6 +23,7 @@ from ..model import sim
 from ..names import CORNERS
 from .ladder_mode import LadderPose, ladder_history, mode_frequency_hz, simulate_ladder_mode
 from .maneuvers import Maneuver, ManeuverError
+from .slewing import horizontal_mode_frequency_hz, simulate_maneuver
 
 __all__ = [
     "DT_OUT",
@@ -98,8 +99,11 @@ def run_maneuver(
     p: sim.Stiffness = None,
 ) -> ManeuverRun:
     """The chassis under the maneuver at (theta, alpha0 rad, length m, payload kg): the load of
-    MODEL.md sec. 7 with the ladder mode (one-way), from the static equilibrium at rest, until
+    MODEL.md sec. 7 with the ladder mode (one-way; a slewing maneuver: also the horizontal mode
+    and the slewing loads, docs/LADDER_MODES.md), from the static equilibrium at rest, until
     the response has shown every extreme (`Maneuver.settle_time`)."""
+    if maneuver.slews:
+        return _run_slewing(vehicle, maneuver, theta, alpha0, length, payload, p)
     tau = float(vehicle.ladder["elevation_time_constant"])
     period = 1.0 / mode_frequency_hz(vehicle, length)
     t_end = maneuver.settle_time(tau, period)
@@ -116,10 +120,50 @@ def run_maneuver(
         rtol=RTOL,
         atol=ATOL,
     )
-    fo = run.y[:, :4]
+    return _outcome(length, t_out, run.y, run.contact, run.events)
+
+
+def _run_slewing(
+    vehicle: sim.Vehicle,
+    maneuver: Maneuver,
+    theta: float,
+    alpha0: float,
+    length: float,
+    payload: float,
+    p: sim.Stiffness,
+) -> ManeuverRun:
+    """`run_maneuver` for a maneuver that slews (docs/LADDER_MODES.md): the elevation and slew
+    drives, both bending modes and the slewing loads, one-way, until two periods of the slower
+    mode after both drives have settled."""
+    assert maneuver.slew_t is not None and maneuver.slew_rate is not None
+    assert maneuver.slew_accel is not None
+    tau = float(vehicle.ladder["elevation_time_constant"])
+    f = min(mode_frequency_hz(vehicle, length), horizontal_mode_frequency_hz(vehicle, length))
+    t_end = maneuver.settle_time(tau, 1.0 / f)
+    t_out = np.unique(np.r_[np.arange(0.0, t_end, DT_OUT), t_end, maneuver.t, maneuver.slew_t])
+    run = simulate_maneuver(
+        vehicle,
+        LadderPose(theta, length, payload),
+        alpha0,
+        t_out,
+        elevation=(maneuver.t, maneuver.rate),
+        slew=(maneuver.slew_t, maneuver.slew_rate, maneuver.slew_accel),
+        p=p,
+        t0=0.0,
+        rtol=RTOL,
+        atol=ATOL,
+    )
+    return _outcome(length, t_out, run.y, run.contact, run.events)
+
+
+def _outcome(
+    length: float, t_out: np.ndarray, y: np.ndarray, contact: np.ndarray, events: list[dict]
+) -> ManeuverRun:
+    """Whether a run lifts an outrigger, its least plate force, which one and when."""
+    fo = y[:, :4]
     i, m = np.unravel_index(int(np.argmin(fo)), fo.shape)
-    lifts_ev = [e for e in run.events if e["kind"] == "liftoff"]
-    lifted = bool(lifts_ev) or not bool(run.contact.all()) or float(fo[i, m]) <= 0.0
+    lifts_ev = [e for e in events if e["kind"] == "liftoff"]
+    lifted = bool(lifts_ev) or not bool(contact.all()) or float(fo[i, m]) <= 0.0
     outrigger = lifts_ev[0]["outrigger"] if lifts_ev else CORNERS[int(m)]
     t_min = lifts_ev[0]["t"] if lifts_ev else float(t_out[i])
     return ManeuverRun(float(length), lifted, max(float(fo[i, m]), 0.0), outrigger, t_min)

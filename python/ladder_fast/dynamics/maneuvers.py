@@ -1,22 +1,27 @@
-"""Maneuvers as data: elevation-rate command histories built from a vehicle's [ladder] limits.
+"""Maneuvers as data: elevation and slew command histories built from a vehicle's [ladder] limits.
 
 A maneuver is the elevation drive's command alpha_rate_cmd(t) of MODEL.md sec. 7 (each value
-holding from its own time until the next), starting at rest at the ladder's pose. The chassis
-sees it through the drive (tau_e alphaddot + alphadot = cmd) and the ladder's first vertical
-bending mode: the load of sec. 7 (`ladder_mode.simulate_ladder_mode`, one-way).
+holding from its own time until the next) and the slew drive's command (a rate reached with the
+drive's ramp, docs/LADDER_MODES.md), starting at rest at the ladder's pose. The chassis sees an
+elevation command through the drive (tau_e alphaddot + alphadot = cmd) and the ladder's first
+vertical bending mode (the load of sec. 7, `ladder_mode.simulate_ladder_mode`, one-way), a slew
+command through theta(t), the first horizontal bending mode and the slewing inertia loads
+(`slewing.simulate_maneuver`, one-way).
 
-Named maneuvers (`MANEUVERS`), all raising the ladder (positive rate, as the impulse test):
+Named maneuvers (`MANEUVERS`); the elevation ones raise the ladder (positive rate, as the
+impulse test), the slew ones turn it clockwise (seen from above) from the pose's swing angle:
 - `elevation_start_stop`: the drive at its maximum rate `elevation_rate_max_deg` for a pulse of
   0.5 s, then stopped: the impulse test's excitation (MODEL.md sec. 9).
 - `elevation_emergency_stop`: the drive at full rate for 3 s (up to speed: 8.6 tau_e of alpha),
   then the command dropped to zero at once: the fastest stop the drive model allows (the drive
   decelerates with its own time constant `elevation_time_constant`).
-- a user's own maneuver: a CSV table with the header `t,elevation_rate` (s, deg/s), one command
-  per row, t strictly increasing (`read_maneuver_table`).
-
-Not here (yet): slewing maneuvers. A slew excites the ladder set sideways, through its first
-horizontal bending mode, which the model does not contain (issue 14 item 1); without it a
-slewing limit would be the static one and misleading.
+- `slew_start_stop`: the slew drive started from rest towards `slew_rate_max_deg`, reached
+  after its ramp `slew_ramp_time`, then stopped with the same ramp.
+- `slew_emergency_stop`: the slew drive up to its maximum rate (its ramp) and 1 s at that
+  rate, then stopped with the emergency ramp `slew_emergency_ramp_time`.
+- a user's own maneuver: a CSV table with the header `t,elevation_rate`, `t,slew_rate` or
+  `t,elevation_rate,slew_rate` (s, deg/s), one command per row, t strictly increasing
+  (`read_maneuver_table`); a slew rate is reached with the drive's ramp.
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ __all__ = [
     "elevation_start_stop",
     "get_maneuver",
     "read_maneuver_table",
+    "slew_emergency_stop",
+    "slew_start_stop",
 ]
 
 #: Bounds of a user's table, checked before it is parsed (a command table is small).
@@ -54,8 +61,9 @@ MAX_TABLE_ROWS = 100_000
 #: Longest table (s): each run tabulates its load every 2 ms (ladder_mode.TABLE_DT), and a time
 #: axis of the core holds at most 1,000,000 samples.
 MAX_DURATION_S = 600.0
-#: The columns of a maneuver table, in this order.
-TABLE_COLUMNS = ("t", "elevation_rate")
+#: The columns of a maneuver table: t first, then one or both commands.
+TABLE_COMMANDS = ("elevation_rate", "slew_rate")
+TABLE_HEADERS = "'t,elevation_rate', 't,slew_rate' or 't,elevation_rate,slew_rate' (s, deg/s)"
 #: Slack on the drive's maximum rate (deg/s): a table written with the rounded limit passes.
 RATE_SLACK_DEG_S = 1e-6
 
@@ -67,28 +75,51 @@ class ManeuverError(InputError):
 @dataclass(frozen=True)
 class Maneuver:
     """An elevation-rate command history: at times t (s, from t[0], when the drive starts at
-    rest) the command rate (rad/s) holds until the next time. `name`, `description` and
-    `source` (the table's path, or None for a named one) say what it is."""
+    rest) the command rate (rad/s) holds until the next time; and optionally a slew command:
+    from slew_t[i] the slew drive runs towards slew_rate[i] (rad/s) with the acceleration
+    slew_accel[i] (rad/s^2, its ramp). `name`, `description` and `source` (the table's path, or
+    None for a named one) say what it is."""
 
     name: str
     description: str
     t: np.ndarray
     rate: np.ndarray
     source: str | None = None
+    slew_t: np.ndarray | None = None
+    slew_rate: np.ndarray | None = None
+    slew_accel: np.ndarray | None = None
+
+    @property
+    def slews(self) -> bool:
+        """True when the maneuver turns the ladder (a slew command that is not all zero)."""
+        return self.slew_rate is not None and bool(np.any(self.slew_rate != 0.0))
 
     @property
     def t_last_change(self) -> float:
         """Time (s) of the last command row: after it the command holds its last value."""
+        if self.slews:
+            assert self.slew_t is not None
+            return max(float(self.t[-1]), float(self.slew_t[-1]))
         return float(self.t[-1])
 
     def settle_time(self, tau_e: float, mode_period: float) -> float:
-        """End (s) of the run that sees every extreme of the response: the drive settled to
-        e^-5 after the last command (5 tau_e), then two periods of the ladder mode; after that
-        its free oscillation only decays (the chassis modes ring faster and die sooner)."""
-        return self.t_last_change + 5.0 * tau_e + 2.0 * mode_period
+        """End (s) of the run that sees every extreme of the response: the drives settled after
+        their last command (the elevation to e^-5 in 5 tau_e, the slew drive at its target after
+        at most (largest rate + last target) / its ramp's acceleration), then two periods of the
+        slowest ladder mode (`mode_period`); after that its free oscillation only decays (the
+        chassis modes ring faster and die sooner)."""
+        end = float(self.t[-1]) + 5.0 * tau_e
+        if self.slews:
+            assert self.slew_t is not None and self.slew_rate is not None
+            assert self.slew_accel is not None
+            reach = (np.abs(self.slew_rate).max() + abs(float(self.slew_rate[-1]))) / float(
+                self.slew_accel[-1]
+            )
+            end = max(end, float(self.slew_t[-1]) + float(reach))
+        return end + 2.0 * mode_period
 
     def to_json(self) -> dict:
-        return {
+        out = {
             "name": self.name,
             "description": self.description,
             "source": self.source,
@@ -97,6 +128,18 @@ class Maneuver:
             "holds": "each rate holds from its own time until the next row; the drive starts at "
             "rest at the first time and the last rate holds to the end of the run",
         }
+        if self.slew_t is not None and self.slew_rate is not None and self.slew_accel is not None:
+            out.update(
+                {
+                    "slew_t": [float(x) for x in self.slew_t],
+                    "slew_rate_deg_s": [math.degrees(float(x)) for x in self.slew_rate],
+                    "slew_accel_deg_s2": [math.degrees(float(x)) for x in self.slew_accel],
+                    "slew_holds": "from each slew_t the slew drive runs towards its rate with "
+                    "its acceleration (the ramp) and holds it; clockwise seen from above is "
+                    "positive; it starts at rest at the pose's swing angle",
+                }
+            )
+        return out
 
 
 def _rate_max(vehicle: Vehicle) -> float:
@@ -131,18 +174,64 @@ def elevation_emergency_stop(vehicle: Vehicle, run: float = 3.0) -> Maneuver:
     )
 
 
+def _slew(vehicle: Vehicle) -> tuple[float, float, float]:
+    lad = vehicle.ladder
+    rm = float(lad["slew_rate_max"])
+    return rm, rm / float(lad["slew_ramp_time"]), rm / float(lad["slew_emergency_ramp_time"])
+
+
+_AT_REST = (np.array([0.0]), np.array([0.0]))
+
+
+def slew_start_stop(vehicle: Vehicle) -> Maneuver:
+    """The slew drive started from rest towards its maximum rate, reached after its ramp, then
+    stopped with the same ramp (clockwise from the pose's swing angle)."""
+    rm, a, _ = _slew(vehicle)
+    ramp = rm / a
+    return Maneuver(
+        "slew_start_stop",
+        f"slew drive from rest to its maximum rate {math.degrees(rm):g} deg/s ([ladder] "
+        f"slew_rate_max_deg) with its ramp of {ramp:g} s (slew_ramp_time), then stopped with the "
+        f"same ramp: {math.degrees(rm * ramp):g} deg clockwise from the swing angle",
+        *_AT_REST,
+        slew_t=np.array([0.0, ramp]),
+        slew_rate=np.array([rm, 0.0]),
+        slew_accel=np.array([a, a]),
+    )
+
+
+def slew_emergency_stop(vehicle: Vehicle, hold: float = 1.0) -> Maneuver:
+    """The slew drive up to its maximum rate (its ramp), `hold` s at that rate, then stopped with
+    the emergency ramp (clockwise from the pose's swing angle)."""
+    rm, a, ae = _slew(vehicle)
+    run = rm / a + hold
+    return Maneuver(
+        "slew_emergency_stop",
+        f"slew drive up to its maximum rate {math.degrees(rm):g} deg/s with its ramp of "
+        f"{rm / a:g} s, {hold:g} s at that rate, then an emergency stop with the ramp of "
+        f"{rm / ae:g} s ([ladder] slew_emergency_ramp_time); clockwise from the swing angle",
+        *_AT_REST,
+        slew_t=np.array([0.0, run]),
+        slew_rate=np.array([rm, 0.0]),
+        slew_accel=np.array([a, ae]),
+    )
+
+
 #: The named maneuvers: name -> builder(vehicle).
 MANEUVERS = {
     "elevation_start_stop": elevation_start_stop,
     "elevation_emergency_stop": elevation_emergency_stop,
+    "slew_start_stop": slew_start_stop,
+    "slew_emergency_stop": slew_emergency_stop,
 }
 
 
 def read_maneuver_table(path: str | Path, vehicle: Vehicle) -> Maneuver:
-    """A maneuver from a CSV table `t,elevation_rate` (s, deg/s): a header row, then one command
-    per row, t finite, >= 0 and strictly increasing, |rate| at most the vehicle's
-    elevation_rate_max_deg. Anything else is a ManeuverError naming the file, row (the line of
-    the file, the header is row 1) and column."""
+    """A maneuver from a CSV table with the header `t,elevation_rate`, `t,slew_rate` or
+    `t,elevation_rate,slew_rate` (s, deg/s): a header row, then one command per row, t finite,
+    >= 0 and strictly increasing, |elevation_rate| at most the vehicle's elevation_rate_max_deg,
+    |slew_rate| at most its slew_rate_max_deg (reached with the drive's ramp). Anything else is a
+    ManeuverError naming the file, row (the line of the file, the header is row 1) and column."""
     p = Path(path)
     where = str(p)
     try:
@@ -163,35 +252,40 @@ def read_maneuver_table(path: str | Path, vehicle: Vehicle) -> Maneuver:
         ) from None
     rows = list(csv.reader(text.splitlines()))
     if not rows or not any(c.strip() for c in rows[0]):
-        raise ManeuverError(f"{where}: empty; expected a header row 't,elevation_rate'")
+        raise ManeuverError(f"{where}: empty; expected a header row {TABLE_HEADERS}")
     header = [c.strip() for c in rows[0]]
-    if tuple(header) != TABLE_COLUMNS:
-        extra = [c for c in header if c not in TABLE_COLUMNS]
-        missing = [c for c in TABLE_COLUMNS if c not in header]
+    commands = header[1:]
+    known = ("t", *TABLE_COMMANDS)
+    extra = [c for c in header if c not in known]
+    dupes = [c for c in header if header.count(c) > 1]
+    if extra or dupes or not header or header[0] != "t" or not commands:
         why = (
             f"unknown column {clip(extra[0], 40)!r}"
             if extra
-            else f"missing column {missing[0]!r}"
-            if missing
-            else "columns out of order"
+            else f"column {dupes[0]!r} twice"
+            if dupes
+            else "missing column 'elevation_rate' (or 'slew_rate')"
+            if not commands
+            else "columns out of order (t first)"
         )
-        raise ManeuverError(
-            f"{where}: row 1: {why}; the header must be 't,elevation_rate' (s, deg/s)"
-        )
+        raise ManeuverError(f"{where}: row 1: {why}; the header must be {TABLE_HEADERS}")
     body = [(i + 1, r) for i, r in enumerate(rows) if i > 0 and any(c.strip() for c in r)]
     if not body:
         raise ManeuverError(f"{where}: no command rows below the header")
     if len(body) > MAX_TABLE_ROWS:
         raise ManeuverError(f"{where}: {len(body)} rows; at most {MAX_TABLE_ROWS}")
-    rm_deg = math.degrees(_rate_max(vehicle))
-    t = np.empty(len(body))
-    rate = np.empty(len(body))
+    lad = vehicle.ladder
+    limits = {
+        "elevation_rate": (math.degrees(_rate_max(vehicle)), "elevation_rate_max_deg"),
+        "slew_rate": (math.degrees(float(lad["slew_rate_max"])), "slew_rate_max_deg"),
+    }
+    values = np.empty((len(body), len(header)))
     for k, (line, r) in enumerate(body):
-        if len(r) != 2:
+        if len(r) != len(header):
             raise ManeuverError(
-                f"{where}: row {line}: {len(r)} cells, expected 2 (t, elevation_rate)"
+                f"{where}: row {line}: {len(r)} cells, expected {len(header)} ({', '.join(header)})"
             )
-        for col, cell, out in (("t", r[0], t), ("elevation_rate", r[1], rate)):
+        for c, (col, cell) in enumerate(zip(header, r, strict=True)):
             try:
                 value = float(cell)
             except ValueError:
@@ -201,31 +295,42 @@ def read_maneuver_table(path: str | Path, vehicle: Vehicle) -> Maneuver:
                 ) from None
             if not math.isfinite(value):
                 raise ManeuverError(f"{where}: row {line}, column '{col}': {value} is not finite")
-            out[k] = value
-        if t[k] < 0:
-            raise ManeuverError(f"{where}: row {line}, column 't': {t[k]:g} s is before 0")
-        if k and not t[k] > t[k - 1]:
+            if col in limits and abs(value) > limits[col][0] + RATE_SLACK_DEG_S:
+                lim, key = limits[col]
+                raise ManeuverError(
+                    f"{where}: row {line}, column '{col}': {value:g} deg/s beyond the drive's "
+                    f"maximum {lim:g} deg/s (vehicle {vehicle.name} [ladder] {key})"
+                )
+            values[k, c] = value
+        t_k = values[k, 0]
+        if t_k < 0:
+            raise ManeuverError(f"{where}: row {line}, column 't': {t_k:g} s is before 0")
+        if k and not t_k > values[k - 1, 0]:
             raise ManeuverError(
-                f"{where}: row {line}, column 't': {t[k]:g} s does not follow {t[k - 1]:g} s "
-                "(t must increase strictly)"
+                f"{where}: row {line}, column 't': {t_k:g} s does not follow "
+                f"{values[k - 1, 0]:g} s (t must increase strictly)"
             )
-        if abs(rate[k]) > rm_deg + RATE_SLACK_DEG_S:
-            raise ManeuverError(
-                f"{where}: row {line}, column 'elevation_rate': {rate[k]:g} deg/s beyond the "
-                f"drive's maximum {rm_deg:g} deg/s (vehicle {vehicle.name} [ladder] "
-                "elevation_rate_max_deg)"
-            )
+    t = values[:, 0]
     if t[-1] - t[0] > MAX_DURATION_S:
         raise ManeuverError(
             f"{where}: row {body[-1][0]}, column 't': the table spans {t[-1] - t[0]:g} s; at most "
             f"{MAX_DURATION_S:g} s"
         )
+    t = t - t[0]
+    cols = {c: np.radians(values[:, i]) for i, c in enumerate(header) if i}
+    what = " and ".join(c.replace("_", "-") for c in commands)
+    slew: dict = {}
+    if "slew_rate" in cols:
+        _, a, _ = _slew(vehicle)
+        slew = {"slew_t": t, "slew_rate": cols["slew_rate"], "slew_accel": np.full(len(t), a)}
+    elev_t, elev_rate = (t, cols["elevation_rate"]) if "elevation_rate" in cols else _AT_REST
     return Maneuver(
         p.stem,
-        f"user table {p.name}: {len(body)} elevation-rate commands over {t[-1] - t[0]:g} s",
-        t - t[0],
-        np.radians(rate),
+        f"user table {p.name}: {len(body)} {what} commands over {t[-1]:g} s",
+        elev_t,
+        elev_rate,
         source=where,
+        **slew,
     )
 
 
@@ -238,5 +343,5 @@ def get_maneuver(name: str, vehicle: Vehicle) -> Maneuver:
         return read_maneuver_table(name, vehicle)
     raise ManeuverError(
         f"--maneuver {clip(name, 60)!r}: unknown maneuver; expected one of "
-        f"{', '.join(MANEUVERS)} or a CSV table t,elevation_rate (s, deg/s)"
+        f"{', '.join(MANEUVERS)} or a CSV table with the header {TABLE_HEADERS}"
     )
