@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import Any
 
-from ..io.io_safe import check_not_input, protect
+from ..io.io_safe import check_not_input, protect, read_json
 from ..io.vehicles import find_vehicle
 from .framework import (
     Command,
@@ -75,6 +76,19 @@ length_min"), loss_pct (100 (1 - L_crit_dynamic / L_crit_static)), bracket, runs
 maneuver (name, description, source, t, elevation_rate_deg_s; a slew also slew_t,
 slew_rate_deg_s, slew_accel_deg_s2), alpha_deg, payload,
 length_range, tol_m, dynamic_runs, bisection_steps, definitions, params_file, plots.
+
+Monte Carlo (--samples N): the dynamic limit's uncertainty. N samples of the inputs of
+`ladder-fast montecarlo` (the same draws for the same --seed): stiffness log-normal from the
+--params file's identification intervals (ci95/std_rel; else 5 %), the set-up offset of each
+plate (its ground height, 1 mm), payload (10 kg) and swing angle (0.5 deg), or --spread
+SPEC.json (the keys of `montecarlo --help`); each sample's static and dynamic limits at every
+angle, the samples on --workers local threads or a Dask cluster (--scheduler ADDRESS); the
+result does not depend on where it ran. JSON key montecarlo: samples, seed, spread, wall_s,
+scheduler, per_theta (list of {theta_deg, L_crit_dynamic_nominal, L_crit_static_nominal,
+L_crit_dynamic_quantiles and L_crit_static_quantiles ({"0.05", "0.5", "0.95"}: m, null beyond
+length_max), p_no_dynamic_limit, loss_pct_median}), quantiles, notes, definitions.
+  ladder-fast envelope --vehicle alpha --theta-deg 90,150 --maneuver slew_start_stop \
+      --params params.json --samples 200 --seed 1 --json env_mc.json
 """
 
 _MAX_TOL = 1.0  # m: a coarser limit says nothing a crane chart can use
@@ -98,6 +112,68 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--tol", type=float, default=0.01, metavar="M", help="width of the final bracket (0.01 m)"
     )
+    p.add_argument(
+        "--samples",
+        type=int,
+        metavar="N",
+        help="Monte Carlo of the dynamic limit: N samples of stiffness, set-up offsets, payload",
+    )
+    p.add_argument(
+        "--spread", metavar="SPEC.json", help="input distributions (as `montecarlo --spread`)"
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the Monte Carlo samples on a Dask cluster (distributed.Client(ADDRESS))",
+    )
+    p.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="seconds to wait for the Dask scheduler (default 10)",
+    )
+
+
+#: Most Monte Carlo samples of the dynamic limit (each an envelope of dynamic runs).
+_MAX_SAMPLES = 100_000
+
+
+def _spread_for(args: argparse.Namespace, params_obj: Any) -> Any:
+    """The input distributions: DEFAULT_SPREAD, the --params file's identification intervals
+    (its ci95/std_rel), then --spread (as `ladder-fast montecarlo`)."""
+    from ..liftoff.montecarlo import (
+        DEFAULT_SPREAD,
+        load_spread_file,
+        parse_spread,
+        spread_from_params,
+    )
+
+    spread = DEFAULT_SPREAD
+    from_params = True
+    spec = None
+    if args.spread:
+        spec = load_spread_file(args.spread)
+        _, from_params = parse_spread(spec, str(args.spread))  # validates, names the key
+    if params_obj is not None and from_params:
+        spread = spread_from_params(params_obj, str(args.params), spread) or spread
+    if spec is not None:
+        spread, _ = parse_spread(spec, str(args.spread), spread)
+    return spread
+
+
+def _client(args: argparse.Namespace) -> Any:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError(
+            f"--scheduler {args.scheduler}: needs dask[distributed], which is not installed: "
+            "pip install 'dask[distributed]' (or 'ladder_fast[dask]')"
+        ) from None
+    try:
+        return Client(args.scheduler, timeout=f"{max(args.scheduler_timeout, 0.1)}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError(f"--scheduler {args.scheduler}: cannot connect ({exc})") from None
 
 
 def _check_plot_path(path: Path) -> None:
@@ -126,6 +202,11 @@ def _run(ctx: Context) -> dict:
         raise InputError(f"--payload {args.payload:g}: must be >= 0 kg")
     if not (math.isfinite(args.tol) and 0 < args.tol <= _MAX_TOL):
         raise InputError(f"--tol {args.tol:g}: must be within 0 .. {_MAX_TOL:g} m (and > 0)")
+    if args.samples is not None and not 1 <= args.samples <= _MAX_SAMPLES:
+        raise InputError(f"--samples {args.samples}: must be within 1 .. {_MAX_SAMPLES}")
+    for opt, val in (("--spread", args.spread), ("--scheduler", args.scheduler)):
+        if val and args.samples is None:
+            raise InputError(f"{opt} {val}: needs --samples N (the Monte Carlo of the limit)")
     vehicle_path = find_vehicle(args.vehicle)
     sim = import_sim()
     vehicle = load_vehicle(sim, vehicle_path)
@@ -148,6 +229,11 @@ def _run(ctx: Context) -> dict:
     overrides = load_params_file(args.params) if args.params else {}
     p = params_vector(vehicle, overrides)
     check_payload_holds(sim, vehicle, vehicle_path, thetas, args.alpha_deg, args.payload, p)
+    spread = None
+    if args.samples is not None:
+        spread = _spread_for(args, read_json(args.params) if args.params else None)
+        if args.spread:
+            protect(args.spread)
     with ctx.progress(desc="envelope", unit="run") as bar:
         bar.stage(f"{len(thetas)} angle(s), {maneuver.name}")
         env = dynamic_envelope(
@@ -161,6 +247,32 @@ def _run(ctx: Context) -> dict:
             workers=args.workers,
             progress=bar.update,
         )
+    mc_result = None
+    if args.samples is not None:
+        from ..dynamics.envelope_mc import run_envelope_montecarlo
+
+        client = _client(args) if args.scheduler else None
+        seed = args.seed if args.seed is not None else int(ctx.rng.integers(2**62))
+        try:
+            with ctx.progress(total=args.samples, desc="envelope Monte Carlo", unit="sample") as b:
+                mc_result = run_envelope_montecarlo(
+                    vehicle,
+                    thetas,
+                    maneuver,
+                    args.samples,
+                    alpha_deg=args.alpha_deg,
+                    payload=args.payload,
+                    p=p,
+                    spread=spread,
+                    seed=seed,
+                    tol=args.tol,
+                    executor=client,
+                    workers=args.workers,
+                    progress=b.update,
+                )
+        finally:
+            if client is not None:
+                client.close()
     plots = [plot_envelope(env, path) for path in plot_paths]
     ctx.say(
         f"envelope: vehicle {vehicle.name} ({vehicle_path}), {len(thetas)} angle(s), alpha "
@@ -179,9 +291,18 @@ def _run(ctx: Context) -> dict:
         for note in r.notes:
             ctx.say(f"note: theta {r.theta_deg:g} deg: {note}")
     ctx.say(f"{env.runs} dynamic runs in {env.steps} steps, {env.wall_s:.2f} s")
+    if mc_result is not None:
+        ctx.say(
+            f"Monte Carlo of the dynamic limit: {mc_result.samples} samples (seed "
+            f"{mc_result.seed}), {mc_result.wall_s:.1f} s"
+            + (f" on {mc_result.scheduler}" if mc_result.scheduler else "")
+        )
+        ctx.say(mc_result.table())
     for path in plots:
         ctx.say(f"plot: {path}")
     out = env.to_json()
+    if mc_result is not None:
+        out["montecarlo"] = mc_result.to_json()
     out.update(
         {
             "vehicle": vehicle.name,

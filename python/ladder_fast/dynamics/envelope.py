@@ -97,13 +97,14 @@ def run_maneuver(
     length: float,
     payload: float = 0.0,
     p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
 ) -> ManeuverRun:
     """The chassis under the maneuver at (theta, alpha0 rad, length m, payload kg): the load of
     MODEL.md sec. 7 with the ladder mode (one-way; a slewing maneuver: also the horizontal mode
     and the slewing loads, docs/LADDER_MODES.md), from the static equilibrium at rest, until
     the response has shown every extreme (`Maneuver.settle_time`)."""
     if maneuver.slews:
-        return _run_slewing(vehicle, maneuver, theta, alpha0, length, payload, p)
+        return _run_slewing(vehicle, maneuver, theta, alpha0, length, payload, p, ext)
     tau = float(vehicle.ladder["elevation_time_constant"])
     period = 1.0 / mode_frequency_hz(vehicle, length)
     t_end = maneuver.settle_time(tau, period)
@@ -116,6 +117,7 @@ def run_maneuver(
         alpha0,
         t_out,
         p=p,
+        ext=ext,
         t0=0.0,
         rtol=RTOL,
         atol=ATOL,
@@ -131,6 +133,7 @@ def _run_slewing(
     length: float,
     payload: float,
     p: sim.Stiffness,
+    ext: sim.ExtensionsArg = None,
 ) -> ManeuverRun:
     """`run_maneuver` for a maneuver that slews (docs/LADDER_MODES.md): the elevation and slew
     drives, both bending modes and the slewing loads, one-way, until two periods of the slower
@@ -149,6 +152,7 @@ def _run_slewing(
         elevation=(maneuver.t, maneuver.rate),
         slew=(maneuver.slew_t, maneuver.slew_rate, maneuver.slew_accel),
         p=p,
+        ext=ext,
         t0=0.0,
         rtol=RTOL,
         atol=ATOL,
@@ -268,9 +272,14 @@ class Envelope:
 
 
 def _static_row(
-    vehicle: sim.Vehicle, theta_deg: float, alpha: float, payload: float, p: np.ndarray
+    vehicle: sim.Vehicle,
+    theta_deg: float,
+    alpha: float,
+    payload: float,
+    p: np.ndarray,
+    ext: sim.ExtensionsArg = None,
 ) -> EnvelopeRow:
-    c = critical_load(vehicle, math.radians(theta_deg), alpha, payload, p=p)
+    c = critical_load(vehicle, math.radians(theta_deg), alpha, payload, p=p, ext=ext)
     if c.status == "failed":
         raise SimulationError(f"theta {theta_deg:g} deg: the static lift-off search failed: "
                               f"{c.message}")  # fmt: skip
@@ -375,6 +384,7 @@ def dynamic_envelope(
     alpha_deg: float = 45.0,
     payload: float = 0.0,
     p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
     tol: float = ENVELOPE_TOL,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
@@ -397,7 +407,7 @@ def dynamic_envelope(
     if not tol > 0:
         raise ValueError(f"tol must be > 0 m, got {tol}")
     pv = sim.p_vector(vehicle, p)
-    rows = [_static_row(vehicle, th, alpha, payload, pv) for th in theta_deg]
+    rows = [_static_row(vehicle, th, alpha, payload, pv, ext) for th in theta_deg]
     searches: list[_Search] = []
     for row in rows:
         if row.static_status == BELOW_RANGE:
@@ -424,6 +434,7 @@ def dynamic_envelope(
                     x,
                     payload,
                     pv,
+                    ext,
                 )
                 for s, x in jobs
             ]
