@@ -1,5 +1,6 @@
-"""Benchmark: the dynamic outreach envelope of 36 swing angles under one maneuver (issue 14: at
-most 10 s on 2 cores), wall and CPU time, with the load average beside them."""
+"""Benchmark: the dynamic outreach envelope of 36 swing angles under each of the given maneuvers
+(issue 14: at most 10 s on 2 cores; default the elevation start/stop and the slew start/stop),
+wall and CPU time, with the load average beside them."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import numpy as np
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--maneuver", default="elevation_start_stop")
+    ap.add_argument("--maneuver", nargs="+", default=["elevation_start_stop", "slew_start_stop"])
     ap.add_argument("--workers", type=int, nargs="+", default=[2], help="thread counts to time")
     ap.add_argument("--alpha-deg", type=float, default=45.0)
     ap.add_argument("--payload", type=float, default=0.0)
@@ -31,10 +32,10 @@ def main() -> None:
     if warning := cm.busy_warning(info):
         print(warning)
     vehicle = sim.load_vehicle(cm.VEHICLE_PATH)
-    maneuver = get_maneuver(args.maneuver, vehicle)
     thetas = list(np.arange(0.0, 360.0, 10.0))
     rows = []
-    for workers in args.workers:
+    for workers, name in [(w, m) for m in args.maneuver for w in args.workers]:
+        maneuver = get_maneuver(name, vehicle)
         load0 = os.getloadavg()[0]
         w0, c0 = time.perf_counter(), time.process_time()
         env = dynamic_envelope(

@@ -417,14 +417,20 @@ impl ManeuverSpec<'_> {
         axis.retain(|&s| s >= self.t0 && s <= t_end);
         axis.sort_by(f64::total_cmp);
         axis.dedup();
-        let lad = ladder_history(
-            self.ladder,
-            self.elevation,
-            self.alpha0,
-            self.t0,
-            &axis,
-            self.with_modes,
-        )?;
+        // an elevation at rest stays at alpha0 with the vertical mode at rest (exactly what
+        // ladder_history gives, without its matrix exponential per time)
+        let lad = if moving || self.elevation.rate_at(self.t0) != 0.0 {
+            ladder_history(
+                self.ladder,
+                self.elevation,
+                self.alpha0,
+                self.t0,
+                &axis,
+                self.with_modes,
+            )?
+        } else {
+            vec![[self.alpha0, 0.0, 0.0, 0.0]; axis.len()]
+        };
         let mut states = Vec::with_capacity(axis.len());
         let hm = self.horizontal;
         let (mut xi, mut xidot) = (0.0, 0.0);
@@ -447,8 +453,9 @@ impl ManeuverSpec<'_> {
                 let th0 = profile.at(s0);
                 let f0 = -self.tip_tangential(lad[i - 1][0], lad[i - 1][1], th0[1], thdd);
                 let f1 = -self.tip_tangential(z[0], z[1], sl[1], thdd);
+                // steps of one grid differ in their last bits: one exponential serves them
                 let e = match cache {
-                    Some((hc, e)) if hc == h => e,
+                    Some((hc, e)) if (hc - h).abs() <= 1e-12 * hc => e,
                     _ => {
                         let mut a = SMatrix::<f64, 4, 4>::zeros();
                         a[(0, 1)] = 1.0;
