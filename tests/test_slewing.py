@@ -365,3 +365,27 @@ def test_cli_envelope_slew_json(tmp_path, capsys):
     assert d["maneuver"]["slew_rate_deg_s"] == pytest.approx([6.0, 0.0])
     (row,) = d["per_theta"]
     assert row["L_crit_dynamic"] < row["L_crit_static"]
+
+
+def test_coriolis_while_the_elevation_moves(vehicle):
+    # slewing and raising at once (rigid set): the tangential load carries 2 adot thetadot
+    lad = vehicle.ladder
+    L, payload = 20.0, 50.0
+    elev = ([0.0, 3.0], [lad["elevation_rate_max"], 0.0])
+    t = np.linspace(0.0, 6.0, 601)
+    h = maneuver_history(vehicle, LadderPose(0.5, L, payload), ALPHA, t, elevation=elev,
+                         slew=_trapezoid(vehicle, run=2.5), with_modes=False)  # fmt: skip
+    s_l = lad["com_at_min"] + lad["com_per_length"] * (L - lad["length_min"])
+    m_l, m_c = lad["mass"], lad["cage_mass"] + payload
+    al, ad = h.alpha, h.alphadot
+    a_l, h_l = lad["pivot_offset"] + s_l * np.cos(al), s_l * np.sin(al)
+    a_c, h_c = lad["pivot_offset"] + L * np.cos(al), L * np.sin(al)
+    adot_l, adot_c = -s_l * np.sin(al) * ad, -L * np.sin(al) * ad
+    w, wd = h.thetadot, h.thetaddot
+    ref = -(m_l * h_l * (a_l * wd + 2 * adot_l * w) + m_c * h_c * (a_c * wd + 2 * adot_c * w))
+    np.testing.assert_allclose(h.tangential_moment, ref, rtol=1e-12, atol=1e-9)
+    coriolis = 2 * (m_l * h_l * adot_l + m_c * h_c * adot_c) * w
+    assert np.abs(coriolis).max() > 100.0  # N m: not negligible at full rates
+    np.testing.assert_allclose(
+        h.centrifugal_moment, w**2 * (m_l * a_l * h_l + m_c * a_c * h_c), rtol=1e-12
+    )
