@@ -269,6 +269,7 @@ def _run(ctx: Context) -> dict:
                     executor=client,
                     workers=args.workers,
                     progress=b.update,
+                    nominal=env,
                 )
         finally:
             if client is not None:

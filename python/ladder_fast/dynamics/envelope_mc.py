@@ -29,7 +29,7 @@ from .. import _core
 from ..liftoff import montecarlo as mc
 from ..liftoff.liftoff import ladder_length_range
 from ..model import sim
-from .envelope import BELOW_RANGE, ENVELOPE_TOL, LIMIT, NO_LIMIT, dynamic_envelope
+from .envelope import BELOW_RANGE, ENVELOPE_TOL, LIMIT, NO_LIMIT, Envelope, dynamic_envelope
 from .maneuvers import Maneuver
 
 __all__ = [
@@ -206,13 +206,15 @@ def run_envelope_montecarlo(
     executor: Any = None,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
+    nominal: Envelope | None = None,
 ) -> DynamicMonteCarlo:
     """Quantiles of the dynamic limit per swing angle (deg) under the maneuver, over `samples`
     draws of `spread` (default montecarlo.DEFAULT_SPREAD) about the median stiffness p.
 
     executor None: the samples on `workers` local threads (default all cores), one envelope
     each. Else anything with submit(fn, *args) -> future.result() (a distributed.Client): one
-    task per sample. progress(k) after every k finished samples."""
+    task per sample. progress(k) after every k finished samples. `nominal`: the envelope of the
+    nominal inputs if already computed (same angles, maneuver, pose and tol), else run here."""
     if not isinstance(samples, int | np.integer) or samples < 1:
         raise ValueError(f"samples must be a positive integer, got {samples!r}")
     if vehicle.path is None:
@@ -252,8 +254,9 @@ def run_envelope_montecarlo(
         payload=np.concatenate([d[2] for d in drawn]),
         jitter_deg=np.degrees(np.concatenate([d[3] for d in drawn])),
     )
-    nominal = dynamic_envelope(vehicle, thetas, maneuver, alpha_deg=alpha_deg, payload=payload,
-                               p=p0, tol=tol, workers=workers)  # fmt: skip
+    if nominal is None:
+        nominal = dynamic_envelope(vehicle, thetas, maneuver, alpha_deg=alpha_deg,
+                                   payload=payload, p=p0, tol=tol, workers=workers)  # fmt: skip
     dyn = np.full((samples, len(thetas)), np.nan)
     sta = np.full((samples, len(thetas)), np.nan)
 
