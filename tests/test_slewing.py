@@ -353,6 +353,21 @@ def test_slew_stop_limit_is_below_the_static_one_and_confirmed(vehicle, name):
     # statically that length holds: it is the slew that lifts the plate
     static = sim.simulate_static(vehicle, [[theta, ALPHA, r.L_crit_dynamic + 0.1, 0.0]])
     assert static.y[0, 3] > 0.0
+    # at 150 deg the static limit is least where the slew starts (the path's minimum)
+    assert r.L_crit_static_path == pytest.approx(r.L_crit_static, abs=1e-9)
+
+
+def test_static_limit_along_the_slew_path(vehicle):
+    # at 250 deg the static limit falls steeply clockwise: the slew (12 deg) ends where it is
+    # 24.49 m, not 29.26 m, and the dynamic limit lies below that path minimum
+    env = dynamic_envelope(vehicle, [250.0], get_maneuver("slew_start_stop", vehicle), tol=0.02)
+    (r,) = env.rows
+    from ladder_fast.liftoff.liftoff import critical_load
+
+    end = critical_load(vehicle, math.radians(262.0), ALPHA, 0.0)
+    assert r.L_crit_static_path == pytest.approx(end.L_crit, abs=0.05)
+    assert r.L_crit_dynamic < r.L_crit_static_path < r.L_crit_static - 4.0
+    assert env.to_json()["per_theta"][0]["L_crit_static_path"] == r.L_crit_static_path
 
 
 def test_cli_envelope_slew_json(tmp_path, capsys):

@@ -72,7 +72,8 @@ DIR/envelope_outreach.png.
 JSON keys: command, version, vehicle, wall_s, per_theta (list of {theta_deg, L_crit_static,
 L_crit_dynamic (m), outrigger, min_force_margin (N, the least FO over the run at
 L_crit_dynamic), static_status, dynamic_status ("limit", "no limit in range", "unloaded at
-length_min"), loss_pct (100 (1 - L_crit_dynamic / L_crit_static)), bracket, runs, notes}),
+length_min"), loss_pct (100 (1 - L_crit_dynamic / L_crit_static)), bracket, runs, notes,
+L_crit_static_path (a slew: the least static limit over the angles it passes, every 1 deg)}),
 maneuver (name, description, source, t, elevation_rate_deg_s; a slew also slew_t,
 slew_rate_deg_s, slew_accel_deg_s2), alpha_deg, payload,
 length_range, tol_m, dynamic_runs, bisection_steps, definitions, params_file, plots.

@@ -23,7 +23,7 @@ from ..model import sim
 from ..names import CORNERS
 from .ladder_mode import LadderPose, ladder_history, mode_frequency_hz, simulate_ladder_mode
 from .maneuvers import Maneuver, ManeuverError
-from .slewing import horizontal_mode_frequency_hz, simulate_maneuver
+from .slewing import horizontal_mode_frequency_hz, maneuver_history, simulate_maneuver
 
 __all__ = [
     "DT_OUT",
@@ -191,6 +191,9 @@ class EnvelopeRow:
     runs: int = 0
     bracket: tuple[float, float] | None = None
     notes: list[str] = field(default_factory=list)
+    #: A slew: the least static limit over the angles the slew passes (m; None: none in range
+    #: at any of them, or no slew).
+    L_crit_static_path: float | None = None
 
     @property
     def loss_pct(self) -> float | None:
@@ -212,6 +215,7 @@ class EnvelopeRow:
             "bracket": None if self.bracket is None else list(self.bracket),
             "runs": self.runs,
             "notes": self.notes,
+            "L_crit_static_path": self.L_crit_static_path,
         }
 
 
@@ -246,6 +250,8 @@ class Envelope:
                 "reaches 0 during and after the maneuver (m; null: see dynamic_status)",
                 "min_force_margin": "least FO (N) over the run at L_crit_dynamic",
                 "loss_pct": "100 (1 - L_crit_dynamic / L_crit_static)",
+                "L_crit_static_path": "a slew: the least static limit over the angles it "
+                "passes (every 1 deg; m)",
             },
         }
 
@@ -408,6 +414,8 @@ def dynamic_envelope(
         raise ValueError(f"tol must be > 0 m, got {tol}")
     pv = sim.p_vector(vehicle, p)
     rows = [_static_row(vehicle, th, alpha, payload, pv, ext) for th in theta_deg]
+    if maneuver.slews:
+        _static_along_the_slew(vehicle, maneuver, rows, alpha, payload, pv, ext)
     searches: list[_Search] = []
     for row in rows:
         if row.static_status == BELOW_RANGE:
@@ -467,6 +475,41 @@ def dynamic_envelope(
         steps,
         time.perf_counter() - started,
     )
+
+
+#: Spacing (deg) of the static limits along a slew's path.
+PATH_STEP_DEG = 1.0
+
+
+def _static_along_the_slew(
+    vehicle: sim.Vehicle,
+    maneuver: Maneuver,
+    rows: list[EnvelopeRow],
+    alpha: float,
+    payload: float,
+    p: np.ndarray,
+    ext: sim.ExtensionsArg,
+) -> None:
+    """Each row's least static limit over the angles the slew passes (every PATH_STEP_DEG):
+    where it falls along the path the dynamic limit holds it too (the slew ends at rest there)."""
+    assert maneuver.slew_t is not None and maneuver.slew_rate is not None
+    assert maneuver.slew_accel is not None
+    l_min = float(vehicle.ladder["length_min"])
+    t_end = maneuver.settle_time(float(vehicle.ladder["elevation_time_constant"]), 0.0)
+    h = maneuver_history(
+        vehicle, LadderPose(0.0, l_min, payload), alpha, np.linspace(0.0, t_end, 401),
+        slew=(maneuver.slew_t, maneuver.slew_rate, maneuver.slew_accel), with_modes=False,
+    )  # fmt: skip
+    lo, hi = math.degrees(float(h.theta.min())), math.degrees(float(h.theta.max()))
+    offsets = np.linspace(lo, hi, max(2, math.ceil((hi - lo) / PATH_STEP_DEG) + 1))
+    for row in rows:
+        limits = [row.L_crit_static] if row.L_crit_static is not None else []
+        for d in offsets:
+            c = critical_load(vehicle, math.radians(row.theta_deg + d), alpha, payload, p=p,
+                              ext=ext)  # fmt: skip
+            if c.status == "liftoff":
+                limits.append(float(c.L_crit))
+        row.L_crit_static_path = min(limits) if limits else None
 
 
 def _cpu_count() -> int:
