@@ -23,6 +23,7 @@ from ..model import sim
 from ..names import CORNERS
 from .ladder_mode import LadderPose, ladder_history, mode_frequency_hz, simulate_ladder_mode
 from .maneuvers import Maneuver, ManeuverError
+from .slewing import horizontal_mode_frequency_hz, maneuver_history, simulate_maneuver
 
 __all__ = [
     "DT_OUT",
@@ -96,10 +97,14 @@ def run_maneuver(
     length: float,
     payload: float = 0.0,
     p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
 ) -> ManeuverRun:
     """The chassis under the maneuver at (theta, alpha0 rad, length m, payload kg): the load of
-    MODEL.md sec. 7 with the ladder mode (one-way), from the static equilibrium at rest, until
+    MODEL.md sec. 7 with the ladder mode (one-way; a slewing maneuver: also the horizontal mode
+    and the slewing loads, docs/LADDER_MODES.md), from the static equilibrium at rest, until
     the response has shown every extreme (`Maneuver.settle_time`)."""
+    if maneuver.slews:
+        return _run_slewing(vehicle, maneuver, theta, alpha0, length, payload, p, ext)
     tau = float(vehicle.ladder["elevation_time_constant"])
     period = 1.0 / mode_frequency_hz(vehicle, length)
     t_end = maneuver.settle_time(tau, period)
@@ -112,14 +117,57 @@ def run_maneuver(
         alpha0,
         t_out,
         p=p,
+        ext=ext,
         t0=0.0,
         rtol=RTOL,
         atol=ATOL,
     )
-    fo = run.y[:, :4]
+    return _outcome(length, t_out, run.y, run.contact, run.events)
+
+
+def _run_slewing(
+    vehicle: sim.Vehicle,
+    maneuver: Maneuver,
+    theta: float,
+    alpha0: float,
+    length: float,
+    payload: float,
+    p: sim.Stiffness,
+    ext: sim.ExtensionsArg = None,
+) -> ManeuverRun:
+    """`run_maneuver` for a maneuver that slews (docs/LADDER_MODES.md): the elevation and slew
+    drives, both bending modes and the slewing loads, one-way, until two periods of the slower
+    mode after both drives have settled."""
+    assert maneuver.slew_t is not None and maneuver.slew_rate is not None
+    assert maneuver.slew_accel is not None
+    tau = float(vehicle.ladder["elevation_time_constant"])
+    f = min(mode_frequency_hz(vehicle, length), horizontal_mode_frequency_hz(vehicle, length))
+    t_end = maneuver.settle_time(tau, 1.0 / f)
+    t_out = np.unique(np.r_[np.arange(0.0, t_end, DT_OUT), t_end, maneuver.t, maneuver.slew_t])
+    run = simulate_maneuver(
+        vehicle,
+        LadderPose(theta, length, payload),
+        alpha0,
+        t_out,
+        elevation=(maneuver.t, maneuver.rate),
+        slew=(maneuver.slew_t, maneuver.slew_rate, maneuver.slew_accel),
+        p=p,
+        ext=ext,
+        t0=0.0,
+        rtol=RTOL,
+        atol=ATOL,
+    )
+    return _outcome(length, t_out, run.y, run.contact, run.events)
+
+
+def _outcome(
+    length: float, t_out: np.ndarray, y: np.ndarray, contact: np.ndarray, events: list[dict]
+) -> ManeuverRun:
+    """Whether a run lifts an outrigger, its least plate force, which one and when."""
+    fo = y[:, :4]
     i, m = np.unravel_index(int(np.argmin(fo)), fo.shape)
-    lifts_ev = [e for e in run.events if e["kind"] == "liftoff"]
-    lifted = bool(lifts_ev) or not bool(run.contact.all()) or float(fo[i, m]) <= 0.0
+    lifts_ev = [e for e in events if e["kind"] == "liftoff"]
+    lifted = bool(lifts_ev) or not bool(contact.all()) or float(fo[i, m]) <= 0.0
     outrigger = lifts_ev[0]["outrigger"] if lifts_ev else CORNERS[int(m)]
     t_min = lifts_ev[0]["t"] if lifts_ev else float(t_out[i])
     return ManeuverRun(float(length), lifted, max(float(fo[i, m]), 0.0), outrigger, t_min)
@@ -143,6 +191,9 @@ class EnvelopeRow:
     runs: int = 0
     bracket: tuple[float, float] | None = None
     notes: list[str] = field(default_factory=list)
+    #: A slew: the least static limit over the angles the slew passes (m; None: none in range
+    #: at any of them, or no slew).
+    L_crit_static_path: float | None = None
 
     @property
     def loss_pct(self) -> float | None:
@@ -164,6 +215,7 @@ class EnvelopeRow:
             "bracket": None if self.bracket is None else list(self.bracket),
             "runs": self.runs,
             "notes": self.notes,
+            "L_crit_static_path": self.L_crit_static_path,
         }
 
 
@@ -198,6 +250,8 @@ class Envelope:
                 "reaches 0 during and after the maneuver (m; null: see dynamic_status)",
                 "min_force_margin": "least FO (N) over the run at L_crit_dynamic",
                 "loss_pct": "100 (1 - L_crit_dynamic / L_crit_static)",
+                "L_crit_static_path": "a slew: the least static limit over the angles it "
+                "passes (every 1 deg; m)",
             },
         }
 
@@ -224,9 +278,14 @@ class Envelope:
 
 
 def _static_row(
-    vehicle: sim.Vehicle, theta_deg: float, alpha: float, payload: float, p: np.ndarray
+    vehicle: sim.Vehicle,
+    theta_deg: float,
+    alpha: float,
+    payload: float,
+    p: np.ndarray,
+    ext: sim.ExtensionsArg = None,
 ) -> EnvelopeRow:
-    c = critical_load(vehicle, math.radians(theta_deg), alpha, payload, p=p)
+    c = critical_load(vehicle, math.radians(theta_deg), alpha, payload, p=p, ext=ext)
     if c.status == "failed":
         raise SimulationError(f"theta {theta_deg:g} deg: the static lift-off search failed: "
                               f"{c.message}")  # fmt: skip
@@ -331,6 +390,7 @@ def dynamic_envelope(
     alpha_deg: float = 45.0,
     payload: float = 0.0,
     p: sim.Stiffness = None,
+    ext: sim.ExtensionsArg = None,
     tol: float = ENVELOPE_TOL,
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
@@ -353,7 +413,9 @@ def dynamic_envelope(
     if not tol > 0:
         raise ValueError(f"tol must be > 0 m, got {tol}")
     pv = sim.p_vector(vehicle, p)
-    rows = [_static_row(vehicle, th, alpha, payload, pv) for th in theta_deg]
+    rows = [_static_row(vehicle, th, alpha, payload, pv, ext) for th in theta_deg]
+    if maneuver.slews:
+        _static_along_the_slew(vehicle, maneuver, rows, alpha, payload, pv, ext)
     searches: list[_Search] = []
     for row in rows:
         if row.static_status == BELOW_RANGE:
@@ -380,6 +442,7 @@ def dynamic_envelope(
                     x,
                     payload,
                     pv,
+                    ext,
                 )
                 for s, x in jobs
             ]
@@ -412,6 +475,41 @@ def dynamic_envelope(
         steps,
         time.perf_counter() - started,
     )
+
+
+#: Spacing (deg) of the static limits along a slew's path.
+PATH_STEP_DEG = 1.0
+
+
+def _static_along_the_slew(
+    vehicle: sim.Vehicle,
+    maneuver: Maneuver,
+    rows: list[EnvelopeRow],
+    alpha: float,
+    payload: float,
+    p: np.ndarray,
+    ext: sim.ExtensionsArg,
+) -> None:
+    """Each row's least static limit over the angles the slew passes (every PATH_STEP_DEG):
+    where it falls along the path the dynamic limit holds it too (the slew ends at rest there)."""
+    assert maneuver.slew_t is not None and maneuver.slew_rate is not None
+    assert maneuver.slew_accel is not None
+    l_min = float(vehicle.ladder["length_min"])
+    t_end = maneuver.settle_time(float(vehicle.ladder["elevation_time_constant"]), 0.0)
+    h = maneuver_history(
+        vehicle, LadderPose(0.0, l_min, payload), alpha, np.linspace(0.0, t_end, 401),
+        slew=(maneuver.slew_t, maneuver.slew_rate, maneuver.slew_accel), with_modes=False,
+    )  # fmt: skip
+    lo, hi = math.degrees(float(h.theta.min())), math.degrees(float(h.theta.max()))
+    offsets = np.linspace(lo, hi, max(2, math.ceil((hi - lo) / PATH_STEP_DEG) + 1))
+    for row in rows:
+        limits = [row.L_crit_static] if row.L_crit_static is not None else []
+        for d in offsets:
+            c = critical_load(vehicle, math.radians(row.theta_deg + d), alpha, payload, p=p,
+                              ext=ext)  # fmt: skip
+            if c.status == "liftoff":
+                limits.append(float(c.L_crit))
+        row.L_crit_static_path = min(limits) if limits else None
 
 
 def _cpu_count() -> int:
