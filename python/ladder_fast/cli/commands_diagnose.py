@@ -4,6 +4,7 @@ name the missing physics, refit it, and show the fit improve."""
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from ..io.vehicles import find_vehicle
 from .framework import (
@@ -75,7 +76,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _run(ctx: Context) -> dict:
+def _run(ctx: Context) -> dict[str, Any]:
     from ..diagnose import diagnose, library
     from ..diagnose.report import plot_diagnosis
 

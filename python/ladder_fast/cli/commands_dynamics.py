@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -119,7 +119,7 @@ def _fmt_val(ch: str, v: float) -> str:
     return f"{v * 1e3:10.4f} mrad"
 
 
-def _comparison_json(res: ImpulseComparison) -> dict:
+def _comparison_json(res: ImpulseComparison) -> dict[str, Any]:
     m = res.metrics
     return {
         "with_mode": res.with_mode,
@@ -139,7 +139,7 @@ def _comparison_json(res: ImpulseComparison) -> dict:
     }
 
 
-def _run_impulse(ctx: Context) -> dict:
+def _run_impulse(ctx: Context) -> dict[str, Any]:
     from ..dynamics.impulse import DEFINITIONS, check_impulse_recording, impulse_test, plot_impulse
 
     args = ctx.args
@@ -305,7 +305,7 @@ def _add_modes_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _mode_json(m: Mode) -> dict:
+def _mode_json(m: Mode) -> dict[str, Any]:
     return {
         "freq_hz": m.freq_hz,
         "damping_ratio": m.damping_ratio,
@@ -314,7 +314,7 @@ def _mode_json(m: Mode) -> dict:
     }
 
 
-def _run_modes(ctx: Context) -> dict:
+def _run_modes(ctx: Context) -> dict[str, Any]:
     from ..dynamics.modes import PoseError, default_pose, modal_analysis
 
     args = ctx.args

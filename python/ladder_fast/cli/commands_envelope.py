@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import Any
 
 from ..io.io_safe import check_not_input, protect
 from ..io.vehicles import find_vehicle
@@ -98,7 +99,7 @@ def _check_plot_path(path: Path) -> None:
     check_not_input(path, "--plot")
 
 
-def _run(ctx: Context) -> dict:
+def _run(ctx: Context) -> dict[str, Any]:
     from ..dynamics.envelope import dynamic_envelope, plot_envelope
     from ..dynamics.maneuvers import get_maneuver
 

@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 __all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file"]
 
 
-def load_bounds_file(path: str) -> dict:
+def load_bounds_file(path: str) -> dict[str, Any]:
     """--bounds B.json: {name: [low, high]} (N/m or N m/rad); errors name the file."""
     p = Path(path)
     obj = read_json(p, "--bounds")
@@ -202,7 +202,7 @@ def _positive_int(value: int | None, option: str, upper: int | None = None) -> N
         raise InputError(f"{option} {value}: must be at most {upper}")
 
 
-def _run_identify(ctx: Context) -> dict:
+def _run_identify(ctx: Context) -> dict[str, Any]:
     from ..identify.identification import METHODS, identify
     from ..io.sensors import sensor_view
 
@@ -365,7 +365,7 @@ def _add_sensitivity_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _run_sensitivity(ctx: Context) -> dict:
+def _run_sensitivity(ctx: Context) -> dict[str, Any]:
     from ..model.sensitivity import plot_eigenvalues, sensitivity_from_recording
 
     args = ctx.args

@@ -107,7 +107,7 @@ def _add_liftoff_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", metavar="P.json", help="stiffness (default: nominal)")
 
 
-def _run_liftoff(ctx: Context) -> dict:
+def _run_liftoff(ctx: Context) -> dict[str, Any]:
     from ..liftoff.liftoff import compare_liftoff, format_tables, plot_liftoff
 
     args = ctx.args
@@ -265,7 +265,7 @@ def _spread_for(args: argparse.Namespace, vehicle: Vehicle, params_obj: Any) -> 
     return spread
 
 
-def _run_montecarlo(ctx: Context) -> dict:
+def _run_montecarlo(ctx: Context) -> dict[str, Any]:
     from ..liftoff.montecarlo import plot_outreach, run_montecarlo
 
     args = ctx.args
@@ -344,7 +344,7 @@ def _run_montecarlo(ctx: Context) -> dict:
     )
     sp = spread.to_json()
 
-    def dist(d: dict, unit: str) -> str:
+    def dist(d: dict[str, Any], unit: str) -> str:
         kind, x = next(iter(d.items()))
         return "fixed" if not x else f"{kind} {'sd' if kind == 'normal' else '+-'} {x:g} {unit}"
 

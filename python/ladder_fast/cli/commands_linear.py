@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import Any
 
 from ..io.vehicles import find_vehicle
 from ..names import OUTRIGGERS, PARAM_NAMES
@@ -99,7 +100,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _run(ctx: Context) -> dict:
+def _run(ctx: Context) -> dict[str, Any]:
     from ..dynamics.linear_models import SUFFIXES, linearize, write_bode, zeros_json
     from ..dynamics.modes import PoseError
 

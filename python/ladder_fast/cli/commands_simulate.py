@@ -7,6 +7,7 @@ import argparse
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 from ..io.io_safe import check_not_input
 from ..io.recording import Recording
@@ -151,7 +152,7 @@ def _check_pose_time_axis(duration: float, dt: float) -> None:
         )
 
 
-def _run_simulate(ctx: Context) -> dict:
+def _run_simulate(ctx: Context) -> dict[str, Any]:
     args = ctx.args
     if args.recording and args.pose:
         raise InputError("simulate: give either RECORDING or --pose, not both")

@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO
 
 import numpy as np
 
@@ -77,7 +77,7 @@ PROG = "ladder-fast"
 class Parser(argparse.ArgumentParser):
     """An argparse parser whose usage errors become one line (exit 2), never a usage dump."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         raise InputError(f"{self.prog}: error: {message} (see {self.prog} --help)")
 
 
@@ -171,7 +171,7 @@ class Command:
     description: str
     epilog: str
     add_arguments: Callable[[argparse.ArgumentParser], None]
-    run: Callable[[Context], dict]
+    run: Callable[[Context], dict[str, Any]]
 
 
 def common_options() -> Parser:
@@ -406,7 +406,7 @@ def parse_pose(text: str) -> tuple[float, float, float, float]:
     return math.radians(theta_deg), math.radians(alpha_deg), length, payload
 
 
-def load_params_file(path: str | os.PathLike) -> dict[str, float]:
+def load_params_file(path: str | os.PathLike[str]) -> dict[str, float]:
     """Stiffness parameters from --params: {"p": {name: value}} (identify's JSON), {"p": [10]},
     or a flat {name: value}. A subset is allowed (the rest keeps the vehicle's nominal values).
     Raises InputError naming the file and key."""
@@ -464,7 +464,8 @@ def load_vehicle(sim: ModuleType, path: Path) -> Vehicle:
     """sim.load_vehicle, with any complaint about the file reported as bad input naming it."""
     protect(path)
     try:
-        return sim.load_vehicle(path)
+        vehicle: Vehicle = sim.load_vehicle(path)
+        return vehicle
     except (ValueError, OSError, KeyError, TypeError) as exc:
         message = one_line(str(exc))
         if str(path) not in message and path.name not in message:

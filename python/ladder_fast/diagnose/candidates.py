@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from ..model import sim
 from ..names import CORNERS
 from .data import CHANNELS, N_CH, RecordingData, channel_groups
 from .model import Effects, ext_layout, joint_layout, lag_filter, lagged, sensor_input
+
+if TYPE_CHECKING:
+    from .refit import Trial
 
 __all__ = [
     "CATALOGUE",
@@ -132,6 +135,8 @@ def _deflections(vehicle: sim.Vehicle, datas: list[RecordingData]) -> tuple[floa
         dbeta = max(float(np.max(np.abs(q[:, :4]))), 1.0e-5)
     except (RuntimeError, ValueError):
         pass
+    if vehicle.path is None:  # no vehicle file: no preloads to read
+        return dbeta, dz
     try:
         import tomllib
 
@@ -200,7 +205,7 @@ class Candidate:
         hi = self.to_params(loc, theta + _Z95 * sd)
         return {n: sorted([lo[n], hi[n]]) for n in self.names}
 
-    def extra(self, loc: Location, theta: np.ndarray) -> dict:
+    def extra(self, loc: Location, theta: np.ndarray) -> dict[str, Any]:
         """Nuisance parameters of theta beyond the catalogue's, for the evidence."""
         return {}
 
@@ -238,16 +243,16 @@ class SensorOffset(Candidate):
     names = ("value",)
     description = "the channel reads a constant more (zero error or mounting misalignment)"
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return _channel_locations(ctx)
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.offset[CHANNELS.index(loc)] += theta[0]
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         c = CHANNELS.index(loc)
 
-        def fn(data, y, e):
+        def fn(data: RecordingData, y: np.ndarray, e: Effects) -> np.ndarray:
             out = np.zeros((len(y), N_CH))
             out[:, c] = 1.0
             return out
@@ -261,19 +266,19 @@ class SensorGain(Candidate):
     names = ("value",)
     description = "the channel reads a multiple of the true value (calibration error)"
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return _channel_locations(ctx)
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([-0.5]), np.array([1.0])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.gain[CHANNELS.index(loc)] *= 1.0 + theta[0]
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         c = CHANNELS.index(loc)
 
-        def fn(data, y, e):
+        def fn(data: RecordingData, y: np.ndarray, e: Effects) -> np.ndarray:
             x = lagged(sensor_input(y, data, e), data, e.tau)
             out = np.zeros((len(y), N_CH))
             out[:, c] = x[:, c] * e.gain[c] / (1.0 + theta[0])
@@ -281,7 +286,7 @@ class SensorGain(Candidate):
 
         return [Column("sensor", fn=fn)]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"value": 1.0 + float(theta[0])}
 
 
@@ -291,16 +296,16 @@ class SensorDrift(Candidate):
     names = ("rate",)
     description = "the channel's zero drifts linearly in time"
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return _channel_locations(ctx)
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.drift[CHANNELS.index(loc)] += theta[0]
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         c = CHANNELS.index(loc)
 
-        def fn(data, y, e):
+        def fn(data: RecordingData, y: np.ndarray, e: Effects) -> np.ndarray:
             out = np.zeros((len(y), N_CH))
             out[:, c] = data.t - data.t[0]
             return out
@@ -314,7 +319,7 @@ class SensorLag(Candidate):
     names = ("tau",)
     description = "the channels read the signal through a first-order lag (averaging, filter)"
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         have = set(_channel_locations(ctx))
         out: list[Location] = []
         for chans in channel_groups().values():
@@ -324,18 +329,18 @@ class SensorLag(Candidate):
         out += [(c,) for c in CHANNELS if c in have]
         return out
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([0.0]), np.array([60.0])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         for c in loc:
             eff.tau[CHANNELS.index(c)] = max(float(theta[0]), 0.0)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         cols = [CHANNELS.index(c) for c in loc]
         tau = max(float(theta[0]), 0.0)
 
-        def fn(data, y, e):
+        def fn(data: RecordingData, y: np.ndarray, e: Effects) -> np.ndarray:
             x = sensor_input(y, data, e)[:, cols]
             step = float(np.median(np.diff(data.t))) if len(data.t) > 1 else 0.1
             h = max(0.05 * tau, 0.25 * step)
@@ -349,10 +354,10 @@ class SensorLag(Candidate):
 
         return [Column("sensor", fn=fn)]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"tau": max(float(theta[0]), 0.0)}
 
-    def ci95(self, loc, theta, sd):
+    def ci95(self, loc: Location, theta: np.ndarray, sd: np.ndarray) -> dict[str, list[float]]:
         t = float(theta[0])
         return {"tau": [max(t - _Z95 * sd[0], 0.0), t + _Z95 * sd[0]]}
 
@@ -367,13 +372,13 @@ class SetupOffset(Candidate):
     names = ("value",)
     description = "the plate was set lower (pressed harder, + ) or higher than the others"
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS)
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["ground_outrigger"][CORNERS.index(loc)] += theta[0]
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         return [Column("e", de=ctx.de("ground_outrigger", CORNERS.index(loc)))]
 
 
@@ -383,18 +388,18 @@ class SetupSettling(Candidate):
     names = ("rate",)
     description = "the plate sinks (+) or rises steadily during the test: dz_O shifted by -rate t"
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         # the static path carries the change from row to row; dynamic runs hold e fixed
         return ctx.quasi_static
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS)
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         m = CORNERS.index(loc)
         eff.ext_time += (("ground_outrigger", m, "linear", float(theta[0]), 0.0),)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         de = ctx.de("ground_outrigger", CORNERS.index(loc))
         return [Column("e", de=de, shape=lambda s: s)]
 
@@ -411,43 +416,48 @@ class _TimedSetup(Candidate):
     kind = ""
     names: tuple[str, ...] = ("value", "")
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         return ctx.quasi_static
 
-    def starts(self, ctx) -> list[float]:
+    def starts(self, ctx: Context) -> list[float]:
         raise NotImplementedError
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return [(c, b) for c in CORNERS for b in self.starts(ctx)]
 
-    def neutral(self, loc):
+    def neutral(self, loc: Location) -> np.ndarray:
         return np.array([0.0, loc[1]])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         m = CORNERS.index(loc[0])
         eff.ext_time += (("ground_outrigger", m, self.kind, float(theta[0]), float(theta[1])),)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         from .model import profile_derivatives
 
         de = ctx.de("ground_outrigger", CORNERS.index(loc[0]))
         a, b = float(theta[0]), float(theta[1])
-        return [
-            Column("e", de=de, shape=lambda s, i=i: profile_derivatives(self.kind, s, a, b)[i])
-            for i in range(2)
-        ]
 
-    def location_json(self, loc):
+        def shape(i: int) -> Callable[[np.ndarray], np.ndarray]:
+            return lambda s: profile_derivatives(self.kind, s, a, b)[i]
+
+        return [Column("e", de=de, shape=shape(i)) for i in range(2)]
+
+    def location_json(self, loc: Location) -> Any:
         return loc[0]
 
-    def label(self, loc):
+    def label(self, loc: Location) -> str:
         return f"{self.effect}@{loc[0]}"
 
-    def simpler(self, loc, theta) -> list:
+    def simpler(
+        self, loc: Location, theta: np.ndarray
+    ) -> list[tuple[Candidate, Location, np.ndarray]]:
         """The nested one-parameter effects this profile reduces to at its limits: a constant
         set-up offset (a creep far faster, a slip at the very start) and a steady settling (a
         creep far slower than the test)."""
-        out = [(SetupOffset(), loc[0], np.array([theta[0]]))]
+        out: list[tuple[Candidate, Location, np.ndarray]] = [
+            (SetupOffset(), loc[0], np.array([theta[0]]))
+        ]
         if self.kind == "exp":
             out.append((SetupSettling(), loc[0], np.array([theta[0] / max(theta[1], 1e-9)])))
         return out
@@ -463,13 +473,13 @@ class SetupCreep(_TimedSetup):
         "dz_O shifted by -value (1 - exp(-t / tau))"
     )
 
-    def starts(self, ctx):
+    def starts(self, ctx: Context) -> list[float]:
         return [_duration(ctx) / 20.0, _duration(ctx) / 5.0]
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([-np.inf, 0.5]), np.array([np.inf, 10.0 * _duration(ctx)])
 
-    def max_step(self, loc, theta):
+    def max_step(self, loc: Location, theta: np.ndarray) -> np.ndarray:
         return np.array([np.inf, 0.5 * abs(theta[1]) + 1.0])
 
 
@@ -480,13 +490,13 @@ class SetupSlip(_TimedSetup):
     names = ("value", "time")
     description = "the plate slips by value (m, + = lower) at one time (s from the first row)"
 
-    def starts(self, ctx):
+    def starts(self, ctx: Context) -> list[float]:
         return [0.0]  # one location per outrigger: the time comes from `start`
 
-    def neutral(self, loc):
+    def neutral(self, loc: Location) -> np.ndarray:
         return np.array([np.nan, np.nan])  # no useful linearisation: `start` finds the time
 
-    def start(self, loc, ctx, current) -> list[np.ndarray]:
+    def start(self, loc: Location, ctx: Context, current: Trial) -> list[np.ndarray]:
         """The step's time and size from the current residual: the readings' sensitivity to
         that plate's set-up, switched on from time ts, fitted for every ts at once by cumulative
         sums over the rows (the best one-column least-squares fit, linearised)."""
@@ -518,10 +528,10 @@ class SetupSlip(_TimedSetup):
                 best = (gain[k], a[k] / b[k], 0.5 * float(d.t[k - 1] + d.t[k]) - float(d.t[0]))
         return [] if best is None else [np.array([best[1], best[2]])]
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([-np.inf, 0.0]), np.array([np.inf, _duration(ctx)])
 
-    def max_step(self, loc, theta):
+    def max_step(self, loc: Location, theta: np.ndarray) -> np.ndarray:
         return np.array([np.inf, 0.2])
 
 
@@ -531,13 +541,13 @@ class GroundStep(Candidate):
     names = ("value",)
     description = "the ground under that tyre is higher than under the others"
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS)
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["ground_wheel"][CORNERS.index(loc)] += theta[0]
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         return [Column("e", de=ctx.de("ground_wheel", CORNERS.index(loc)))]
 
 
@@ -547,16 +557,16 @@ class GroundSlope(Candidate):
     names = ("slope_x", "slope_y")
     description = "the vehicle stands on a sloping plane"
 
-    def _heights(self, ctx):
+    def _heights(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return ctx.contacts[:, 0], ctx.contacts[:, 1]
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         x, y = self._heights(ctx)
         h = theta[0] * x + theta[1] * y
         eff.ext["ground_outrigger"][:] += h[:4]
         eff.ext["ground_wheel"][:] += h[4:8]
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         x, y = self._heights(ctx)
         cols = []
         for coord in (x, y):
@@ -572,20 +582,20 @@ class SoftGround(Candidate):
     names = ("stiffness_factor",)
     description = "the ground under that plate is softer (factor on kG)"
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS)
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([math.log(1e-3)]), np.array([math.log(10.0)])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["kG_factor"][CORNERS.index(loc)] *= math.exp(theta[0])
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         m = CORNERS.index(loc)
         return [Column("e", de=ctx.de("kG_factor", m, eff.ext["kG_factor"][m]))]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"stiffness_factor": math.exp(float(theta[0]))}
 
 
@@ -599,23 +609,23 @@ class HingeStiffness(Candidate):
     names = ("factor",)
     description = "that outrigger's hinge spring is factor x kL (the other three keep kL)"
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         return ctx.has("hinge_factor")
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS)
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([math.log(0.05)]), np.array([math.log(20.0)])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["hinge_factor"][CORNERS.index(loc)] *= math.exp(theta[0])
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         m = CORNERS.index(loc)
         return [Column("e", de=ctx.de("hinge_factor", m, eff.ext["hinge_factor"][m]))]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"factor": math.exp(float(theta[0]))}
 
 
@@ -625,23 +635,23 @@ class TyreStiffness(Candidate):
     names = ("factor",)
     description = "that tyre's spring is factor x its axle's kWR or kWF (FW0 unchanged)"
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         return ctx.has("tyre_factor")
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS)
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([math.log(0.05)]), np.array([math.log(20.0)])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["tyre_factor"][CORNERS.index(loc)] *= math.exp(theta[0])
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         j = CORNERS.index(loc)
         return [Column("e", de=ctx.de("tyre_factor", j, eff.ext["tyre_factor"][j]))]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"factor": math.exp(float(theta[0]))}
 
 
@@ -654,34 +664,34 @@ class _DampingFactor(Candidate):
     names = ("factor",)
     field = ""
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         return ctx.has(self.field) and not ctx.quasi_static
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS) + ["all"]
 
-    def _idx(self, loc):
+    def _idx(self, loc: Location) -> list[int]:
         return [0, 1, 2, 3] if loc == "all" else [CORNERS.index(loc)]
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([math.log(0.05)]), np.array([math.log(20.0)])
 
-    def max_step(self, loc, theta):
+    def max_step(self, loc: Location, theta: np.ndarray) -> np.ndarray:
         return np.array([0.7])  # a factor of two per step: the decay is nonlinear in it
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext[self.field][self._idx(loc)] *= math.exp(theta[0])
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         idx = self._idx(loc)
 
-        def perturb(p, e, d):
+        def perturb(p: np.ndarray, e: Effects, d: float) -> tuple[np.ndarray, Effects]:
             e.ext[self.field][idx] *= math.exp(d)
             return p, e
 
         return [Column("fd", perturb=perturb, h=0.05, central=True)]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"factor": math.exp(float(theta[0]))}
 
 
@@ -709,23 +719,23 @@ class JointStiffening(Candidate):
     names = ("k3",)
     description = "the outrigger joint stiffens (or softens) with deflection: -k3 dbeta^3"
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS) + ["all"]
 
-    def _idx(self, loc):
+    def _idx(self, loc: Location) -> list[int]:
         return [0, 1, 2, 3] if loc == "all" else [CORNERS.index(loc)]
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         # the joint keeps a positive tangent stiffness at the test's largest deflection
         # (softening), and the cubic stays below 1e4 x the linear torque there (stiffening):
         # guards against absurd linearised steps (a softening of -3e17 stalls the integrator)
         k_l = float(ctx.vehicle.nominal_p[0]) / ctx.dbeta**2
         return np.array([-0.3 * k_l]), np.array([1.0e4 * k_l])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["joint_k3"][self._idx(loc)] += theta[0]
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         return [Column("e", de=ctx.de("joint_k3", self._idx(loc)))]
 
 
@@ -737,21 +747,21 @@ class TyreProgressive(Candidate):
 
     _AXLES = {"rear": [0, 1], "front": [2, 3]}
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS) + ["rear", "front"]
 
-    def _idx(self, loc):
+    def _idx(self, loc: Location) -> list[int]:
         return self._AXLES.get(loc, [CORNERS.index(loc)] if loc in CORNERS else [])
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         # as for the joints: positive tangent stiffness, cubic below 1e4 x the linear force
         k_w = float(min(ctx.vehicle.nominal_p[8], ctx.vehicle.nominal_p[9])) / ctx.dz_tyre**2
         return np.array([-0.3 * k_w]), np.array([1.0e4 * k_w])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["tyre_k3"][self._idx(loc)] += theta[0]
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         return [Column("e", de=ctx.de("tyre_k3", self._idx(loc)))]
 
 
@@ -761,19 +771,19 @@ class JointFriction(Candidate):
     names = ("friction_torque",)
     description = "Coulomb friction in the outrigger joint (hysteresis between turn directions)"
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         return ctx.has("friction_torque") and ctx.quasi_static
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS)
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([0.0]), np.array([np.inf])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["friction_torque"][CORNERS.index(loc)] += max(float(theta[0]), 0.0)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         m = CORNERS.index(loc)
         if "friction_torque" in ctx.jlayout and theta[0] > 0:
             # exact, through the slip history; at zero friction the core's one-sided
@@ -781,13 +791,13 @@ class JointFriction(Candidate):
             return [Column("e", de=ctx.dj("friction_torque", m), joints=True)]
         h = max(0.05 * float(theta[0]), 0.02 * ctx.joint_torque)
 
-        def perturb(p, e, d):
+        def perturb(p: np.ndarray, e: Effects, d: float) -> tuple[np.ndarray, Effects]:
             e.ext["friction_torque"][m] = max(e.ext["friction_torque"][m] + d, 0.0)
             return p, e
 
         return [Column("fd", perturb=perturb, h=h)]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"friction_torque": max(float(theta[0]), 0.0)}
 
 
@@ -797,31 +807,31 @@ class JointPlay(Candidate):
     names = ("play",)
     description = "the joint's spring acts only beyond a play |dbeta| > play"
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         return ctx.has("play") and ctx.quasi_static
 
-    def locations(self, ctx):
+    def locations(self, ctx: Context) -> list[Location]:
         return list(CORNERS)
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([0.0]), np.array([0.05])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ext["play"][CORNERS.index(loc)] += max(float(theta[0]), 0.0)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         m = CORNERS.index(loc)
         if "play" in ctx.jlayout and theta[0] > 0:
             return [Column("e", de=ctx.dj("play", m), joints=True)]
         h = max(0.05 * float(theta[0]), 0.02 * ctx.dbeta)
 
-        def perturb(p, e, d):
+        def perturb(p: np.ndarray, e: Effects, d: float) -> tuple[np.ndarray, Effects]:
             e.ext["play"][m] = max(e.ext["play"][m] + d, 0.0)
             return p, e
 
         return [Column("fd", perturb=perturb, h=h)]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"play": max(float(theta[0]), 0.0)}
 
 
@@ -835,15 +845,15 @@ class PayloadError(Candidate):
     names = ("value",)
     description = "the cage carried more (or less) than the log says"
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         low = -min(float(np.min(d.poses[:, 3])) for d in ctx.datas)
         return np.array([low]), np.array([3000.0])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.payload += float(theta[0])
 
-    def columns(self, eff, loc, theta, ctx):
-        def perturb(p, e, d):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
+        def perturb(p: np.ndarray, e: Effects, d: float) -> tuple[np.ndarray, Effects]:
             e.payload += d
             return p, e
 
@@ -860,16 +870,16 @@ class LadderMode(Candidate):
     names = ("freq_hz", "damping_ratio")
     description = "the load carries the ladder set's first bending mode (MODEL.md sec. 7)"
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         return not ctx.quasi_static
 
-    def neutral(self, loc):
+    def neutral(self, loc: Location) -> np.ndarray:
         return np.array([np.nan, np.nan])
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([0.05, 0.001]), np.array([10.0, 0.5])
 
-    def start(self, loc, ctx, current) -> list[np.ndarray]:
+    def start(self, loc: Location, ctx: Context, current: Trial) -> list[np.ndarray]:
         """Starting values: the vehicle file's mode at the test's length, and the strongest
         peak of the current residual's spectrum."""
         lad = ctx.vehicle.ladder
@@ -884,20 +894,22 @@ class LadderMode(Candidate):
             out.append(np.array([f_peak, 0.03]))
         return out
 
-    def max_step(self, loc, theta):
+    def max_step(self, loc: Location, theta: np.ndarray) -> np.ndarray:
         # an oscillation's fit has a basin a fraction of a line width wide in frequency
         return np.array([0.03 * abs(theta[0]) + 1e-3, 0.5 * abs(theta[1]) + 0.005])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.ladder_mode = (float(theta[0]), float(theta[1]))
 
-    def columns(self, eff, loc, theta, ctx):
-        def pf(p, e, d):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
+        def pf(p: np.ndarray, e: Effects, d: float) -> tuple[np.ndarray, Effects]:
+            assert e.ladder_mode is not None  # apply() set it
             f, z = e.ladder_mode
             e.ladder_mode = (f + d, z)
             return p, e
 
-        def pz(p, e, d):
+        def pz(p: np.ndarray, e: Effects, d: float) -> tuple[np.ndarray, Effects]:
+            assert e.ladder_mode is not None
             f, z = e.ladder_mode
             e.ladder_mode = (f, z + d)
             return p, e
@@ -921,35 +933,36 @@ class UnmodelledMode(Candidate):
     def n_theta(self) -> int:
         return 5
 
-    def applicable(self, ctx):
+    def applicable(self, ctx: Context) -> bool:
         return not ctx.quasi_static
 
-    def neutral(self, loc):
+    def neutral(self, loc: Location) -> np.ndarray:
         return np.full(5, np.nan)
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return (
             np.array([0.1, 0.001, -np.inf, -np.inf, -np.inf]),
             np.array([20.0, 0.3, np.inf, np.inf, np.inf]),
         )
 
-    def start(self, loc, ctx, current) -> list[np.ndarray]:
+    def start(self, loc: Location, ctx: Context, current: Trial) -> list[np.ndarray]:
         f_peak = residual_peak_hz(current.model.residual_maps(current.fit.z), ctx.datas)
         if f_peak is None:
             return []
         return [np.array([f_peak, 0.03, 0.0, 0.0, 0.0])]
 
-    def max_step(self, loc, theta):
+    def max_step(self, loc: Location, theta: np.ndarray) -> np.ndarray:
         return np.array(
             [0.03 * abs(theta[0]) + 1e-3, 0.5 * abs(theta[1]) + 0.005, np.inf, np.inf, np.inf]
         )
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.mode = tuple(float(v) for v in theta[:5])
 
-    def columns(self, eff, loc, theta, ctx):
-        def make(i, h):
-            def perturb(p, e, d):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
+        def make(i: int, h: float) -> Column:
+            def perturb(p: np.ndarray, e: Effects, d: float) -> tuple[np.ndarray, Effects]:
+                assert e.mode is not None  # apply() set it
                 m = list(e.mode)
                 m[i] += d
                 e.mode = tuple(m)
@@ -966,16 +979,16 @@ class UnmodelledMode(Candidate):
             make(4, 1e-2 * scale),
         ]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"freq_hz": float(theta[0]), "damping_ratio": float(theta[1])}
 
-    def ci95(self, loc, theta, sd):
+    def ci95(self, loc: Location, theta: np.ndarray, sd: np.ndarray) -> dict[str, list[float]]:
         return {
             n: [float(theta[i] - _Z95 * sd[i]), float(theta[i] + _Z95 * sd[i])]
             for i, n in enumerate(self.names)
         }
 
-    def extra(self, loc, theta):
+    def extra(self, loc: Location, theta: np.ndarray) -> dict[str, Any]:
         return {
             "load_amplitude": {
                 "Fz_N_per_rad_s2": float(theta[2]),
@@ -988,12 +1001,12 @@ class UnmodelledMode(Candidate):
 def residual_peak_hz(r_maps: list[np.ndarray], datas: list[RecordingData]) -> float | None:
     """Frequency (Hz) of the largest peak of the summed periodograms of the densely sampled
     channels of the residual (noise units), or None."""
-    best = None
+    best: tuple[float, float] | None = None
     for r, d in zip(r_maps, datas, strict=True):
         if d.quasi_static:
             continue
-        total = None
-        freqs = None
+        total: np.ndarray | None = None
+        freqs: np.ndarray | None = None
         for i in d.channels_with_data:
             have = d.mask[:, i]
             if have.sum() < 64 or not np.all(have):
@@ -1002,7 +1015,7 @@ def residual_peak_hz(r_maps: list[np.ndarray], datas: list[RecordingData]) -> fl
             spec = np.abs(np.fft.rfft(x)) ** 2
             total = spec if total is None else total + spec
             freqs = np.fft.rfftfreq(len(x), float(np.median(np.diff(d.t))))
-        if total is None:
+        if total is None or freqs is None:
             continue
         # an oscillation shows several cycles in the record: slower content is drift or offset
         f_min = max(3.0 / max(float(d.t[-1] - d.t[0]), 1e-9), 0.1)

@@ -21,13 +21,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model import sim
 from ..names import CORNERS
 from .candidates import Column
 from .data import CHANNELS
+
+if TYPE_CHECKING:
+    from .model import Effects, Plant
+    from .refit import ExtendedModel, FitResult
 
 __all__ = ["READINGS", "characterise", "fit_shape", "shape_of_series"]
 
@@ -107,7 +113,7 @@ def _rate_sign(x: np.ndarray, t: np.ndarray, seg: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rows(x, t, seg) -> _Rows:
+def _rows(x: ArrayLike, t: ArrayLike, seg: ArrayLike | None) -> _Rows:
     x = np.asarray(x, dtype=np.float64)
     t = np.asarray(t, dtype=np.float64)
     seg = np.zeros(len(x), dtype=int) if seg is None else np.asarray(seg)
@@ -161,7 +167,8 @@ def _kink(u: np.ndarray, a: float, family: str) -> np.ndarray:
     if family == "kink_below":
         return np.maximum(a - u, 0.0)
     clip = np.clip(u, -a, a)
-    return u - clip if family == "deadzone" else clip
+    out: np.ndarray = u - clip if family == "deadzone" else clip
+    return out
 
 
 def _refine(
@@ -210,12 +217,14 @@ FAMILIES = (
 
 def _gram(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a^T b for tall a (N, k), b (N, m) or (N,)."""
-    return np.einsum("ij,i...->j...", a, b)
+    out: np.ndarray = np.einsum("ij,i...->j...", a, b)
+    return out
 
 
 def _times(q: np.ndarray, x: np.ndarray) -> np.ndarray:
     """q x for tall q (N, k), x (k, m) or (k,)."""
-    return np.einsum("ij,j...->i...", q, x)
+    out: np.ndarray = np.einsum("ij,j...->i...", q, x)
+    return out
 
 
 def _orthonormal(base: np.ndarray | None) -> np.ndarray | None:
@@ -223,7 +232,7 @@ def _orthonormal(base: np.ndarray | None) -> np.ndarray | None:
     matrix's eigenvectors (directions below 1e-10 of the largest eigenvalue dropped)."""
     if base is None or base.ndim != 2 or not base.shape[1]:
         return None
-    q = base / np.maximum(np.sqrt(np.einsum("ij,ij->j", base, base)), 1e-300)
+    q: np.ndarray = base / np.maximum(np.sqrt(np.einsum("ij,ij->j", base, base)), 1e-300)
     for _ in range(2):
         lam, v = np.linalg.eigh(_gram(q, q))
         keep = lam > 1e-10 * max(float(lam.max()), 1e-300)
@@ -236,7 +245,15 @@ def _orthonormal(base: np.ndarray | None) -> np.ndarray | None:
 class _Problem:
     """y (N,) ~ carrier (N,) * f(rows[cell]) + base columns, in noise units."""
 
-    def __init__(self, y, carrier, cell_rows, rows: _Rows, base: np.ndarray | None = None, q=None):
+    def __init__(
+        self,
+        y: ArrayLike,
+        carrier: ArrayLike,
+        cell_rows: ArrayLike,
+        rows: _Rows,
+        base: np.ndarray | None = None,
+        q: np.ndarray | None = None,
+    ) -> None:
         self.y_raw = np.asarray(y, dtype=np.float64)
         self.carrier = np.asarray(carrier, dtype=np.float64)
         self.cell_rows = np.asarray(cell_rows, dtype=int)
@@ -247,16 +264,18 @@ class _Problem:
         self.n = len(self.y)
         self.log_n = math.log(max(self.n, 2))
         self.scale = max(float(np.max(np.abs(rows.x))), 1e-300)
-        self.cands: tuple | None = None  # the grid terms' projected columns (_candidates)
+        self.cands: tuple[Any, ...] | None = None  # the grid terms' projected columns (_candidates)
         self._smooth: list[np.ndarray] | None = None
 
     def proj(self, c: np.ndarray) -> np.ndarray:
         if self.q is None:
             return c
-        return c - _times(self.q, _gram(self.q, c))
+        out: np.ndarray = c - _times(self.q, _gram(self.q, c))
+        return out
 
     def raw(self, values: np.ndarray) -> np.ndarray:
-        return self.carrier * values[self.cell_rows]
+        out: np.ndarray = self.carrier * values[self.cell_rows]
+        return out
 
     def col(self, values: np.ndarray) -> np.ndarray:
         return self.proj_cols(self.raw(values)[:, None])[:, 0]
@@ -308,7 +327,13 @@ def _general_values(rows: _Rows) -> np.ndarray:
     return np.hstack(out)
 
 
-def _general_gain(y_perp: np.ndarray, q, carrier, cell_rows, rows: _Rows) -> float:
+def _general_gain(
+    y_perp: np.ndarray,
+    q: np.ndarray | None,
+    carrier: np.ndarray,
+    cell_rows: np.ndarray,
+    rows: _Rows,
+) -> float:
     """The chi^2 a general function of an element's variables removes from y_perp (the
     residual, orthogonal to the base q), the base free: on the cells the element reaches only
     (a channel reaches a tenth of them)."""
@@ -359,7 +384,12 @@ def _candidates(pb: _Problem, skip: set[str]) -> tuple[list[_Term], np.ndarray, 
     return [terms[i] for i in keep], cols[:, keep], raw2[keep]
 
 
-def _best_added(pb: _Problem, cols: list[np.ndarray], cands, s2: float):
+def _best_added(
+    pb: _Problem,
+    cols: list[np.ndarray],
+    cands: tuple[list[_Term], np.ndarray, np.ndarray],
+    s2: float,
+) -> tuple[float, _Term] | None:
     """(chi^2 drop, term) of the candidate that lowers BIC most on top of cols (chi^2 in units
     of s2)."""
     terms, b, raw2 = cands
@@ -403,10 +433,10 @@ def _select(pb: _Problem) -> tuple[list[_Term], float]:
     s2 = max(1.0, chi2_gen / max(pb.n - len(general), 1))
     chosen = [const]
 
-    def cols_of(terms):
+    def cols_of(terms: list[_Term]) -> list[np.ndarray]:
         return [pb.col(t.values) for t in terms]
 
-    def bic_of(terms):
+    def bic_of(terms: list[_Term]) -> float:
         c2, _ = pb.chi2(cols_of(terms))
         return c2 / s2 + sum(t.k for t in terms) * pb.log_n
 
@@ -444,7 +474,7 @@ def _select(pb: _Problem) -> tuple[list[_Term], float]:
 
 def _term_json(
     t: _Term, c: float, sd: float, scale: float, unit: str, xunit: str, span: float
-) -> dict:
+) -> dict[str, Any]:
     """A term's coefficient in physical units with its 95 % interval."""
     if t.family in ("linear", "kink_above", "kink_below", "deadzone", "saturation"):
         f, per = 1.0 / scale, f"{unit}/{xunit}"
@@ -477,7 +507,9 @@ def _term_json(
     return out
 
 
-def fit_shape(pb: _Problem, unit: str = "", xunit: str = "", variable: str = "deflection") -> dict:
+def fit_shape(
+    pb: _Problem, unit: str = "", xunit: str = "", variable: str = "deflection"
+) -> dict[str, Any]:
     """The sparse shape of pb: terms with coefficients and 95 % intervals, the reading, r2 (the
     share of the chi^2 that a general smooth function of the deflection and time removes which
     the shape removes), the chi^2 it removes (delta_chi2, the base free) and its k, and the
@@ -507,12 +539,12 @@ def fit_shape(pb: _Problem, unit: str = "", xunit: str = "", variable: str = "de
     r2 = (c_const - cost) / removable if removable > 0 else 0.0
     r2 = float(min(max(r2, 0.0), 1.0))
     # the dominant term: the one whose removal costs the most
-    share = {}
+    share: dict[int, float] = {}
     for i in range(first, len(terms)):
         c_without, _ = pb.chi2(cols[:i] + cols[i + 1 :])
         share[i] = c_without - cost
     if share and r2 >= R2_MIN:
-        dom = terms[max(share, key=share.get)]
+        dom = terms[max(share, key=lambda i: share[i])]
         reading = READINGS[dom.family]
         var = variable if TERM_VARIABLE[dom.family] == "x" else "time"
     else:
@@ -520,7 +552,7 @@ def fit_shape(pb: _Problem, unit: str = "", xunit: str = "", variable: str = "de
         reading = "no simple shape"
         var = variable
         if share:
-            d0 = terms[max(share, key=share.get)]
+            d0 = terms[max(share, key=lambda i: share[i])]
             var = variable if TERM_VARIABLE[d0.family] == "x" else "time"
     basis = [
         _term_json(t, float(ci), float(si), pb.scale, unit, xunit, float(np.median(pb.rows.span)))
@@ -543,7 +575,9 @@ def fit_shape(pb: _Problem, unit: str = "", xunit: str = "", variable: str = "de
     }
 
 
-def _plot_data(pb: _Problem, terms: list[_Term], c: np.ndarray, cov: np.ndarray, var: str):
+def _plot_data(
+    pb: _Problem, terms: list[_Term], c: np.ndarray, cov: np.ndarray, var: str
+) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
     """Per-row estimates of the extra (the residual, with the base's share of the fit taken
     out, projected on the element's direction), binned along the plotted variable (and split by
     loading direction for a deflection), and the fitted shape with its 95 % band in the same
@@ -572,8 +606,8 @@ def _plot_data(pb: _Problem, terms: list[_Term], c: np.ndarray, cov: np.ndarray,
         dirs = pb.rows.rate if any(t.family == "direction" for t in terms) else np.zeros(n_rows)
     edges = np.linspace(float(np.min(xv)), float(np.max(xv)) + 1e-12, BINS + 1)
     idx = np.clip(np.searchsorted(edges, xv, side="right") - 1, 0, BINS - 1)
-    points = {"x": [], "f": [], "sd": [], "direction": []}
-    curve = {"x": [], "f": [], "lo": [], "hi": [], "direction": []}
+    points: dict[str, list[float]] = {"x": [], "f": [], "sd": [], "direction": []}
+    curve: dict[str, list[float]] = {"x": [], "f": [], "lo": [], "hi": [], "direction": []}
     for dr in np.unique(dirs):
         for b in range(BINS):
             sel = (idx == b) & (dirs == dr) & have
@@ -594,21 +628,21 @@ def _plot_data(pb: _Problem, terms: list[_Term], c: np.ndarray, cov: np.ndarray,
     return points, curve
 
 
-def _public(shape: dict) -> dict:
+def _public(shape: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in shape.items() if not k.startswith("_")}
 
 
 def shape_of_series(
-    f,
-    x,
-    t,
-    sd=None,
+    f: ArrayLike,
+    x: ArrayLike,
+    t: ArrayLike,
+    sd: ArrayLike | None = None,
     *,
-    segments=None,
+    segments: ArrayLike | None = None,
     unit: str = "",
     xunit: str = "",
     variable: str = "deflection",
-) -> dict:
+) -> dict[str, Any]:
     """The shape of an equivalent-force series f (k,) at an element against its deflection (or
     load) x (k,) and time t (k,) (s, rows in time order within each segment: a recording),
     with the standard deviation sd of each value (scalar or (k,); default: estimated from what
@@ -642,7 +676,7 @@ class _Element:
     x: np.ndarray  # (rows,)
 
 
-def _static_q(pl, p, eff) -> np.ndarray | None:
+def _static_q(pl: Plant, p: np.ndarray, eff: Effects) -> np.ndarray | None:
     """(n, 13) q of the fitted model's static path at the recording's rows."""
     d = pl.data
     try:
@@ -655,7 +689,8 @@ def _static_q(pl, p, eff) -> np.ndarray | None:
         if eff.path_dependent:
             return np.asarray(sim.simulate_static(pl.vehicle, poses, p, eff.extensions()).q)
         q = sim.simulate_static(pl.vehicle, poses[d.uniq], p, eff.extensions()).q
-        return np.asarray(q)[d.inverse]
+        q_rows: np.ndarray = np.asarray(q)[d.inverse]
+        return q_rows
     except (RuntimeError, ValueError):
         return None
 
@@ -669,7 +704,9 @@ def _ratio(de17: np.ndarray, a: int, b: int, sigma: np.ndarray) -> np.ndarray:
     return np.where(den > 0, np.einsum("ij,ij->j", da, db) / np.where(den > 0, den, 1.0), 0.0)
 
 
-def _elements(model, z, channels: list[str]) -> tuple[list[_Element], np.ndarray, np.ndarray]:
+def _elements(
+    model: ExtendedModel, z: np.ndarray, channels: list[str]
+) -> tuple[list[_Element], np.ndarray, np.ndarray]:
     """The candidate elements (outriggers, wheels, the structured channels), the rows of every
     cell (global over the recordings) and the recording index of every row."""
     from .refit import column_block
@@ -684,7 +721,7 @@ def _elements(model, z, channels: list[str]) -> tuple[list[_Element], np.ndarray
             cols += [Column("e", de=ctx.de(fld, m)) for m in range(4)]
     carriers: dict[str, list[np.ndarray]] = {}
     xs: dict[str, list[np.ndarray]] = {}
-    meta: dict[str, tuple] = {}
+    meta: dict[str, tuple[Any, ...]] = {}
     cell_rows, row_seg = [], []
     offset = 0
     k_l = float(p[0])
@@ -757,7 +794,7 @@ def _elements(model, z, channels: list[str]) -> tuple[list[_Element], np.ndarray
     return out, np.concatenate(cell_rows), np.concatenate(row_seg)
 
 
-def characterise(model, fit, channels: list[str]) -> dict:
+def characterise(model: ExtendedModel, fit: FitResult, channels: list[str]) -> dict[str, Any]:
     """The `unexplained` finding's place and shape for the fitted model (ExtendedModel) and its
     fit (FitResult), with `channels` the structured channels left: {"location", "delta_ic",
     "evidence": {"shape", "channels"}}. The element is the one where a general smooth function

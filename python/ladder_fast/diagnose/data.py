@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -76,11 +77,15 @@ class RecordingData:
     @property
     def cells(self) -> np.ndarray:
         """Flat indices (channel-major: channel * n + row) of the cells holding a reading."""
-        c = getattr(self, "_cells", None)
+        c: np.ndarray | None = getattr(self, "_cells", None)
         if c is None:
             c = np.flatnonzero(self.mask.T.reshape(-1))
-            self._cells = c
+            self._cells: np.ndarray | None = c
         return c
+
+    def mask_changed(self) -> None:
+        """Drop the cached `cells` after the mask was changed in place."""
+        self._cells = None
 
     @property
     def n_cells(self) -> int:
@@ -91,7 +96,7 @@ class RecordingData:
         return [int(i) for i in np.flatnonzero(self.mask.any(axis=0))]
 
     @classmethod
-    def build(cls, rec: Recording, vehicle_sensors: dict) -> RecordingData:
+    def build(cls, rec: Recording, vehicle_sensors: dict[str, Any]) -> RecordingData:
         sensors = rec.sensors.with_vehicle_noise(vehicle_sensors)
         sigma = np.empty(N_CH)
         sigma[:16] = noise_levels(sensors)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -12,6 +13,9 @@ from scipy.linalg import expm
 from ..io.sensors import sample_and_hold
 from ..model import sim
 from .data import N_CH, STRAIN, RecordingData
+
+if TYPE_CHECKING:
+    from .model import Effects
 
 __all__ = ["GRID_DT", "drive_and_mode", "ladder_load", "run_dynamic", "static_poses"]
 
@@ -23,7 +27,7 @@ GRID_DT = 0.002
 @lru_cache(maxsize=64)
 def _discrete(
     tau: float, omega: float, zeta: float, length: float, h: float, omega2: float, zeta2: float
-) -> tuple:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation of x = [alpha, alphadot, eta, etadot, q, qdot]:
     tau alphaddot + alphadot = cmd (the elevation drive), etaddot + 2 zeta omega etadot +
     omega^2 eta = -L alphaddot (the ladder mode), qddot + 2 zeta2 omega2 qdot + omega2^2 q =
@@ -122,7 +126,7 @@ def static_poses(vehicle: sim.Vehicle, data: RecordingData, payload: float = 0.0
     return poses
 
 
-_LOAD_CACHE: dict = {}
+_LOAD_CACHE: dict[tuple[Any, ...], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
 def ladder_load(
@@ -130,7 +134,7 @@ def ladder_load(
     data: RecordingData,
     payload: float,
     mode: tuple[float, float] | None,
-    unmodelled: tuple | None = None,
+    unmodelled: tuple[Any, ...] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(t grid, poses on it (m, 4), load u (m, 3), strain (m,) um/m): the static load model at the
     driven elevation plus, with `mode`, the ladder mode's increments of MODEL.md sec. 7, and
@@ -172,7 +176,9 @@ def ladder_load(
     return t, poses, u, strain
 
 
-def run_dynamic(vehicle: sim.Vehicle, data: RecordingData, p: np.ndarray, eff) -> np.ndarray:
+def run_dynamic(
+    vehicle: sim.Vehicle, data: RecordingData, p: np.ndarray, eff: Effects
+) -> np.ndarray:
     """(n, 17) plant outputs of a dynamic test at the recording's rows."""
     t, poses, u, strain = ladder_load(
         vehicle, data, eff.payload, eff.ladder_mode, getattr(eff, "mode", None)

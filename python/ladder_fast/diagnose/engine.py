@@ -8,6 +8,7 @@ import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from .candidates import Candidate, Context, library
 from .data import CHANNELS, RecordingData
 from .logger_faults import is_logger, prefer_logger, removes_structure, screen_logger
 from .model import Plant
-from .refit import Component, ExtendedModel, FitResult, bic, lm_fit, screen
+from .refit import Component, ExtendedModel, FitResult, ScreenRow, Trial, bic, lm_fit, screen
 from .residuals import (
     MIN_READINGS,
     ChannelNoise,
@@ -64,9 +65,9 @@ class Finding:
     params: dict[str, float]
     ci95: dict[str, list[float]]
     delta_ic: float
-    evidence: dict
+    evidence: dict[str, Any]
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "effect": self.effect,
             "location": self.location,
@@ -85,7 +86,7 @@ class FitSummary:
     bic: float
     n_params: int
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "cost": self.cost,
             "rms": self.rms,
@@ -109,7 +110,7 @@ class Diagnosis:
     vehicle: str
     recordings: list[str]
     notes: list[str] = field(default_factory=list)
-    ranking: list[dict] = field(default_factory=list)
+    ranking: list[dict[str, Any]] = field(default_factory=list)
     noise_before: NoiseTest | None = None
     noise_after: NoiseTest | None = None
     timings: dict[str, float] = field(default_factory=dict)
@@ -119,14 +120,15 @@ class Diagnosis:
     datas: list[RecordingData] = field(default_factory=list, repr=False)
     views_before: list[np.ndarray] = field(default_factory=list, repr=False)
     views_after: list[np.ndarray] = field(default_factory=list, repr=False)
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         from .report import plain
 
-        return plain(self._json())
+        out: dict[str, Any] = plain(self._json())
+        return out
 
-    def _json(self) -> dict:
+    def _json(self) -> dict[str, Any]:
         return {
             "verdict": self.verdict,
             "mismatch": self.mismatch.to_json(),
@@ -158,10 +160,12 @@ class Diagnosis:
 # ---------------------------------------------------------------------------------------------
 
 
-def _as_recordings(recordings) -> list[Recording]:
+def _as_recordings(
+    recordings: Recording | str | os.PathLike[str] | Sequence[Recording | str | os.PathLike[str]],
+) -> list[Recording]:
     if isinstance(recordings, Recording | str | os.PathLike):
         recordings = [recordings]
-    out = []
+    out: list[Recording] = []
     for r in recordings:
         out.append(r if isinstance(r, Recording) else read_recording(r))
     if not out:
@@ -185,7 +189,9 @@ def _check_readings(datas: list[RecordingData]) -> None:
             )
 
 
-def _as_vehicle(vehicle, recs: list[Recording]) -> sim.Vehicle:
+def _as_vehicle(
+    vehicle: sim.Vehicle | str | os.PathLike[str] | None, recs: list[Recording]
+) -> sim.Vehicle:
     if isinstance(vehicle, sim.Vehicle):
         return vehicle
     from ..io.vehicles import find_vehicle
@@ -200,7 +206,7 @@ def _as_vehicle(vehicle, recs: list[Recording]) -> sim.Vehicle:
     return sim.load_vehicle(path)
 
 
-def _p_vector(vehicle: sim.Vehicle, params) -> np.ndarray:
+def _p_vector(vehicle: sim.Vehicle, params: Any) -> np.ndarray:
     p = vehicle.nominal_p.copy()
     if params is None:
         return p
@@ -265,21 +271,10 @@ def _summary(model: ExtendedModel, fit: FitResult) -> FitSummary:
     )
 
 
-@dataclass
-class _Trial:
-    components: list[Component]
-    model: ExtendedModel
-    fit: FitResult
-
-    @property
-    def bic(self) -> float:
-        return bic(self.fit.cost, self.model.nz, self.model.n_cells)
-
-
 def diagnose(
-    recordings,
-    vehicle=None,
-    params=None,
+    recordings: Recording | str | os.PathLike[str] | Sequence[Recording | str | os.PathLike[str]],
+    vehicle: sim.Vehicle | str | os.PathLike[str] | None = None,
+    params: Any = None,
     *,
     candidates: Sequence[Candidate] | None = None,
     max_effects: int = 2,
@@ -288,7 +283,7 @@ def diagnose(
     seed: int | None = 0,
     workers: int | None = None,
     progress: ProgressCallback | None = None,
-    identify_options: dict | None = None,
+    identify_options: dict[str, Any] | None = None,
 ) -> Diagnosis:
     """Diagnose why the model and the recordings differ.
 
@@ -334,7 +329,12 @@ def diagnose(
         from ..identify.identification import IdentificationError, identify
 
         # no final Gauss-Newton there: the nominal fit below is that same step on the samples
-        opts = {"on_bound": "warn", "seed": seed, "workers": workers, "refine": False}
+        opts: dict[str, Any] = {
+            "on_bound": "warn",
+            "seed": seed,
+            "workers": workers,
+            "refine": False,
+        }
         opts.update(identify_options or {})
         try:
             identified = identify(sweeps, veh, **opts)
@@ -380,9 +380,9 @@ def diagnose(
             continue
         for loc in cand.locations(ctx):
             pairs.append(Component(cand, loc))
-    current = _Trial([], base_model, base_fit)
-    ranking: list[dict] = []
-    history: list[_Trial] = [current]
+    current = Trial([], base_model, base_fit)
+    ranking: list[dict[str, Any]] = []
+    history: list[Trial] = [current]
     delta_first: dict[str, float] = {}
     rivals: dict[str, list[tuple[Component, np.ndarray]]] = {}
     nt_cur = nt0
@@ -435,7 +435,7 @@ def diagnose(
         )
         timings[f"screen_logger_{round_ + 1}"] = time.perf_counter() - t_l
         t_r = time.perf_counter()
-        trials = []
+        trials: list[tuple[ScreenRow, Trial]] = []
         dof = current.model.n_cells
         floor = dof + 3.0 * math.sqrt(2.0 * dof)
         at_noise = False
@@ -466,7 +466,7 @@ def diagnose(
             except (RuntimeError, ValueError) as exc:
                 notes.append(f"refit of {row.component.label} failed: {exc}")
                 continue
-            trials.append((row, _Trial(comps, model, fit)))
+            trials.append((row, Trial(comps, model, fit)))
             if (
                 fit.cost < floor
                 and noise_test(model.residual_maps(fit.z), datas, model.nz).consistent
@@ -550,7 +550,7 @@ def diagnose(
             views0 = base_model.views(base_fit.z)
             nt0 = noise_test(r_maps0, datas, base_model.nz)
             model = ExtendedModel(ctx, plants, p_start, free, current.components)
-            current = _Trial(current.components, model, lm_fit(model, current.fit.z))
+            current = Trial(current.components, model, lm_fit(model, current.fit.z))
             nt_cur = noise_test(current.model.residual_maps(current.fit.z), datas, model.nz)
             mismatch = locate(r_maps0, views0, datas, nt0)
 
@@ -684,7 +684,7 @@ def diagnose(
     return diag
 
 
-def _unexplained(current: _Trial, left: list[str], notes: list[str]) -> Finding:
+def _unexplained(current: Trial, left: list[str], notes: list[str]) -> Finding:
     """The finding `unexplained`: where the residual left sits and what it looks like."""
     from .characterise import characterise
 
@@ -707,7 +707,14 @@ def _unexplained(current: _Trial, left: list[str], notes: list[str]) -> Finding:
     )
 
 
-def _drop_unclean_logger(current: _Trial, ctx, plants, p_start, free, nt: NoiseTest):
+def _drop_unclean_logger(
+    current: Trial,
+    ctx: Context,
+    plants: list[Plant],
+    p_start: np.ndarray,
+    free: list[str],
+    nt: NoiseTest,
+) -> tuple[Trial, NoiseTest, list[str]]:
     """Refit without each logger fault whose channels the final residual still finds
     structured: a logger fault explains its channels whole or not at all."""
     notes = []
@@ -724,18 +731,18 @@ def _drop_unclean_logger(current: _Trial, ctx, plants, p_start, free, nt: NoiseT
             model,
             model.z0([th_all[i] for i in keep], p_cur, current.model.delays(current.fit.z)),
         )
-        current = _Trial(without, model, fit)
+        current = Trial(without, model, fit)
         nt = noise_test(model.residual_maps(fit.z), datas, model.nz)
         notes.append(f"{comp.label} dropped: it leaves structure in its own channels")
     return current, nt, notes
 
 
-def _remove_spikes(r_maps: list[np.ndarray], datas: list[RecordingData]) -> dict[str, list]:
+def _remove_spikes(r_maps: list[np.ndarray], datas: list[RecordingData]) -> dict[str, list[Any]]:
     """Set aside the isolated spikes of every channel (their cells no longer hold a reading);
     returns {channel key: [(time, size in the channel's unit, data, row, channel), ...]}."""
     from .residuals import spike_rows
 
-    out: dict[str, list] = {}
+    out: dict[str, list[Any]] = {}
     for r, d in zip(r_maps, datas, strict=True):
         if not d.quasi_static:
             continue
@@ -750,11 +757,11 @@ def _remove_spikes(r_maps: list[np.ndarray], datas: list[RecordingData]) -> dict
                 for j in hit
             ]
             d.mask[rows[hit], i] = False
-            d._cells = None
+            d.mask_changed()
     return out
 
 
-def _spikes_left(spikes: dict[str, list], trial: _Trial) -> tuple[dict[str, list], bool]:
+def _spikes_left(spikes: dict[str, list[Any]], trial: Trial) -> tuple[dict[str, list[Any]], bool]:
     """The spikes that the final model does not explain (still far off their neighbours in its
     residual: a logger fault); the others were physics the nominal model missed (a narrow
     feature between two scale samples): their cells hold a reading again. Returns (spikes,
@@ -763,7 +770,7 @@ def _spikes_left(spikes: dict[str, list], trial: _Trial) -> tuple[dict[str, list
 
     views = trial.model.views(trial.fit.z)
     vmap = {id(d): v for d, v in zip(trial.model.ctx.datas, views, strict=True)}
-    kept: dict[str, list] = {}
+    kept: dict[str, list[Any]] = {}
     restored = False
     for key, items in spikes.items():
         for item in items:
@@ -780,12 +787,12 @@ def _spikes_left(spikes: dict[str, list], trial: _Trial) -> tuple[dict[str, list
                 kept.setdefault(key, []).append(item)
             else:
                 d.mask[row, i] = True
-                d._cells = None
+                d.mask_changed()
                 restored = True
     return kept, restored
 
 
-def _spike_finding(key: str, spikes: list, datas: list[RecordingData]) -> Finding:
+def _spike_finding(key: str, spikes: list[Any], datas: list[RecordingData]) -> Finding:
     sizes = [abs(s[1]) for s in spikes]
     return Finding(
         effect="sensor_spikes",
@@ -802,7 +809,7 @@ def _spike_finding(key: str, spikes: list, datas: list[RecordingData]) -> Findin
     )
 
 
-def _colored_gain(small: _Trial, big: _Trial, datas: list[RecordingData]) -> float:
+def _colored_gain(small: Trial, big: Trial, datas: list[RecordingData]) -> float:
     """BIC gain of `big` over `small` with chi^2 against the noise estimated from big's
     residual (per channel: level, correlation as a spectrum, a sensor's slow wander)."""
     r_big = big.model.residual_maps(big.fit.z)
@@ -813,7 +820,9 @@ def _colored_gain(small: _Trial, big: _Trial, datas: list[RecordingData]) -> flo
     return colored_chi2(r_small, datas, spectra) - colored_chi2(r_big, datas, spectra) - dk * log_n
 
 
-def _channel_noise(key: str, est: list[dict], datas: list[RecordingData]) -> ChannelNoise | None:
+def _channel_noise(
+    key: str, est: list[dict[str, Any]], datas: list[RecordingData]
+) -> ChannelNoise | None:
     name, _, ch = key.rpartition(":")
     for d, e in zip(datas, est, strict=True):
         if not name or d.name == name:
@@ -821,12 +830,12 @@ def _channel_noise(key: str, est: list[dict], datas: list[RecordingData]) -> Cha
     return None
 
 
-def _noise_like(key: str, est: list[dict], datas: list[RecordingData]) -> bool:
+def _noise_like(key: str, est: list[dict[str, Any]], datas: list[RecordingData]) -> bool:
     n = _channel_noise(key, est, datas)
     return n is not None and n.noise_like
 
 
-def _noise_note(keys: list[str], est: list[dict], datas: list[RecordingData]) -> str:
+def _noise_note(keys: list[str], est: list[dict[str, Any]], datas: list[RecordingData]) -> str:
     parts = []
     for key in keys:
         n = _channel_noise(key, est, datas)
@@ -847,7 +856,7 @@ def _noise_note(keys: list[str], est: list[dict], datas: list[RecordingData]) ->
     )
 
 
-def _noise_json(n: ChannelNoise | None) -> dict:
+def _noise_json(n: ChannelNoise | None) -> dict[str, Any]:
     if n is None:
         return {}
     js = n.to_json()
@@ -855,7 +864,7 @@ def _noise_json(n: ChannelNoise | None) -> dict:
     return js
 
 
-def _lin_row(round_: int, row, current: _Trial) -> dict:
+def _lin_row(round_: int, row: ScreenRow, current: Trial) -> dict[str, Any]:
     comp = row.component
     return {
         "round": round_ + 1,
@@ -873,20 +882,19 @@ def _linearisable(comp: Component) -> bool:
 
 
 def _extra_starts(
-    current: _Trial,
+    current: Trial,
     ctx: Context,
     pairs: list[Component],
-    active: set,
+    active: set[Any],
     plants: list[Plant] | None = None,
     p_start: np.ndarray | None = None,
     free: list[str] | None = None,
     delta_min: float = DELTA_BIC_MIN,
-) -> list:
+) -> list[Any]:
     """Candidates without a useful linearisation at their neutral value (the modes) enter the
     refit with starting values of their own, each screened first by one Gauss-Newton step from
     its start (the chi^2 it would reach, linearised there): only a start that promises to lower
     BIC by delta_min is refitted."""
-    from .refit import ScreenRow
 
     out = []
     p_cur, _ = current.model.unpack(current.fit.z)
@@ -904,6 +912,7 @@ def _extra_starts(
             if plants is None:
                 out.append(ScreenRow(comp, float("nan"), th, float("nan")))
                 continue
+            assert p_start is not None and free is not None  # given with the plants
             model = ExtendedModel(ctx, plants, p_start, free, current.components + [comp])
             z0 = model.z0(thetas + [th], p_cur, dl)
             try:
@@ -923,7 +932,7 @@ def _extra_starts(
 
 
 def _delta_without(
-    current: _Trial,
+    current: Trial,
     without: list[Component],
     ctx: Context,
     plants: list[Plant],
@@ -940,7 +949,14 @@ def _delta_without(
     return bic(fit.cost, model.nz, model.n_cells) - current.bic
 
 
-def _backward(current: _Trial, ctx, plants, p_start, free, delta_min) -> tuple[_Trial, list[str]]:
+def _backward(
+    current: Trial,
+    ctx: Context,
+    plants: list[Plant],
+    p_start: np.ndarray,
+    free: list[str],
+    delta_min: float,
+) -> tuple[Trial, list[str]]:
     notes = []
     changed = True
     while changed and len(current.components) > 1:
@@ -953,7 +969,7 @@ def _backward(current: _Trial, ctx, plants, p_start, free, delta_min) -> tuple[_
             p_cur, _ = current.model.unpack(current.fit.z)
             dl = current.model.delays(current.fit.z)
             fit = lm_fit(model, model.z0([th_all[i] for i in keep], p_cur, dl))
-            trial = _Trial(without, model, fit)
+            trial = Trial(without, model, fit)
             if trial.bic - current.bic < delta_min:
                 notes.append(
                     f"{comp.label} dropped: without it BIC rises by only "
@@ -968,6 +984,8 @@ def _backward(current: _Trial, ctx, plants, p_start, free, delta_min) -> tuple[_
 def _wheel_axles(vehicle: sim.Vehicle) -> list[str]:
     import tomllib
 
+    if vehicle.path is None:  # no vehicle file: no axles to read
+        return []
     try:
         with open(vehicle.path, "rb") as fh:
             return [str(w.get("axle", "")) for w in tomllib.load(fh)["wheel"]]
@@ -975,7 +993,15 @@ def _wheel_axles(vehicle: sim.Vehicle) -> list[str]:
         return []
 
 
-def _canonical_tyres(current: _Trial, ctx, plants, p_start, free, veh, notes: list) -> _Trial:
+def _canonical_tyres(
+    current: Trial,
+    ctx: Context,
+    plants: list[Plant],
+    p_start: np.ndarray,
+    free: list[str],
+    veh: sim.Vehicle,
+    notes: list[str],
+) -> Trial:
     """One tyre's factor f at wheel j, with its axle's stiffness kW identified alongside, fits
     exactly as well as the factor 1/f at the other wheel of the axle with kW f: the recording
     fixes only the ratio of the two tyres. Of the two, name the one that keeps the axle's
@@ -1021,7 +1047,7 @@ def _canonical_tyres(current: _Trial, ctx, plants, p_start, free, veh, notes: li
     # its refit is materially worse
     if fit.cost > current.fit.cost * (1 + 1e-4) + 1.0:
         return current
-    return _Trial(comps, model, fit)
+    return Trial(comps, model, fit)
 
 
 #: a refitted candidate of the accepted effect's round within this share of its BIC gain is a
@@ -1030,8 +1056,15 @@ RIVAL_SHARE = 0.02
 
 
 def _refit_replaced(
-    current: _Trial, comp: Component, new: Component, theta, ctx, plants, p_start, free
-) -> _Trial | None:
+    current: Trial,
+    comp: Component,
+    new: Component,
+    theta: np.ndarray,
+    ctx: Context,
+    plants: list[Plant],
+    p_start: np.ndarray,
+    free: list[str],
+) -> Trial | None:
     """The current model with `new` (starting at theta) in the place of `comp`, refitted from
     the current fit; None when the refit fails."""
     comps = [new if c is comp else c for c in current.components]
@@ -1043,10 +1076,18 @@ def _refit_replaced(
         fit = lm_fit(model, model.z0(ths, p_cur, current.model.delays(current.fit.z)))
     except (RuntimeError, ValueError):
         return None
-    return _Trial(comps, model, fit)
+    return Trial(comps, model, fit)
 
 
-def _swap_rivals(current: _Trial, rivals, ctx, plants, p_start, free, notes: list) -> _Trial:
+def _swap_rivals(
+    current: Trial,
+    rivals: dict[str, list[tuple[Component, np.ndarray]]],
+    ctx: Context,
+    plants: list[Plant],
+    p_start: np.ndarray,
+    free: list[str],
+    notes: list[str],
+) -> Trial:
     """With several effects accepted one after the other, the first was chosen while the
     others were still missing: refit each close rival of its round in its place, beside the
     others, and keep whichever fits best (a rival within EQUIVALENT_BIC is kept as evidence)."""
@@ -1079,7 +1120,14 @@ def _swap_rivals(current: _Trial, rivals, ctx, plants, p_start, free, notes: lis
     return current
 
 
-def _simplify(current: _Trial, ctx, plants, p_start, free, notes: list) -> _Trial:
+def _simplify(
+    current: Trial,
+    ctx: Context,
+    plants: list[Plant],
+    p_start: np.ndarray,
+    free: list[str],
+    notes: list[str],
+) -> Trial:
     """An effect with a time profile at one of its limits (a creep far faster or slower than
     the test, a slip at its start) is the nested simpler effect with one parameter fewer:
     refit that in its place and keep it when BIC says so."""
@@ -1114,9 +1162,9 @@ def _evidence(
     comp: Component,
     base_model: ExtendedModel,
     base_fit: FitResult,
-    current: _Trial,
-    ranking: list[dict],
-) -> dict:
+    current: Trial,
+    ranking: list[dict[str, Any]],
+) -> dict[str, Any]:
     """Per-channel chi^2 before and after, the linear screening score, and the runner-up."""
     before = base_model.residual_maps(base_fit.z)
     after = current.model.residual_maps(current.fit.z)

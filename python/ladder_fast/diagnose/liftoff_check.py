@@ -3,18 +3,25 @@ nominal and the extended model, so that a diagnosis shows what its finding does 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from ..model import sim
 from ..names import CORNERS
 from .data import RecordingData
 
+if TYPE_CHECKING:
+    from .engine import Diagnosis
+    from .refit import ExtendedModel
+
 __all__ = ["critical_moments", "lifting_outrigger", "measured_critical_moment"]
 
 
 def _mabs(vehicle: sim.Vehicle, poses: np.ndarray) -> np.ndarray:
     u = sim.pose_loads(vehicle, poses[:, :4])
-    return np.hypot(u[:, 1], u[:, 2])
+    m_abs: np.ndarray = np.hypot(u[:, 1], u[:, 2])
+    return m_abs
 
 
 def lifting_outrigger(data: RecordingData) -> int | None:
@@ -65,7 +72,13 @@ def simulated_critical_moment(
     return float(mab[k] - f[k] / slope)
 
 
-def critical_moments(diag, model_before, z_before, model_after, z_after) -> list[dict]:
+def critical_moments(
+    diag: Diagnosis,
+    model_before: ExtendedModel,
+    z_before: np.ndarray,
+    model_after: ExtendedModel,
+    z_after: np.ndarray,
+) -> list[dict[str, Any]]:
     """For each lift-off recording of the diagnosis: the outrigger that lifts, M_crit measured,
     simulated by the nominal fit and by the extended model, and the relative errors (eq. 49)."""
     rows = []

@@ -6,11 +6,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .candidates import Candidate, Column, Context, Location
 from .data import CHANNELS, N_CH, RecordingData, channel_groups
+from .model import Effects, Plant
+
+if TYPE_CHECKING:
+    from .refit import Component, ScreenRow, Trial
+    from .residuals import NoiseTest
 
 __all__ = [
     "ChannelSwap",
@@ -48,14 +54,14 @@ class _Stuck:
     value: float
     recording: str
 
-    def view(self, v, data):
+    def view(self, v: np.ndarray, data: RecordingData) -> np.ndarray:
         if data.name != self.recording:
             return v
         v = v.copy()
         v[self.row :, self.channel] = self.value
         return v
 
-    def jacobian(self, dv, data):
+    def jacobian(self, dv: np.ndarray, data: RecordingData) -> np.ndarray:
         if data.name != self.recording:
             return dv
         dv = dv.copy()
@@ -67,12 +73,12 @@ class _Stuck:
 class _Sign:
     channel: int
 
-    def view(self, v, data):
+    def view(self, v: np.ndarray, data: RecordingData) -> np.ndarray:
         v = v.copy()
         v[:, self.channel] *= -1.0
         return v
 
-    def jacobian(self, dv, data):
+    def jacobian(self, dv: np.ndarray, data: RecordingData) -> np.ndarray:
         dv = dv.copy()
         dv[:, self.channel] *= -1.0
         return dv
@@ -83,12 +89,12 @@ class _Swap:
     a: int
     b: int
 
-    def view(self, v, data):
+    def view(self, v: np.ndarray, data: RecordingData) -> np.ndarray:
         v = v.copy()
         v[:, [self.a, self.b]] = v[:, [self.b, self.a]]
         return v
 
-    def jacobian(self, dv, data):
+    def jacobian(self, dv: np.ndarray, data: RecordingData) -> np.ndarray:
         dv = dv.copy()
         dv[:, [self.a, self.b]] = dv[:, [self.b, self.a]]
         return dv
@@ -115,7 +121,8 @@ def shift_rows(x: np.ndarray, t: np.ndarray, delay: float, axis: int = 0) -> np.
     shape = [1] * x.ndim
     shape[axis] = len(t)
     w = w.reshape(shape)
-    return (1.0 - w) * x0 + w * x1
+    shifted: np.ndarray = (1.0 - w) * x0 + w * x1
+    return shifted
 
 
 @dataclass(frozen=True)
@@ -123,20 +130,20 @@ class _Clock:
     channels: tuple[int, ...]
     delay: float
 
-    def view(self, v, data):
+    def view(self, v: np.ndarray, data: RecordingData) -> np.ndarray:
         v = v.copy()
         c = list(self.channels)
         v[:, c] = shift_rows(v[:, c], data.t, self.delay, axis=0)
         return v
 
-    def jacobian(self, dv, data):
+    def jacobian(self, dv: np.ndarray, data: RecordingData) -> np.ndarray:
         dv = dv.copy()
         c = list(self.channels)
         dv[:, c] = shift_rows(dv[:, c], data.t, self.delay, axis=2)
         return dv
 
 
-def _without(eff, kind):
+def _without(eff: Effects, kind: type) -> Effects:
     e = eff.copy()
     e.logger = tuple(f for f in eff.logger if not isinstance(f, kind))
     return e
@@ -196,21 +203,21 @@ class SensorStuck(_Logger):
                 )
         return out
 
-    def neutral(self, loc):
+    def neutral(self, loc: Location) -> np.ndarray:
         return np.array([np.nan])
 
-    def held(self, loc, ctx: Context) -> np.ndarray:
+    def held(self, loc: Location, ctx: Context) -> np.ndarray:
         name, row = loc[2], loc[3]
         d = next(d for d in ctx.datas if d.name == name)
         return np.array([float(d.meas[row, CHANNELS.index(loc[0])])])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.logger = eff.logger + (_Stuck(CHANNELS.index(loc[0]), loc[3], float(theta[0]), loc[2]),)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         c, name, row = CHANNELS.index(loc[0]), loc[2], loc[3]
 
-        def fn(data, y, e):
+        def fn(data: RecordingData, y: np.ndarray, e: Effects) -> np.ndarray:
             out = np.zeros((len(y), N_CH))
             if data.name == name:
                 out[row:, c] = 1.0
@@ -218,21 +225,21 @@ class SensorStuck(_Logger):
 
         return [Column("sensor", fn=fn, after_logger=True)]
 
-    def to_params(self, loc, theta):
+    def to_params(self, loc: Location, theta: np.ndarray) -> dict[str, float]:
         return {"from_t": float(loc[1])}
 
-    def ci95(self, loc, theta, sd):
+    def ci95(self, loc: Location, theta: np.ndarray, sd: np.ndarray) -> dict[str, list[float]]:
         # the freeze began after the reading before the run, and at the run's first reading or
         # a few later (chance repeats)
         return {"from_t": [float(loc[5]), float(loc[4])]}
 
-    def extra(self, loc, theta):
+    def extra(self, loc: Location, theta: np.ndarray) -> dict[str, Any]:
         return {"held_reading": float(theta[0])}
 
-    def location_json(self, loc):
+    def location_json(self, loc: Location) -> Any:
         return loc[0]
 
-    def label(self, loc):
+    def label(self, loc: Location) -> str:
         return f"{self.effect}@{loc[0]}"
 
 
@@ -255,10 +262,10 @@ class SensorSign(_Logger):
                     break
         return out
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.logger = eff.logger + (_Sign(CHANNELS.index(loc)),)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         return []
 
 
@@ -277,13 +284,13 @@ class ChannelSwap(_Logger):
                     out.append((CHANNELS[a], CHANNELS[b]))
         return out
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.logger = eff.logger + (_Swap(CHANNELS.index(loc[0]), CHANNELS.index(loc[1])),)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         return []
 
-    def label(self, loc):
+    def label(self, loc: Location) -> str:
         return f"{self.effect}@{loc[0]},{loc[1]}"
 
 
@@ -301,20 +308,20 @@ class ClockOffset(_Logger):
                 out.append(chans)
         return out
 
-    def neutral(self, loc):
+    def neutral(self, loc: Location) -> np.ndarray:
         return np.array([np.nan])
 
-    def bounds(self, loc, ctx):
+    def bounds(self, loc: Location, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.array([-DELAY_MAX]), np.array([DELAY_MAX])
 
-    def apply(self, eff, loc, theta, ctx):
+    def apply(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> None:
         eff.logger = eff.logger + (_Clock(tuple(CHANNELS.index(c) for c in loc), float(theta[0])),)
 
-    def columns(self, eff, loc, theta, ctx):
+    def columns(self, eff: Effects, loc: Location, theta: np.ndarray, ctx: Context) -> list[Column]:
         cols = [CHANNELS.index(c) for c in loc]
         delay = float(theta[0])
 
-        def fn(data, y, e):
+        def fn(data: RecordingData, y: np.ndarray, e: Effects) -> np.ndarray:
             from .model import sensor_view
 
             base = sensor_view(y, _without(e, _Clock), data)[:, cols]
@@ -328,10 +335,10 @@ class ClockOffset(_Logger):
 
         return [Column("sensor", fn=fn, after_logger=True)]
 
-    def max_step(self, loc, theta):
+    def max_step(self, loc: Location, theta: np.ndarray) -> np.ndarray:
         return np.array([0.1])
 
-    def label(self, loc):
+    def label(self, loc: Location) -> str:
         groups = {v: k for k, v in channel_groups().items()}
         return f"{self.effect}@{groups.get(loc, ','.join(loc))}"
 
@@ -344,7 +351,7 @@ def logger_library() -> list[Candidate]:
 # Screening and acceptance
 
 
-def _fault_channels(comp) -> set[str]:
+def _fault_channels(comp: Component) -> set[str]:
     loc = comp.location
     if comp.candidate.effect in ("sensor_stuck",):
         return {loc[0]}
@@ -353,7 +360,15 @@ def _fault_channels(comp) -> set[str]:
     return {loc}
 
 
-def screen_logger(current, ctx: Context, plants, p_start, free, comps, delta_min: float) -> list:
+def screen_logger(
+    current: Trial,
+    ctx: Context,
+    plants: list[Plant],
+    p_start: np.ndarray,
+    free: list[str],
+    comps: list[Component],
+    delta_min: float,
+) -> list[ScreenRow]:
     """Score each logger fault on top of the current fit without re-simulating: the fault's
     view of the same plant outputs (cached), and one Gauss-Newton step with the stiffnesses,
     nuisances and the fault's own parameter free. Returns ScreenRows of those that promise to
@@ -365,13 +380,14 @@ def screen_logger(current, ctx: Context, plants, p_start, free, comps, delta_min
     thetas = current.model.thetas(current.fit.z)
     n = current.model.n_cells
     log_n = math.log(max(n, 2))
-    rows = []
+    rows: list[ScreenRow] = []
     for comp in comps:
         model = ExtendedModel(ctx, plants, p_start, free, current.components + [comp])
         cand = comp.candidate
         starts: list[np.ndarray]
         k_extra = 0
         if cand.effect == "sensor_stuck":
+            assert isinstance(cand, SensorStuck)  # the one candidate of that effect
             starts = [cand.held(comp.location, ctx)]
             k_extra = 1  # from_t
         elif cand.effect == "clock_offset":
@@ -403,15 +419,15 @@ def screen_logger(current, ctx: Context, plants, p_start, free, comps, delta_min
             # least-squares solve of every fault was a third of the screening's time)
             gram = jac.T @ jac
             b = jac.T @ r
-            d = np.sqrt(np.maximum(np.diag(gram), 1e-300))
-            gs = gram / np.outer(d, d)
-            step = np.linalg.lstsq(gs, -b / d, rcond=1e-10)[0]
+            sc = np.sqrt(np.maximum(np.diag(gram), 1e-300))
+            gs = gram / np.outer(sc, sc)
+            step = np.linalg.lstsq(gs, -b / sc, rcond=1e-10)[0]
             rr = float(r @ r)
-            reach = min(rr + 2.0 * float(step @ (b / d)) + float(step @ gs @ step), rr)
+            reach = min(rr + 2.0 * float(step @ (b / sc)) + float(step @ gs @ step), rr)
             reach = max(reach, 0.0)
             gain = current.fit.cost - reach - (comp.n + k_extra) * log_n
             if gain > delta_min:
-                th_lin = th + (step / d)[model.k0 + sum(model.sizes[:-1]) :][: comp.n]
+                th_lin = th + (step / sc)[model.k0 + sum(model.sizes[:-1]) :][: comp.n]
                 lo, hi = cand.bounds(comp.location, ctx)
                 th_lin = np.clip(th_lin, lo, hi) if comp.n else th_lin
                 rows.append(ScreenRow(comp, current.fit.cost - reach, th_lin, gain))
@@ -419,7 +435,7 @@ def screen_logger(current, ctx: Context, plants, p_start, free, comps, delta_min
     return rows
 
 
-def removes_structure(comp, noise_after) -> bool:
+def removes_structure(comp: Component, noise_after: NoiseTest) -> bool:
     """A logger fault is accepted only when the channels it acts on are left with noise (the
     fault explains their structure whole, not a share of it)."""
     if noise_after.consistent:
@@ -433,7 +449,7 @@ def removes_structure(comp, noise_after) -> bool:
 PRECEDENCE_SHARE = 0.5
 
 
-def _two_step_bic(trial, pairs) -> float:
+def _two_step_bic(trial: Trial, pairs: list[Component]) -> float:
     """BIC the trial would reach with one more physical effect (the linearised screening)."""
     from .refit import screen
 
@@ -443,7 +459,13 @@ def _two_step_bic(trial, pairs) -> float:
     return trial.bic - max(best, 0.0)
 
 
-def prefer_logger(trials: list, current_bic: float, datas, delta_min: float, pairs: list):
+def prefer_logger(
+    trials: list[tuple[ScreenRow, Trial]],
+    current_bic: float,
+    datas: list[RecordingData],
+    delta_min: float,
+    pairs: list[Component],
+) -> tuple[ScreenRow, Trial]:
     """The round's choice among the refitted trials (sorted by BIC, best first): logger faults
     are tested before physics. When the best trial is physics that leaves structure, a logger
     fault that lowers BIC by delta_min and by a real share of the best's drop is taken first if,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.signal import lfilter
@@ -74,17 +75,17 @@ class Effects:
     tau: np.ndarray = field(default_factory=lambda: np.zeros(N_CH))
     ladder_mode: tuple[float, float] | None = None
     #: an unmodelled oscillation: (freq_hz, zeta, aFz, aMx, aMy) of dynamics.ladder_load
-    mode: tuple | None = None
+    mode: tuple[Any, ...] | None = None
     #: per recording (by name): how long before its logger tick a scale took its sample (s);
     #: a nuisance of the sensor model (the sampling phase differs between recordings)
     delay: dict[str, float] = field(default_factory=dict)
     #: logger faults (logger_faults.py): transforms of the logged table after the sensor chain,
     #: each with view(v, data) and jacobian(dv, data); immutable, applied in order
-    logger: tuple = ()
+    logger: tuple[Any, ...] = ()
     #: extensions that change during a test, each (field, index, kind, a, b) with the time s
     #: from the recording's first row: added to that sim.Extensions entry as
     #: `profile_value(kind, s, a, b)` (a plate that settles, creeps or slips: ground_outrigger)
-    ext_time: tuple = ()
+    ext_time: tuple[Any, ...] = ()
 
     def copy(self) -> Effects:
         return Effects(
@@ -102,7 +103,7 @@ class Effects:
         )
 
     def extensions(self) -> sim.Extensions:
-        kw = {}
+        kw: dict[str, Any] = {}  # a float or an array, by field
         for k, v in self.ext.items():
             kw[k] = float(v[0]) if _SCALAR_FIELDS.get(k) else v.copy()
         return sim.Extensions(**kw)
@@ -209,7 +210,8 @@ def lag_filter(x: np.ndarray, t: np.ndarray, tau: float, axis: int = 0) -> np.nd
         # initial state for y[-1] = x[-1] = x[0]: z = b1 x0 + a y0 (direct form II transposed)
         zi = (b1 * flat[0] + a * flat[0])[None, :]
         out, _ = lfilter([b0, b1], [1.0, -a], flat, axis=0, zi=zi)
-        return out.reshape(x.shape)
+        lag: np.ndarray = out.reshape(x.shape)
+        return lag
     out = np.empty_like(flat)
     out[0] = flat[0]
     for k in range(1, len(t)):
@@ -266,7 +268,8 @@ def sensor_view(y: np.ndarray, eff: Effects, data: RecordingData) -> np.ndarray:
     v[:, :_N_SCALE] = np.maximum(v[:, :_N_SCALE], 0.0)
     for fault in eff.logger:  # what the logger wrote of the sensors' readings
         v = fault.view(v, data)
-    return v
+    view: np.ndarray = v
+    return view
 
 
 def sensor_jacobian(dy: np.ndarray, eff: Effects, data: RecordingData) -> np.ndarray:
@@ -312,7 +315,7 @@ class Plant:
         self.calls = 0
         self._cache: dict[bytes, np.ndarray] = {}
         self._sens_cache: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self.dynamic_runner: Callable | None = None
+        self.dynamic_runner: Callable[..., np.ndarray] | None = None
 
     # -- helpers -------------------------------------------------------------------------
 
@@ -323,7 +326,8 @@ class Plant:
         return poses
 
     def _expand(self, y_u: np.ndarray) -> np.ndarray:
-        return y_u[self.data.inverse]
+        y: np.ndarray = y_u[self.data.inverse]
+        return y
 
     def _with_strain(self, y16: np.ndarray, strain: np.ndarray | None = None) -> np.ndarray:
         out = np.zeros((len(y16), N_CH))
@@ -446,5 +450,7 @@ class Plant:
         y1 = self.outputs(p1, e1)
         if central:
             pm, em = perturb(p.copy(), eff.copy(), -h)
-            return (y1 - self.outputs(pm, em)) / (2 * h)
-        return (y1 - y0) / h
+            central_diff: np.ndarray = (y1 - self.outputs(pm, em)) / (2 * h)
+            return central_diff
+        forward: np.ndarray = (y1 - y0) / h
+        return forward

@@ -4,16 +4,17 @@ the linearised screening of candidate/location pairs, and the information criter
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..names import PARAM_NAMES
 from .candidates import Candidate, Column, Context, Location
-from .data import N_CH
+from .data import N_CH, RecordingData
 from .model import Effects, Plant, sensor_jacobian, sensor_view
 
-__all__ = ["Component", "ExtendedModel", "FitResult", "bic", "lm_fit", "screen"]
+__all__ = ["Component", "ExtendedModel", "FitResult", "Trial", "bic", "lm_fit", "screen"]
 
 
 @dataclass(frozen=True)
@@ -167,11 +168,11 @@ class ExtendedModel:
         return np.concatenate(rs), np.vstack(js)
 
 
-def _delay_column(name: str):
+def _delay_column(name: str) -> Callable[[RecordingData, np.ndarray, Effects], np.ndarray]:
     """d reading / d (sampling delay of the scales of recording `name`)."""
     from .model import backward_rate, lagged
 
-    def fn(data, y, eff):
+    def fn(data: RecordingData, y: np.ndarray, eff: Effects) -> np.ndarray:
         out = np.zeros((len(y), N_CH))
         if data.name != name:
             return out
@@ -186,7 +187,7 @@ def _delay_column(name: str):
 
 
 def column_block(
-    pl: Plant, p: np.ndarray, eff: Effects, cols: list
+    pl: Plant, p: np.ndarray, eff: Effects, cols: Sequence[Column | tuple[str, int]]
 ) -> tuple[np.ndarray, np.ndarray]:
     """Residual (cells,) and d residual / d column (cells, k) of one recording, channel-major
     like `ExtendedModel.residual`."""
@@ -213,13 +214,16 @@ def column_block(
                 lnp_j.append(j)
             else:
 
-                def perturb(pp, ee, dd, j=j):
+                def perturb(
+                    pp: np.ndarray, ee: Effects, dd: float, j: int = j
+                ) -> tuple[np.ndarray, Effects]:
                     pp[j] *= math.exp(dd)
                     return pp, ee
 
                 dv[k] = pl.fd(p, eff, perturb, 1e-3).T
             plant_idx.append(k)
         elif c.kind == "e":
+            assert c.de is not None  # a column of kind "e" has its direction
             if dye is not None:
                 e_idx.append(k)
                 e_dirs.append(c.de)
@@ -229,24 +233,31 @@ def column_block(
                 if c.shape is not None:
                     raise ValueError("a time profile needs the static path's sensitivities")
 
-                def perturb(pp, ee, dd, de=c.de):
+                def perturb_e(
+                    pp: np.ndarray, ee: Effects, dd: float, de: np.ndarray = c.de
+                ) -> tuple[np.ndarray, Effects]:
                     _add_e(ee, de * dd)
                     return pp, ee
 
-                dv[k] = pl.fd(p, eff, perturb, 1e-4 * scale).T
+                dv[k] = pl.fd(p, eff, perturb_e, 1e-4 * scale).T
             plant_idx.append(k)
         elif c.kind == "fd":
+            assert c.perturb is not None  # a column of kind "fd" has its perturbation
             dv[k] = pl.fd(p, eff, c.perturb, c.h, central=c.central).T
             plant_idx.append(k)
     for k, j in zip(lnp_k, lnp_j, strict=True):
+        assert dyp is not None  # lnp_k holds entries only when dyp was computed
         dv[k] = dyp[j] * p[j]
     for k, de in zip(e_idx, e_dirs, strict=True):
+        assert dye is not None  # e_idx holds entries only when dye was computed
         # de is sparse (one to eight entries): axpy, not a BLAS call on a busy machine
-        for j in np.flatnonzero(de):
-            if j < dye.shape[0]:
-                dv[k] += de[j] * dye[j]
-        if cols[k].shape is not None:  # e changes along de by shape(time from the first row)
-            dv[k] *= cols[k].shape(d.t - d.t[0])[None, :]
+        for i_e in np.flatnonzero(de):
+            if i_e < dye.shape[0]:
+                dv[k] += de[i_e] * dye[i_e]
+        col = cols[k]
+        assert isinstance(col, Column)
+        if col.shape is not None:  # e changes along de by shape(time from the first row)
+            dv[k] *= col.shape(d.t - d.t[0])[None, :]
     if plant_idx:
         if len(plant_idx) == k_all:
             dv = sensor_jacobian(dv, eff, d)
@@ -256,13 +267,16 @@ def column_block(
     after = [k for k, c in enumerate(cols) if isinstance(c, Column) and c.after_logger]
     for k, c in enumerate(cols):
         if isinstance(c, Column) and c.kind == "sensor" and not c.after_logger:
+            assert c.fn is not None  # a column of kind "sensor" has its derivative
             dv[k] = c.fn(d, y, eff).T
     if eff.logger:
         before = np.array([k for k in range(k_all) if k not in after], dtype=int)
         for fault in eff.logger:
             dv[before] = fault.jacobian(dv[before], d)
     for k in after:
-        dv[k] = cols[k].fn(d, y, eff).T
+        col = cols[k]
+        assert isinstance(col, Column) and col.fn is not None  # `after` holds sensor columns
+        dv[k] = col.fn(d, y, eff).T
     v = sensor_view(y, eff, d)
     cells = d.cells
     res = ((d.meas - v) / d.sigma[None, :]).T.reshape(-1)[cells]
@@ -310,7 +324,8 @@ def _covariance(jac: np.ndarray) -> np.ndarray:
         inv = np.linalg.inv(scaled)
     except np.linalg.LinAlgError:
         inv = np.linalg.pinv(scaled)
-    return inv / np.outer(d, d)
+    cov: np.ndarray = inv / np.outer(d, d)
+    return cov
 
 
 def lm_fit(
@@ -414,6 +429,19 @@ def bic(cost: float, k: int, n: int) -> float:
 
 
 @dataclass
+class Trial:
+    """A set of accepted components, its extended model and its fit (one step of the search)."""
+
+    components: list[Component]
+    model: ExtendedModel
+    fit: FitResult
+
+    @property
+    def bic(self) -> float:
+        return bic(self.fit.cost, self.model.nz, self.model.n_cells)
+
+
+@dataclass
 class ScreenRow:
     component: Component
     delta_chi2: float
@@ -439,7 +467,7 @@ def screen(
         q_base, rr = np.linalg.qr(jb)
         keep = np.abs(np.diag(rr)) > 1e-10
         q_base = q_base[:, keep]
-    rows = []
+    rows: list[ScreenRow] = []
     # one Jacobian block per recording for all pairs at once
     all_cols: list[Column] = []
     spans = []

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,10 +15,13 @@ from .data import CHANNELS, N_CH
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from .data import RecordingData
+    from .engine import Diagnosis, Finding
+
 __all__ = ["diagnosis_figures", "plain", "plot_diagnosis", "shape_figures", "text_report"]
 
 
-def plain(obj):
+def plain(obj: Any) -> Any:
     """JSON-ready values: numpy to Python, tuples to lists, non-finite floats to None."""
     if isinstance(obj, dict):
         return {str(k): plain(v) for k, v in obj.items()}
@@ -35,7 +38,7 @@ def plain(obj):
     return obj
 
 
-def _fmt(v) -> str:
+def _fmt(v: object) -> str:
     if isinstance(v, float | np.floating):
         v = float(v)
         if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
@@ -52,7 +55,7 @@ def _unit(channel: str) -> str:
     return "rad"
 
 
-def _loc(location) -> str:
+def _loc(location: object) -> str:
     if location is None:
         return "(whole vehicle)"
     if isinstance(location, list):
@@ -60,7 +63,7 @@ def _loc(location) -> str:
     return str(location)
 
 
-def _shape_text(f) -> str:
+def _shape_text(f: Finding) -> str:
     """One line on the shape of an `unexplained` finding."""
     sh = f.evidence.get("shape", {})
     terms = "; ".join(
@@ -78,7 +81,7 @@ def _shape_text(f) -> str:
     )
 
 
-def text_report(d) -> str:
+def text_report(d: Diagnosis) -> str:
     """The human summary: verdict, the located mismatch, findings with intervals, the fit per
     channel before and after, and the notes."""
     lines = [f"diagnose: {', '.join(d.recordings)} on vehicle {d.vehicle}"]
@@ -165,7 +168,7 @@ def text_report(d) -> str:
 # Figures
 
 
-def _x(data):
+def _x(data: RecordingData) -> tuple[np.ndarray, str]:
     if data.test == "sweep":
         return np.degrees(data.poses[:, 0]), "theta (deg)"
     if data.test == "liftoff":
@@ -190,7 +193,7 @@ def _sigma_text(channel: str, sigma: float) -> str:
     return f"{sigma * 1e6:.3g} urad"
 
 
-def diagnosis_figures(d) -> Iterator[tuple[str, Figure]]:
+def diagnosis_figures(d: Diagnosis) -> Iterator[tuple[str, Figure]]:
     """Per recording: (NAME_diagnose_fit, readings with the nominal and the extended model per
     channel) and (NAME_diagnose_residual, the residual before and after in units of each
     channel's sensor noise sigma, with the +-2 sigma band). Yields (file stem, Figure)."""
@@ -286,7 +289,7 @@ def diagnosis_figures(d) -> Iterator[tuple[str, Figure]]:
 _SHAPE_DISPLAY = {"rad": (1e3, "mrad"), "m": (1e3, "mm"), "N": (1e-3, "kN"), "N m": (1e-3, "kN m")}
 
 
-def shape_figures(d) -> Iterator[tuple[str, Figure]]:
+def shape_figures(d: Diagnosis) -> Iterator[tuple[str, Figure]]:
     """Per finding `unexplained` (numbered from 1): the equivalent extra force or torque at its
     element against its variable (binned points with their standard deviation, by loading
     direction), the fitted shape with its 95 % band, titled with the element and the reading.
@@ -337,7 +340,7 @@ def shape_figures(d) -> Iterator[tuple[str, Figure]]:
         yield f"{stem}_diagnose_unexplained_{k}", fig
 
 
-def plot_diagnosis(d, outdir: str | Path) -> list[Path]:
+def plot_diagnosis(d: Diagnosis, outdir: str | Path) -> list[Path]:
     """Write the figures of `diagnosis_figures` and `shape_figures` into outdir as PNG (through
     io_safe.save_figure); returns the paths."""
     from ..plots.figure import save_png

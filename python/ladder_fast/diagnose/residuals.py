@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.stats import chi2 as chi2_dist
@@ -63,7 +64,7 @@ class ChannelStats:
     def chi2_reduced(self) -> float:
         return self.chi2 / max(self.dof, 1.0)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "n": self.n,
             "chi2_reduced": self.chi2_reduced,
@@ -268,10 +269,10 @@ class Mismatch:
 
     channels: list[str]
     shape: str
-    where: dict = field(default_factory=dict)
+    where: dict[str, Any] = field(default_factory=dict)
     shapes: dict[str, dict[str, float]] = field(default_factory=dict)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {"channels": self.channels, "shape": self.shape, "where": self.where}
 
 
@@ -349,7 +350,7 @@ def locate(
     channels = test.channel_list()
     votes: dict[str, float] = {}
     per_channel: dict[str, dict[str, float]] = {}
-    where: dict = {}
+    where: dict[str, Any] = {}
     texts = []
     for r, v, d in zip(r_maps, views, datas, strict=True):
         flagged = [
@@ -365,7 +366,7 @@ def locate(
             have = d.mask[:, i]
             x = r[have, i]
             tpl = _templates(d, v, i)
-            scores = {}
+            scores: dict[str, float] = {}
             for name, a in tpl.items():
                 scores[name.replace(" (low)", "")] = max(
                     scores.get(name.replace(" (low)", ""), 0.0), _r2(x, a[have], name != "offset")
@@ -378,7 +379,7 @@ def locate(
                     where.setdefault("frequency_hz", {})[CHANNELS[i]] = f
             per_channel[CHANNELS[i]] = scores
             e = float(x @ x)
-            best = max(scores, key=scores.get)
+            best = max(scores, key=lambda k: scores[k])
             votes[best] = votes.get(best, 0.0) + e * scores[best]
             rr = np.zeros(len(d.t))
             rr[have] = x
@@ -393,20 +394,20 @@ def locate(
                 rows = d.direction == dirn
                 if not rows.any():
                     continue
-                mean_e = []
+                means: list[float] = []
                 for c in centres:
                     sel = rows & (np.abs(theta - c) <= width / 2)
-                    mean_e.append(float(energy_rows[sel].mean()) if sel.any() else 0.0)
-                mean_e = np.array(mean_e)
+                    means.append(float(energy_rows[sel].mean()) if sel.any() else 0.0)
+                mean_e = np.array(means)
                 base = len(flagged)  # energy of pure noise per row: ~1 per flagged channel
                 hot = mean_e > 2.0 * base
                 part[dname] = _ranges(hot, centres, width)
             where["swing_angle_deg"] = part
-            if "hysteresis" in votes and max(votes, key=votes.get) == "hysteresis":
+            if "hysteresis" in votes and max(votes, key=lambda k: votes[k]) == "hysteresis":
                 where["turn_direction"] = "differs between the two turn directions"
             spans = []
-            for k, v in part.items():
-                ranges = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in v) or "none"
+            for k, spans_k in part.items():
+                ranges = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in spans_k) or "none"
                 spans.append(f"theta {k}: {ranges} deg")
             texts.append(f"{d.name}: structure at " + "; ".join(spans))
         else:
@@ -426,7 +427,7 @@ def locate(
                         float(d.poses[idx[-1], 2]),
                     ]
                 texts.append(f"{d.name}: structure within t = {t0:.1f}..{t1:.1f} s")
-    shape = max(votes, key=votes.get) if votes else "structured"
+    shape = max(votes, key=lambda k: votes[k]) if votes else "structured"
     total = sum(votes.values())
     if (
         total > 0
@@ -494,7 +495,7 @@ class ChannelNoise:
         """Within what real sensors do: louder up to LEVEL_MAX, wander up to WANDER_MAX."""
         return self.level_ratio <= LEVEL_MAX and self.wander_rms <= WANDER_MAX * self.declared
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "declared_sigma": self.declared,
             "estimated_sigma": self.sigma,
@@ -560,10 +561,13 @@ def noise_spectrum(x: np.ndarray, wander_allow: float = WANDER_ALLOW) -> np.ndar
 
 
 def _series(r_map: np.ndarray, data: RecordingData, i: int) -> np.ndarray:
-    return r_map[data.mask[:, i], i]
+    x: np.ndarray = r_map[data.mask[:, i], i]
+    return x
 
 
-def noise_spectra(r_maps: list[np.ndarray], datas: list[RecordingData]) -> list[dict]:
+def noise_spectra(
+    r_maps: list[np.ndarray], datas: list[RecordingData]
+) -> list[dict[int, np.ndarray]]:
     """Per recording {channel index: noise_spectrum of its residual}."""
     return [
         {i: noise_spectrum(_series(r, d, i)) for i in d.channels_with_data if d.mask[:, i].sum()}
@@ -572,7 +576,7 @@ def noise_spectra(r_maps: list[np.ndarray], datas: list[RecordingData]) -> list[
 
 
 def colored_chi2(
-    r_maps: list[np.ndarray], datas: list[RecordingData], spectra: list[dict]
+    r_maps: list[np.ndarray], datas: list[RecordingData], spectra: list[dict[int, np.ndarray]]
 ) -> float:
     """chi^2 of residuals (noise units) against per-channel noise spectra (noise_spectra)."""
     from scipy.fft import dct

@@ -9,7 +9,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -151,7 +151,7 @@ class EnvelopeRow:
             return None
         return 100.0 * (1.0 - self.L_crit_dynamic / self.L_crit_static)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "theta_deg": self.theta_deg,
             "L_crit_static": self.L_crit_static,
@@ -181,7 +181,7 @@ class Envelope:
     steps: int
     wall_s: float
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "per_theta": [r.to_json() for r in self.rows],
             "maneuver": self.maneuver.to_json(),

@@ -103,7 +103,8 @@ class ScheduleGrid:
         first = corners[0][1]
 
         def mix(attr: str) -> np.ndarray:
-            return sum(wt * getattr(m, attr) for wt, m in corners)
+            mixed: np.ndarray = sum(wt * getattr(m, attr) for wt, m in corners)
+            return mixed
 
         from .linear_models import state_matrix_modes
 
@@ -138,7 +139,7 @@ class ScheduleGrid:
             notes=notes,
         )
 
-    def plot(self, folder: str | os.PathLike) -> list[Path]:
+    def plot(self, folder: str | os.PathLike[str]) -> list[Path]:
         """One figure per grid axis with more than one point: the tracked modes' frequencies
         and damping ratios along it (the other axes at their first value), a marker where the
         contact branch changes. Returns the files written."""

@@ -73,7 +73,8 @@ def command_changes(t_cmd: np.ndarray, rate_cmd: np.ndarray) -> np.ndarray:
     0: the drive starts at rest)."""
     t_cmd, rate_cmd = _c(t_cmd), _c(rate_cmd)
     prev = np.concatenate([[0.0], rate_cmd[:-1]])
-    return t_cmd[rate_cmd != prev]
+    changes: np.ndarray = t_cmd[rate_cmd != prev]
+    return changes
 
 
 def recording_pose(rec: Recording) -> LadderPose:
@@ -175,8 +176,8 @@ class LadderRun:
     alpha: np.ndarray
     eta: np.ndarray
     strain: np.ndarray
-    events: list[dict]
-    stats: dict
+    events: list[dict[str, Any]]
+    stats: dict[str, Any]
     with_mode: bool
     coupling: str
     freq_hz: float
@@ -187,7 +188,7 @@ class LadderRun:
         return self.x[:, :13]
 
 
-def _events(raw: Sequence[tuple[float, int, bool]]) -> list[dict]:
+def _events(raw: Sequence[tuple[float, int, bool]]) -> list[dict[str, Any]]:
     return [
         {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
         for te, m, lift in raw

@@ -103,7 +103,8 @@ class LinearModel:
         rate command): LinAlgError."""
         n = self.A.shape[0]
         a = self.A if self.sample_time is None else self.A - np.eye(n)
-        return -self.C @ np.linalg.solve(a, self.B) + self.D
+        gain: np.ndarray = -self.C @ np.linalg.solve(a, self.B) + self.D
+        return gain
 
     def poles(self) -> np.ndarray:
         """Eigenvalues of A (1/s; discrete: of the transition matrix)."""
@@ -145,7 +146,8 @@ class LinearModel:
         z = eigvals(big, e)
         scale = max(1.0, float(np.abs(np.linalg.eigvals(self.A)).max()))
         z = z[np.isfinite(z) & (np.abs(z) < 1e6 * scale)]
-        return z[np.argsort(np.abs(z), kind="stable")]
+        zeros: np.ndarray = z[np.argsort(np.abs(z), kind="stable")]
+        return zeros
 
     def discretize(self, dt: float) -> LinearModel:
         """The zero-order-hold discretisation at sample time dt (s): A_d = e^(A dt),
@@ -189,7 +191,7 @@ class LinearModel:
             outputs=list(self.outputs),
         )
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The JSON of `ladder-fast linearize`: A, B, C, D (row lists), names, contact, modes."""
         theta, alpha, length, payload = self.pose
         return {
@@ -219,7 +221,7 @@ class LinearModel:
             "notes": list(self.notes),
         }
 
-    def save(self, path: str | os.PathLike, label: str = "") -> Path:
+    def save(self, path: str | os.PathLike[str], label: str = "") -> Path:
         """Write the model to NAME.npz (numpy) or NAME.mat (MATLAB, scipy.io.savemat): A, B, C,
         D, states, inputs, outputs, contact (RR RL FR FL, 1 = in contact), x0, u0, y0, pose,
         Ts (0 = continuous, as MATLAB's ss), notes. Written atomically; never over an input."""
@@ -291,7 +293,7 @@ def bode_table(
 
 def write_bode(
     model: LinearModel,
-    folder: str | os.PathLike,
+    folder: str | os.PathLike[str],
     freq_hz: Sequence[float] | np.ndarray | None = None,
 ) -> list[Path]:
     """Per input: bode_INPUT.csv (the `bode_table` columns) and bode_INPUT.png (gain and phase
@@ -358,7 +360,7 @@ def zeros_json(model: LinearModel) -> dict[str, dict[str, list[list[float]]]]:
     return out
 
 
-def mode_json(m: Mode) -> dict:
+def mode_json(m: Mode) -> dict[str, Any]:
     """A mode as `ladder-fast modes` writes it."""
     return {
         "freq_hz": m.freq_hz,
@@ -401,7 +403,7 @@ def state_matrix_modes(a: np.ndarray, states: list[str]) -> tuple[list[Mode], li
 
 
 def _grazing_notes(
-    vehicle: Vehicle, lin: dict, u: np.ndarray, p: np.ndarray, ext: ExtensionsArg
+    vehicle: Vehicle, lin: dict[str, Any], u: np.ndarray, p: np.ndarray, ext: ExtensionsArg
 ) -> list[str]:
     """A note per outrigger whose force at the equilibrium (lifted: the ground spring's force
     if the flag were on, -kG dz_O) is within GRAZING_N of zero."""
@@ -523,7 +525,7 @@ def _names(value: Any) -> list[str]:
     return out
 
 
-def load_linear_model(path: str | os.PathLike) -> LinearModel:
+def load_linear_model(path: str | os.PathLike[str]) -> LinearModel:
     """Read a model written by `LinearModel.save` (.npz or .mat); modes are recomputed from A
     (continuous models). InputError naming the file and the key when one is missing."""
     p = Path(path)

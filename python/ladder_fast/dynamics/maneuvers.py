@@ -25,7 +25,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -87,7 +87,7 @@ class Maneuver:
         its free oscillation only decays (the chassis modes ring faster and die sooner)."""
         return self.t_last_change + 5.0 * tau_e + 2.0 * mode_period
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "name": self.name,
             "description": self.description,

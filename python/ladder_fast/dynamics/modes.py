@@ -95,7 +95,7 @@ def check_pose(vehicle: Vehicle, pose: PoseArg, where: str | None = None) -> Non
 
 def linearise(
     vehicle: Vehicle, pose: PoseArg, p: Stiffness = None, ext: ExtensionsArg = None
-) -> dict:
+) -> dict[str, Any]:
     """The chassis linearised at the static equilibrium of a pose (theta (rad), alpha (rad),
     L (m), payload (kg); checked by `sim.check_poses`): {q (m, rad), contact, y (N, rad), M, K,
     D} with K = -dr/dq, D = -dr/dqd on the equilibrium's contact branch (SI units per
@@ -158,7 +158,7 @@ def _ladder_params(vehicle: Vehicle, length: float) -> tuple[float, float, float
 def coupled_modes(
     vehicle: Vehicle,
     pose: PoseArg,
-    lin: dict | None = None,
+    lin: dict[str, Any] | None = None,
     p: Stiffness = None,
     ext: ExtensionsArg = None,
     ladder_hz: float | None = None,

@@ -308,7 +308,8 @@ def _weighted_offsets(r: np.ndarray, weights: np.ndarray, cols: np.ndarray) -> n
     w = weights[:, cols]  # (ndir, 8)
     num = np.einsum("kdmi,di->ki", r[..., cols], w)
     den = w.sum(axis=0) * r.shape[2]
-    return num / den[None, :]
+    offsets: np.ndarray = num / den[None, :]
+    return offsets
 
 
 # ---------------------------------------------------------------------------------------------
@@ -343,7 +344,7 @@ class IdentificationResult:
     fixed: list[str]
     mae: dict[str, float]
     cost: float
-    runs: list[dict]
+    runs: list[dict[str, Any]]
     method: str
     identified: list[str]
     std_rel: dict[str, float]
@@ -363,7 +364,7 @@ class IdentificationResult:
     def p_vector(self) -> np.ndarray:
         return np.array([self.p[n] for n in PARAM_NAMES])
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         """The keys of INTERFACE.md (p, ci95, fixed, mae, cost, runs) and a few more."""
         return {
             "method": self.method,
@@ -412,7 +413,9 @@ class IdentificationResult:
 class _Space:
     """Log-scaled coordinates x = ln(p / p_ref) of a subset of the parameters."""
 
-    def __init__(self, names: Sequence[str], base: np.ndarray, ref: np.ndarray, bounds: dict):
+    def __init__(
+        self, names: Sequence[str], base: np.ndarray, ref: np.ndarray, bounds: dict[str, Any]
+    ):
         self.names = list(names)
         self.idx = np.array([PARAM_NAMES.index(n) for n in names])
         self.base = base.copy()
@@ -428,7 +431,8 @@ class _Space:
         return out
 
     def x_of(self, p: np.ndarray) -> np.ndarray:
-        return np.clip(np.log(p[self.idx] / self.ref), self.lower, self.upper)
+        x: np.ndarray = np.clip(np.log(p[self.idx] / self.ref), self.lower, self.upper)
+        return x
 
     def pinned(self, x: np.ndarray) -> list[tuple[str, str, float]]:
         width = self.upper - self.lower
@@ -443,7 +447,7 @@ class _Space:
 
 def _run_record(
     name: str, method: str, space: _Space, p: np.ndarray, evals: int, wall: float, cost: float
-) -> dict:
+) -> dict[str, Any]:
     return {
         "name": name,
         "method": method,
@@ -464,7 +468,7 @@ def _run_de(
     maxiter: int,
     tol: float,
     progress: ProgressCallback | None,
-) -> tuple[np.ndarray, dict]:
+) -> tuple[np.ndarray, dict[str, Any]]:
     started, evals0 = time.perf_counter(), problem.evaluations
     generation = [0]
 
@@ -512,7 +516,7 @@ def _run_nelder_mead(
     xatol: float,
     fatol: float,
     progress: ProgressCallback | None,
-) -> tuple[np.ndarray, dict]:
+) -> tuple[np.ndarray, dict[str, Any]]:
     started, evals0 = time.perf_counter(), problem.evaluations
     x0 = space.x_of(p0)
     n = len(x0)
@@ -557,7 +561,7 @@ class _Refined:
     jac: np.ndarray  # (N, n) at the optimum, in ln p (and offset / sigma) columns
     residual: np.ndarray
     ys: list[np.ndarray]
-    record: dict | None
+    record: dict[str, Any] | None
 
 
 def _refine(
@@ -797,7 +801,7 @@ def identify(
             raise IdentificationError(f"fixed: unknown parameter {name!r}")
         base[PARAM_NAMES.index(name)] = float(value)
     notes: list[str] = list(problem.notes)
-    runs: list[dict] = []
+    runs: list[dict[str, Any]] = []
 
     if method == "two-run":
         space1 = _Space(RUN1_PARAMS, base, nominal, box)

@@ -57,7 +57,7 @@ def protected_inputs() -> tuple[Path, ...]:
 
 
 @contextlib.contextmanager
-def guard_inputs(paths: Iterable[str | os.PathLike] = ()) -> Iterator[None]:
+def guard_inputs(paths: Iterable[str | os.PathLike[str]] = ()) -> Iterator[None]:
     """While active, `atomic_write` refuses to replace any registered input (more can be added
     with `protect`). The CLI wraps each command in it."""
     saved = list(_PROTECTED)
@@ -69,7 +69,7 @@ def guard_inputs(paths: Iterable[str | os.PathLike] = ()) -> Iterator[None]:
         _PROTECTED[:] = saved
 
 
-def protect(path: str | os.PathLike) -> None:
+def protect(path: str | os.PathLike[str]) -> None:
     """Register an input file of the running command (ignored outside `guard_inputs`)."""
     p = Path(path)
     if p not in _PROTECTED:
@@ -89,7 +89,7 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 def check_not_input(
-    path: str | os.PathLike, label: str = "", inputs: Iterable[Path] | None = None
+    path: str | os.PathLike[str], label: str = "", inputs: Iterable[Path] | None = None
 ) -> None:
     """Raise InputError naming both files if `path` is one of the inputs (by resolved path or
     os.path.samefile: links and other spellings of the same file count)."""
@@ -109,7 +109,7 @@ def check_not_input(
 
 @contextlib.contextmanager
 def atomic_path(
-    path: str | os.PathLike, label: str = "", error: type[Exception] = InputError
+    path: str | os.PathLike[str], label: str = "", error: type[Exception] = InputError
 ) -> Iterator[Path]:
     """A temporary path beside `path` (same folder, same extension) to write to; renamed onto
     `path` when the block ends without error, removed otherwise. A failed or interrupted write
@@ -140,7 +140,7 @@ def atomic_path(
 
 
 def atomic_write(
-    path: str | os.PathLike,
+    path: str | os.PathLike[str],
     content: str | bytes,
     label: str = "",
     error: type[Exception] = InputError,
@@ -152,7 +152,7 @@ def atomic_write(
     return Path(path)
 
 
-def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
+def save_figure(fig: Any, path: str | os.PathLike[str], **kwargs: Any) -> Path:
     """`fig.savefig(path, **kwargs)` through a temporary file and a rename."""
     p = Path(path)
     kwargs.setdefault("format", p.suffix.lstrip(".") or "png")
@@ -181,7 +181,7 @@ def _parse_int(text: str) -> int | float:
 
 
 def read_json(
-    path: str | os.PathLike,
+    path: str | os.PathLike[str],
     label: str = "",
     error: type[Exception] = InputError,
     max_bytes: int | None = None,
@@ -235,7 +235,7 @@ def finite_number(value: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def npz_bytes(arrays: dict) -> bytes:
+def npz_bytes(arrays: dict[str, Any]) -> bytes:
     """The bytes of a numpy .npz archive of `arrays` (for atomic_write)."""
     import io
 
@@ -246,7 +246,7 @@ def npz_bytes(arrays: dict) -> bytes:
     return buf.getvalue()
 
 
-def mat_bytes(variables: dict) -> bytes:
+def mat_bytes(variables: dict[str, Any]) -> bytes:
     """The bytes of a MATLAB .mat file of `variables` (scipy.io.savemat, 1-D as columns)."""
     import io
 

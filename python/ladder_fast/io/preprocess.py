@@ -65,7 +65,8 @@ def fourier_basis(theta: np.ndarray, order: int) -> np.ndarray:
 def _smoothness_weights(order: int) -> np.ndarray:
     """Penalty weights j^2 per coefficient (0 for the constant): a faint curvature penalty."""
     j = np.repeat(np.arange(1, order + 1), 2).astype(np.float64)
-    return np.r_[0.0, j**2]
+    w: np.ndarray = np.r_[0.0, j**2]
+    return w
 
 
 def _ridge_lstsq(a: np.ndarray, b: np.ndarray, penalty: np.ndarray) -> np.ndarray:
@@ -187,7 +188,8 @@ class SweepApproximation:
             fourier_basis(np.asarray(theta, dtype=np.float64), self.order) @ self.coefficients[d].T
         )
         out[:, :_N_OUT] = np.maximum(out[:, :_N_OUT], self.fo_min[None, :])
-        return out
+        approx: np.ndarray = out
+        return approx
 
     def with_offsets(self, offsets: Mapping[str, float] | np.ndarray) -> SweepApproximation:
         """A copy with further channel offsets subtracted (e.g. from `estimate_offsets`)."""
@@ -242,7 +244,8 @@ def sweep_directions(rec: Recording) -> np.ndarray:
     first = int(np.argmax(moving))
     idx[idx < 0] = first
     row_step = sign[idx]
-    return np.r_[row_step, row_step[-1]].astype(int)
+    direction: np.ndarray = np.r_[row_step, row_step[-1]].astype(int)
+    return direction
 
 
 def _check_sweep(rec: Recording) -> None:

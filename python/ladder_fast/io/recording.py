@@ -177,7 +177,10 @@ class SensorSettings:
 
     @classmethod
     def from_vehicle(
-        cls, vehicle_sensors: dict, incl_log_period: float | None = None, where: str = "vehicle"
+        cls,
+        vehicle_sensors: dict[str, Any],
+        incl_log_period: float | None = None,
+        where: str = "vehicle",
     ) -> SensorSettings:
         """Settings from a vehicle file's `[sensors]` table (keys as in alpha.toml).
 
@@ -196,7 +199,9 @@ class SensorSettings:
             strain_noise=_optional(vehicle_sensors, "strain_noise", where),
         )
 
-    def with_vehicle_noise(self, vehicle_sensors: dict, where: str = "vehicle") -> SensorSettings:
+    def with_vehicle_noise(
+        self, vehicle_sensors: dict[str, Any], where: str = "vehicle"
+    ) -> SensorSettings:
         """These settings with the noise levels of a vehicle file's `[sensors]` table."""
         get = _getter(vehicle_sensors, where)
         return dataclasses.replace(
@@ -206,7 +211,7 @@ class SensorSettings:
             strain_noise=_optional(vehicle_sensors, "strain_noise", where),
         )
 
-    def to_sidecar(self, base: dict | None = None) -> dict:
+    def to_sidecar(self, base: dict[str, Any] | None = None) -> dict[str, Any]:
         """The sidecar's `sensors` object (keeps other keys of `base`, e.g. the channel lists)."""
         out = copy.deepcopy(base) if isinstance(base, dict) else {}
         scales = out.setdefault("scales", {})
@@ -255,7 +260,7 @@ def _getter(table: Any, where: str) -> Callable[..., Any]:
     return get
 
 
-def _optional(table: dict, key: str, where: str) -> float | None:
+def _optional(table: dict[str, Any], key: str, where: str) -> float | None:
     if key not in table:
         return None
     return _positive(
@@ -278,7 +283,7 @@ class Recording:
     test: str
     sensors: SensorSettings
     data: np.ndarray
-    sidecar: dict = field(default_factory=dict)
+    sidecar: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
 
     def __post_init__(self) -> None:
@@ -323,7 +328,7 @@ class Recording:
         )
 
     def __len__(self) -> int:
-        return self.data.shape[0]
+        return int(self.data.shape[0])
 
     def __getitem__(self, column: str) -> np.ndarray:
         try:
@@ -377,7 +382,8 @@ class Recording:
     @property
     def has_value(self) -> np.ndarray:
         """(n, 16) bool: which sensor cells hold a reading."""
-        return ~np.isnan(self.y)
+        have: np.ndarray = ~np.isnan(self.y)
+        return have
 
     @property
     def sidecar_path(self) -> Path | None:
@@ -400,7 +406,7 @@ def _stem_path(path: Path) -> Path:
     return path
 
 
-def recording_paths(path: str | os.PathLike) -> tuple[Path, Path]:
+def recording_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
     """(CSV path, sidecar path) of a recording given as NAME.csv, NAME.csv.gz, NAME.json or NAME.
 
     Both must exist; NAME.csv is preferred over NAME.csv.gz when both are there.
@@ -453,7 +459,7 @@ def _require_file(p: Path) -> None:
 # Reading
 
 
-def read_recording(path: str | os.PathLike) -> Recording:
+def read_recording(path: str | os.PathLike[str]) -> Recording:
     """Read and validate a recording given as NAME.csv, NAME.csv.gz or NAME.json.
 
     Raises `RecordingError` with one line naming the file and, where it applies, the data row
@@ -488,7 +494,7 @@ def _read_bytes(p: Path) -> bytes:
         raise RecordingError(f"{p}: cannot read ({exc.strerror or exc})") from None
 
 
-def _read_sidecar(p: Path) -> dict:
+def _read_sidecar(p: Path) -> dict[str, Any]:
     sidecar = read_json(p, error=RecordingError)
     if not isinstance(sidecar, dict):
         raise RecordingError(f"{p}: the sidecar must be a JSON object")
@@ -795,9 +801,9 @@ def _make_sidecar(
     test: str,
     sensors: SensorSettings,
     *,
-    base: dict | None = None,
+    base: dict[str, Any] | None = None,
     notes: str | None = None,
-) -> dict:
+) -> dict[str, Any]:
     base = base or {}
     out = {
         "format": FORMAT,
@@ -833,7 +839,7 @@ def format_csv(data: np.ndarray) -> str:
     return ",".join(COLUMNS) + "\n" + body + "\n"
 
 
-def write_recording(rec: Recording, path: str | os.PathLike) -> tuple[Path, Path]:
+def write_recording(rec: Recording, path: str | os.PathLike[str]) -> tuple[Path, Path]:
     """Write `rec` as NAME.csv (or gzip-compressed NAME.csv.gz) and the sidecar NAME.json.
 
     The sidecar is `rec.sidecar` with `format`, `name` (NAME), `vehicle`, `test`, `columns`

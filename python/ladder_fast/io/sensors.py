@@ -265,7 +265,8 @@ def residuals(rec: Recording, y: np.ndarray, sensors: SensorSettings | None = No
     y = _as_y(y)
     if len(y) != len(rec):
         raise ValueError(f"y has {len(y)} rows but recording {rec.name!r} has {len(rec)}")
-    return rec.y - sensor_view(y, sensors or rec.sensors)
+    r: np.ndarray = rec.y - sensor_view(y, sensors or rec.sensors)
+    return r
 
 
 def rms_by_channel(res: np.ndarray) -> dict[str, float | None]:

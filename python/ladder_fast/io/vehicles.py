@@ -65,7 +65,9 @@ def _is_plain_name(name: str) -> bool:
     return bool(name) and name not in (".", "..") and "/" not in name and os.sep not in name
 
 
-def vehicle_search_path(name: str, recording_path: str | os.PathLike | None = None) -> list[Path]:
+def vehicle_search_path(
+    name: str, recording_path: str | os.PathLike[str] | None = None
+) -> list[Path]:
     """Where a vehicle named `name` is looked for, in order (INTERFACE.md).
 
     Beside the recording (NAME.toml in its folder, then in ../vehicles/), then the vehicles
@@ -84,10 +86,10 @@ def vehicle_search_path(name: str, recording_path: str | os.PathLike | None = No
 
 
 def find_vehicle(
-    vehicle: str | os.PathLike | None = None,
+    vehicle: str | os.PathLike[str] | None = None,
     *,
     name: str | None = None,
-    recording_path: str | os.PathLike | None = None,
+    recording_path: str | os.PathLike[str] | None = None,
     source: str = "",
 ) -> Path:
     """The vehicle file to use.

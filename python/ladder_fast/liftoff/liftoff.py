@@ -233,7 +233,8 @@ def ramp_pose(rec: Recording) -> tuple[float, float, float]:
 def ramp_moments(vehicle: sim.Vehicle, rec: Recording) -> np.ndarray:
     """Mabs (N m, MODEL.md sec. 6) of every logged pose: Mx sin(theta) + My cos(theta)."""
     u = sim.pose_loads(vehicle, rec.pose)
-    return u[:, 1] * np.sin(rec.theta) + u[:, 2] * np.cos(rec.theta)
+    m_abs: np.ndarray = u[:, 1] * np.sin(rec.theta) + u[:, 2] * np.cos(rec.theta)
+    return m_abs
 
 
 @dataclass(frozen=True)
@@ -399,7 +400,7 @@ class LiftoffComparison:
             )
         return out
 
-    def row(self) -> dict:
+    def row(self) -> dict[str, Any]:
         """The JSON row of INTERFACE.md (plus the pose, the simulated outrigger and the fit)."""
         sim_ok = self.simulated.status == "liftoff"
         return {

@@ -105,10 +105,11 @@ class Dist:
 
     def sample(self, z: np.ndarray) -> np.ndarray:
         if self.kind == "uniform":
-            return self.scale * (2.0 * ndtr(z) - 1.0)
+            u: np.ndarray = self.scale * (2.0 * ndtr(z) - 1.0)
+            return u
         return self.scale * z
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {self.kind: self.scale}
 
 
@@ -165,7 +166,7 @@ class Spread:
             out[np.ix_(idx, idx)] = c
         return out
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         std = self.stiffness_std
         out: dict[str, Any] = {
             "stiffness_rel_std": {n: float(s) for n, s in zip(PARAM_NAMES, std, strict=True) if s},
@@ -212,7 +213,9 @@ def spread_from_identification(
     )
 
 
-def spread_from_params(obj: Mapping, source: str, base: Spread = DEFAULT_SPREAD) -> Spread | None:
+def spread_from_params(
+    obj: Mapping[str, Any], source: str, base: Spread = DEFAULT_SPREAD
+) -> Spread | None:
     """`base` with the stiffness spread of an identify JSON (its `std_rel`, else its `ci95`
     with `z_interval`, default 1.96); None if the object carries neither. Correlations are not
     in the JSON: the parameters vary independently (use `spread_from_identification` on the
@@ -341,10 +344,11 @@ def parse_spread(obj: Any, source: str, base: Spread = DEFAULT_SPREAD) -> tuple[
     if "ground_height_m" in obj:
         g = obj["ground_height_m"]
         if isinstance(g, Mapping) and set(g) <= set(CORNERS) and g:
-            ground = tuple(
+            per = [
                 _dist(g[c], source, f"ground_height_m.{c}") if c in g else base.ground[i]
                 for i, c in enumerate(CORNERS)
-            )  # type: ignore[assignment]
+            ]
+            ground = (per[0], per[1], per[2], per[3])
         else:
             ground = (_dist(g, source, "ground_height_m"),) * 4
         sources["ground_height"] = source
@@ -355,7 +359,7 @@ def parse_spread(obj: Any, source: str, base: Spread = DEFAULT_SPREAD) -> tuple[
     return spread, from_params
 
 
-def load_spread_file(path: str | os.PathLike) -> Any:
+def load_spread_file(path: str | os.PathLike[str]) -> Any:
     """The JSON object of --spread SPEC.json; errors name the file."""
     return read_json(path, "--spread", error=SpreadError)
 
@@ -440,7 +444,9 @@ def _bins(plan: StudyPlan, p: np.ndarray, z: np.ndarray) -> np.ndarray:
     return out
 
 
-def evaluate_blocks(plan: StudyPlan, blocks: Sequence[int], workers: int | None = None) -> list:
+def evaluate_blocks(
+    plan: StudyPlan, blocks: Sequence[int], workers: int | None = None
+) -> list[Any]:
     """Draw and evaluate whole blocks (one Rust batch for all of them): a BlockResult each."""
     vehicle = _vehicle(plan.vehicle_toml, plan.vehicle_source)
     T = len(plan.theta)
@@ -598,7 +604,7 @@ class MonteCarloResult:
     alpha_deg: float
     payload: float
     length_range: tuple[float, float]
-    per_theta: list[dict]
+    per_theta: list[dict[str, Any]]
     sensitivity: dict[str, float | None]
     samples_per_s: float
     evaluations_per_s: float
@@ -610,7 +616,7 @@ class MonteCarloResult:
     block_size: int
     failures: list[str]
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "samples": self.samples,
             "per_theta": self.per_theta,
@@ -783,7 +789,7 @@ def run_montecarlo(
                 progress(done, samples)
     else:
         window = max_in_flight or _default_in_flight(executor)
-        pending: deque = deque()
+        pending: deque[Any] = deque()
         it = iter(chunks)
         for blocks in it:
             pending.append((blocks, executor.submit(evaluate_blocks, plan, blocks, workers)))
@@ -860,7 +866,7 @@ def _default_in_flight(executor: Any) -> int:
     try:
         info = executor.scheduler_info()
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
-        return max(2, 2 * threads)
+        return max(2, 2 * int(threads))
     except Exception:
         return 4
 

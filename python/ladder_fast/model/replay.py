@@ -36,7 +36,7 @@ class Replay:
 
     t: np.ndarray
     y: np.ndarray
-    events: list[dict]
+    events: list[dict[str, Any]]
 
 
 def default_mode(rec: Recording | None) -> str:
@@ -85,7 +85,7 @@ def residual_table(
     return sensors, rms_by_channel(residuals(rec, y, sensors)), noise_by_channel(sensors)
 
 
-def events_from_contact(t: np.ndarray, contact: np.ndarray) -> list[dict]:
+def events_from_contact(t: np.ndarray, contact: np.ndarray) -> list[dict[str, Any]]:
     """Lift-offs and touch-downs of a static path: the first row showing the new contact state."""
     c = np.asarray(contact, dtype=bool)
     events = []
@@ -96,7 +96,7 @@ def events_from_contact(t: np.ndarray, contact: np.ndarray) -> list[dict]:
     return events
 
 
-def normalise_events(events: Iterable[Any]) -> list[dict]:
+def normalise_events(events: Iterable[Any]) -> list[dict[str, Any]]:
     """Events as {t, outrigger name, kind}, from dicts or (t, outrigger, kind) tuples."""
     out = []
     for ev in events or []:

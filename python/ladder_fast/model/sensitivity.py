@@ -99,7 +99,7 @@ class SensitivityResult:
             lines[-1] = lines[-1].replace("all 16", ", ".join(self.channels))
         return "\n".join(lines)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         """INTERFACE.md keys (eigenvalues, eigen_parameter, eigen_weight, rank, identifiable)
         and a few more."""
         return {
@@ -121,7 +121,7 @@ class SensitivityResult:
         }
 
 
-def _p_vector(vehicle: sim.Vehicle, p: np.ndarray | dict | None) -> np.ndarray:
+def _p_vector(vehicle: sim.Vehicle, p: np.ndarray | dict[str, Any] | None) -> np.ndarray:
     out = np.array(vehicle.nominal_p, dtype=np.float64)
     if p is None:
         return out
@@ -135,7 +135,7 @@ def _p_vector(vehicle: sim.Vehicle, p: np.ndarray | dict | None) -> np.ndarray:
 def scaled_sensitivity(
     vehicle: sim.Vehicle,
     poses: np.ndarray,
-    p: np.ndarray | dict | None = None,
+    p: np.ndarray | dict[str, Any] | None = None,
     *,
     params: Sequence[str] = PARAM_NAMES,
     channels: Sequence[str] = SENSOR_CHANNELS,
@@ -199,7 +199,7 @@ def scaled_sensitivity(
 def sensitivity_from_recording(
     rec: Recording,
     vehicle: sim.Vehicle,
-    p: np.ndarray | dict | None = None,
+    p: np.ndarray | dict[str, Any] | None = None,
     *,
     stride: int = 1,
     **kwargs: Any,

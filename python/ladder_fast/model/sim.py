@@ -61,9 +61,9 @@ class Vehicle:
         self.name: str = core.name
         self.description: str = core.description
         self.nominal_p: np.ndarray = np.asarray(core.nominal_p, dtype=np.float64)
-        self.ladder: dict = dict(core.ladder)
-        self.sensors: dict = dict(core.sensors)
-        self.damping: dict = dict(core.damping)
+        self.ladder: dict[str, Any] = dict(core.ladder)
+        self.sensors: dict[str, Any] = dict(core.sensors)
+        self.damping: dict[str, Any] = dict(core.damping)
 
     def contact_points(self) -> np.ndarray:
         """(8, 3) contact points (m) at q = 0: outrigger feet RR RL FR FL, then the four tyres."""
@@ -73,7 +73,7 @@ class Vehicle:
         return f"Vehicle({self.name!r}, path={str(self.path)!r})"
 
 
-def load_vehicle(path: str | os.PathLike) -> Vehicle:
+def load_vehicle(path: str | os.PathLike[str]) -> Vehicle:
     """Read and validate a vehicle TOML file (SI units, angles in deg where the key ends in _deg);
     raises VehicleError naming the file and the key."""
     p = Path(path)
@@ -399,8 +399,8 @@ class DynamicResult:
     x: np.ndarray
     y: np.ndarray
     contact: np.ndarray
-    events: list[dict]
-    stats: dict
+    events: list[dict[str, Any]]
+    stats: dict[str, Any]
 
     @property
     def q(self) -> np.ndarray:
@@ -489,7 +489,7 @@ def simulate_dynamic_batch(
     def entry(name: str, i: int) -> Any:
         return args[name][i] if per_run[name] else args[name]
 
-    runs: list[tuple | str] = []
+    runs: list[tuple[Any, ...] | str] = []
     for i in range(k):
         try:
             ti = np.ascontiguousarray(entry("t", i), dtype=np.float64)
