@@ -1,5 +1,6 @@
 """The package's layout holds: imports inside `cli/` flow one way (framework <- commands <- app),
-no module imports another's private name, and the model's vocabulary is defined once."""
+the command modules leave the domain work to the studies, no module imports another's private
+name, and the model's vocabulary is defined once."""
 
 from __future__ import annotations
 
@@ -59,6 +60,27 @@ def test_cli_imports_flow_one_way():
     for path in PACKAGE.rglob("*.py"):
         if cli not in path.parents and path.parent != PACKAGE:
             assert not any(t.startswith("ladder_fast.cli") for t, _ in _imports(path)), path
+
+
+#: What a command module may not import: the numerics, the figures, the sensor model and the
+#: native core belong to the studies (a command parses, calls its study, prints, maps errors).
+DOMAIN_IMPORTS = (
+    "numpy",
+    "scipy",
+    "ladder_fast.plots",
+    "ladder_fast.io.sensors",
+    "ladder_fast._core",
+)
+
+
+def test_commands_leave_the_domain_to_the_studies():
+    commands = sorted((PACKAGE / "cli").glob("commands_*.py"))
+    assert len(commands) >= 6
+    for path in commands:
+        targets = {t for t, _ in _imports(path)}
+        targets |= {f"{t}.{n}" for t, names in _imports(path) for n in names}
+        bad = sorted(t for t in targets for d in DOMAIN_IMPORTS if t == d or t.startswith(d + "."))
+        assert not bad, f"{path.name} imports {bad}"
 
 
 def test_names_agree_with_the_core():

@@ -6,15 +6,13 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..io.vehicles import find_vehicle
 from .framework import (
     Command,
     Context,
     InputError,
-    import_sim,
     load_params_file,
     load_recording_arg,
-    load_vehicle,
+    vehicle_for_recordings,
 )
 
 __all__ = ["DIAGNOSE"]
@@ -77,41 +75,19 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(ctx: Context) -> dict[str, Any]:
-    from ..diagnose import diagnose, library
+    from ..diagnose import candidates_for, diagnose
     from ..diagnose.report import plot_diagnosis
 
     args = ctx.args
     if args.max_effects < 0:
         raise InputError(f"--max-effects {args.max_effects}: must be >= 0")
     recs = [load_recording_arg(r) for r in args.recordings]
-    if args.vehicle is None:
-        names = sorted({r.vehicle for r in recs})
-        if len(names) > 1:
-            raise InputError(
-                f"the recordings name different vehicles ({', '.join(names)}): give --vehicle"
-            )
-    first = recs[0]
-    vehicle_path = find_vehicle(
-        args.vehicle,
-        name=first.vehicle,
-        recording_path=first.path,
-        source=f"{first.sidecar_path} key 'vehicle'",
-    )
-    sim = import_sim()
-    vehicle = load_vehicle(sim, vehicle_path)
+    vehicle, vehicle_path = vehicle_for_recordings(ctx, recs)
     params = load_params_file(args.params) if args.params else None
     cands = None
     if args.effects:
         wanted = [e.strip() for e in args.effects.split(",") if e.strip()]
-        lib = library()
-        known = {c.effect for c in lib}
-        unknown = [w for w in wanted if w not in known]
-        if unknown:
-            raise InputError(
-                f"--effects: unknown effect(s) {', '.join(unknown)} "
-                f"(known: {', '.join(sorted(known))})"
-            )
-        cands = [c for c in lib if c.effect in wanted]
+        cands = candidates_for(wanted, "--effects")
     with ctx.progress(total=100, desc="diagnose", unit="%") as bar:
         done = [0]
 

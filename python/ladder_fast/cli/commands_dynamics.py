@@ -7,8 +7,6 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from ..io.vehicles import find_vehicle
 from ..names import OUTRIGGERS, PARAM_NAMES, Q_NAMES
 from .framework import (
@@ -365,7 +363,7 @@ def _run_modes(ctx: Context) -> dict[str, Any]:
             "payload": payload,
         },
         "contact": contact,
-        "q0": dict(zip(Q_NAMES, np.asarray(res.q0).tolist(), strict=True)),
+        "q0": dict(zip(Q_NAMES, [float(v) for v in res.q0], strict=True)),
         "overdamped": res.overdamped,
         "params": dict(zip(PARAM_NAMES, p.tolist(), strict=True)),
         "params_file": args.params,

@@ -5,29 +5,20 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from types import ModuleType
-from typing import TYPE_CHECKING, Any
-
-import numpy as np
+from typing import Any
 
 from ..io.io_safe import read_json
-from ..io.recording import Recording
-from ..io.vehicles import find_vehicle
 from ..names import SENSOR_CHANNELS
 from .framework import (
     Command,
     Context,
     InputError,
     Progress,
-    import_sim,
     load_params_file,
     load_recording_arg,
-    load_vehicle,
     params_vector,
+    vehicle_for_recordings,
 )
-
-if TYPE_CHECKING:
-    from ..model.sim import Vehicle
 
 __all__ = ["IDENTIFY", "SENSITIVITY", "load_bounds_file"]
 
@@ -43,25 +34,6 @@ def load_bounds_file(path: str) -> dict[str, Any]:
             f'{p}: expected a JSON object {{name: [low, high]}}, e.g. {{"kWF": [1e6, 2e7]}}'
         )
     return obj
-
-
-def _vehicle_for(ctx: Context, recs: list[Recording]) -> tuple[ModuleType, Vehicle, Path]:
-    args = ctx.args
-    first = recs[0]
-    if args.vehicle is None:
-        names = sorted({r.vehicle for r in recs})
-        if len(names) > 1:
-            raise InputError(
-                f"the recordings name different vehicles ({', '.join(names)}): give --vehicle"
-            )
-    vehicle_path = find_vehicle(
-        args.vehicle,
-        name=first.vehicle,
-        recording_path=first.path,
-        source=f"{first.sidecar_path} key 'vehicle'",
-    )
-    sim = import_sim()
-    return sim, load_vehicle(sim, vehicle_path), vehicle_path
 
 
 class _Bars:
@@ -203,8 +175,7 @@ def _positive_int(value: int | None, option: str, upper: int | None = None) -> N
 
 
 def _run_identify(ctx: Context) -> dict[str, Any]:
-    from ..identify.identification import METHODS, identify
-    from ..io.sensors import sensor_view
+    from ..identify.identification import METHODS, identify, plot_identification
 
     args = ctx.args
     _positive_int(args.order, "--order")
@@ -215,7 +186,7 @@ def _run_identify(ctx: Context) -> dict[str, Any]:
     assert args.method in METHODS
     recs = [load_recording_arg(r) for r in args.recordings]
     bounds = load_bounds_file(args.bounds) if args.bounds else None
-    sim, vehicle, vehicle_path = _vehicle_for(ctx, recs)
+    vehicle, vehicle_path = vehicle_for_recordings(ctx, recs)
     if bounds is not None:
         from ..identify.identification import parse_bounds
 
@@ -244,31 +215,7 @@ def _run_identify(ctx: Context) -> dict[str, Any]:
 
     plots: list[Path] = []
     if args.plots:
-        from ..io.sensors import noise_levels
-        from ..plots.channels import plot_channels
-
-        fine = np.radians(np.linspace(0.0, 360.0, 361))
-        for rec, sweep_y, approx in zip(recs, result.simulated, result.approximations, strict=True):
-            rows = np.flatnonzero(~np.isnan(rec.y).all(axis=1))
-            sigma = noise_levels(rec.sensors.with_vehicle_noise(vehicle.sensors))
-            # the cost's targets: the periodic approximation of each turn direction (a gap
-            # between the two is hysteresis), in the same figures as the fit
-            overlays = [
-                (f"approximation, theta {'up' if d > 0 else 'down'}", np.degrees(fine),
-                 approx.evaluate(fine, d))
-                for d in approx.directions
-            ]  # fmt: skip
-            plots += plot_channels(
-                args.plots,
-                f"{rec.name}_identified",
-                np.degrees(np.mod(rec.theta[rows], 2 * np.pi)),
-                "swing angle theta (deg)",
-                sensor_view(sweep_y, rec.sensors),
-                rec.y[rows],
-                sigma=sigma,
-                overlays=overlays,
-                title=f"{rec.name}: measured vs simulated, identified stiffness",
-            )
+        plots = plot_identification(args.plots, recs, result, vehicle)
 
     names = ", ".join(f"{r.name} ({r.test}, {len(r)} rows)" for r in recs)
     ctx.say(
@@ -375,7 +322,7 @@ def _run_sensitivity(ctx: Context) -> dict[str, Any]:
     rec = load_recording_arg(args.recording)
     overrides = load_params_file(args.params) if args.params else {}
     with ctx.progress(total=2, desc=f"sensitivity {rec.name}", unit="step") as bar:
-        sim, vehicle, vehicle_path = _vehicle_for(ctx, [rec])
+        vehicle, vehicle_path = vehicle_for_recordings(ctx, [rec])
         p = params_vector(vehicle, overrides)
         bar.update()
         result = sensitivity_from_recording(

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..io.io_safe import read_json
-from ..io.recording import Recording
 from ..io.vehicles import find_vehicle
 from ..names import CORNERS, PARAM_NAMES
 from .framework import (
@@ -22,11 +21,11 @@ from .framework import (
     load_vehicle,
     params_vector,
     parse_angle_list,
+    vehicle_for_recordings,
 )
 
 if TYPE_CHECKING:
-    from ..liftoff.montecarlo import Spread
-    from ..model.sim import Vehicle
+    pass
 
 __all__ = [
     "LIFTOFF",
@@ -45,25 +44,6 @@ spread spec (JSON object; every key optional, at least one):
   "ground_height_m": X     the same for every plate, or {"RR": X, "RL": X, "FR": X, "FL": X}
   "theta_deg": X           swing angle jitter (deg)
 e.g. {"stiffness": {"kWF": 0.1}, "payload_kg": {"uniform": 30}, "ground_height_m": 0.002}"""
-
-
-def _vehicle_for_recordings(ctx: Context, recs: list[Recording]) -> tuple[Vehicle, Path]:
-    args = ctx.args
-    if args.vehicle is None:
-        names = sorted({r.vehicle for r in recs})
-        if len(names) > 1:
-            raise InputError(
-                f"the recordings name different vehicles ({', '.join(names)}): give --vehicle"
-            )
-    first = recs[0]
-    path = find_vehicle(
-        args.vehicle,
-        name=first.vehicle,
-        recording_path=first.path,
-        source=f"{first.sidecar_path} key 'vehicle'",
-    )
-    sim = import_sim()
-    return load_vehicle(sim, path), path
 
 
 # ---------------------------------------------------------------------------------------------
@@ -113,7 +93,7 @@ def _run_liftoff(ctx: Context) -> dict[str, Any]:
     args = ctx.args
     recs = [load_recording_arg(r) for r in args.recordings]
     overrides = load_params_file(args.params) if args.params else {}
-    vehicle, vehicle_path = _vehicle_for_recordings(ctx, recs)
+    vehicle, vehicle_path = vehicle_for_recordings(ctx, recs)
     p = params_vector(vehicle, overrides)
     rows = []
     with ctx.progress(total=len(recs), desc="liftoff", unit="ramp") as bar:
@@ -244,29 +224,8 @@ def _add_montecarlo_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _spread_for(args: argparse.Namespace, vehicle: Vehicle, params_obj: Any) -> Spread:
-    from ..liftoff.montecarlo import (
-        DEFAULT_SPREAD,
-        load_spread_file,
-        parse_spread,
-        spread_from_params,
-    )
-
-    spread = DEFAULT_SPREAD
-    from_params = True
-    spec = None
-    if args.spread:
-        spec = load_spread_file(args.spread)
-        _, from_params = parse_spread(spec, str(args.spread))  # validates, names the key
-    if params_obj is not None and from_params:
-        spread = spread_from_params(params_obj, str(args.params), spread) or spread
-    if spec is not None:
-        spread, _ = parse_spread(spec, str(args.spread), spread)
-    return spread
-
-
 def _run_montecarlo(ctx: Context) -> dict[str, Any]:
-    from ..liftoff.montecarlo import plot_outreach, run_montecarlo
+    from ..liftoff.montecarlo import plot_outreach, run_montecarlo, study_spread
 
     args = ctx.args
     if not args.vehicle:
@@ -287,7 +246,7 @@ def _run_montecarlo(ctx: Context) -> dict[str, Any]:
     params_obj = read_json(args.params) if args.params else None
     p = params_vector(vehicle, overrides)
     check_payload_holds(sim, vehicle, vehicle_path, thetas, args.alpha_deg, args.payload, p)
-    spread = _spread_for(args, vehicle, params_obj)
+    spread = study_spread(args.spread, params_obj, str(args.params))
     lengths = parse_length_list(args.lengths) if args.lengths else None
     block = 1024
     chunk_blocks = None if args.chunk is None else max(1, round(args.chunk / block))

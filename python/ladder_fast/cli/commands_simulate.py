@@ -185,7 +185,6 @@ def _run_simulate(ctx: Context) -> dict[str, Any]:
     with ctx.progress(total=4, desc=f"simulate {name}", unit="step") as bar:
         bar.stage("loading the vehicle")
         sim = import_sim()
-        from ..io.sensors import noise_levels, sensor_view
         from ..model import replay
 
         vehicle = load_vehicle(sim, vehicle_path)
@@ -200,32 +199,14 @@ def _run_simulate(ctx: Context) -> dict[str, Any]:
         bar.stage("writing outputs")
         if out_path is not None:
             replay.write_outputs_csv(out_path, t, y, "--out")
-        rms = noise = None
+        rms = noise = sensors = None
         if rec is not None:
             sensors, rms, noise = replay.residual_table(rec, y, vehicle, str(vehicle_path))
         bar.update()
         bar.stage("plotting")
         plots: list[Path] = []
         if args.plots:
-            from ..plots.channels import plot_channels, recording_x_axis
-
-            if rec is not None:
-                x, x_label = recording_x_axis(rec)
-                sim_view = sensor_view(y, rec.sensors)
-                plots = plot_channels(
-                    args.plots,
-                    name,
-                    x,
-                    x_label,
-                    sim_view,
-                    rec.y,
-                    sigma=noise_levels(sensors),
-                    title=f"{name} ({mode}; measured vs simulated as the sensors see it)",
-                )
-            else:
-                plots = plot_channels(
-                    args.plots, name, t, "t (s)", y, None, title=f"{name} ({mode})"
-                )
+            plots = replay.plot_replay(args.plots, name, mode, t, y, rec, sensors)
         bar.update()
 
     ctx.say(

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError, NativeModuleMissing
 from ..io.io_safe import atomic_write, clip, protect, read_json
 from ..io.recording import Recording, read_recording, recording_paths
-from ..io.vehicles import bundled_recording, list_bundled
+from ..io.vehicles import bundled_recording, find_vehicle, list_bundled
 from ..names import PARAM_NAMES
 
 if TYPE_CHECKING:
@@ -58,6 +58,7 @@ __all__ = [
     "load_params_file",
     "load_recording_arg",
     "load_vehicle",
+    "vehicle_for_recordings",
     "make_dir",
     "one_line",
     "params_vector",
@@ -471,6 +472,27 @@ def load_vehicle(sim: ModuleType, path: Path) -> Vehicle:
         if str(path) not in message and path.name not in message:
             message = f"{path}: {message}"
         raise InputError(message) from None
+
+
+def vehicle_for_recordings(ctx: Context, recs: list[Recording]) -> tuple[Vehicle, Path]:
+    """The vehicle of recordings (--vehicle, else the one their sidecars name; recordings that
+    name different vehicles need --vehicle), loaded, and its file."""
+    args = ctx.args
+    if args.vehicle is None:
+        names = sorted({r.vehicle for r in recs})
+        if len(names) > 1:
+            raise InputError(
+                f"the recordings name different vehicles ({', '.join(names)}): give --vehicle"
+            )
+    first = recs[0]
+    path = find_vehicle(
+        args.vehicle,
+        name=first.vehicle,
+        recording_path=first.path,
+        source=f"{first.sidecar_path} key 'vehicle'",
+    )
+    sim = import_sim()
+    return load_vehicle(sim, path), path
 
 
 def params_vector(vehicle: Vehicle, overrides: dict[str, float]) -> np.ndarray:

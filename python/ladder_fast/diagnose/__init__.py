@@ -39,6 +39,15 @@ How it works (`diagnose`):
 """
 
 from .candidates import CATALOGUE, Candidate, library
-from .engine import DELTA_BIC_MIN, Diagnosis, Finding, diagnose
+from .engine import DELTA_BIC_MIN, Diagnosis, Finding, candidates_for, diagnose
 
-__all__ = ["CATALOGUE", "DELTA_BIC_MIN", "Candidate", "Diagnosis", "Finding", "diagnose", "library"]
+__all__ = [
+    "CATALOGUE",
+    "DELTA_BIC_MIN",
+    "Candidate",
+    "Diagnosis",
+    "Finding",
+    "candidates_for",
+    "diagnose",
+    "library",
+]

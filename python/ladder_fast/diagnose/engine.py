@@ -33,7 +33,7 @@ from .residuals import (
     noise_test,
 )
 
-__all__ = ["DELTA_BIC_MIN", "Diagnosis", "Finding", "diagnose"]
+__all__ = ["DELTA_BIC_MIN", "Diagnosis", "Finding", "candidates_for", "diagnose"]
 
 #: A candidate is accepted when it lowers BIC by more than this (Kass & Raftery: > 10 is "very
 #: strong" evidence); calibrated on generated clean recordings (false alarms, see the bench).
@@ -53,6 +53,19 @@ HOPELESS_MARGIN = 5.0
 IDENTIFIABLE_SD = 0.05
 
 ProgressCallback = Callable[[str, float], None]
+
+
+def candidates_for(effects: Sequence[str], source: str = "effects") -> list[Candidate]:
+    """The library's candidates of the named effects (catalogue names), for `diagnose`'s
+    `candidates`; an unknown name is an InputError naming `source` and the known names."""
+    lib = library()
+    known = {c.effect for c in lib}
+    unknown = [w for w in effects if w not in known]
+    if unknown:
+        raise InputError(
+            f"{source}: unknown effect(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})"
+        )
+    return [c for c in lib if c.effect in effects]
 
 
 @dataclass

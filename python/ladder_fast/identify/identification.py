@@ -6,6 +6,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,6 +37,7 @@ __all__ = [
     "Problem",
     "identify",
     "parse_bounds",
+    "plot_identification",
 ]
 
 #: Run 1 (global, differential evolution): the parameters the sensitivity analysis ranks
@@ -933,3 +935,41 @@ def identify(
         approximations=problem.approximations,
         seed=seed,
     )
+
+
+def plot_identification(
+    outdir: str | Path,
+    recs: Sequence[Recording],
+    result: IdentificationResult,
+    vehicle: sim.Vehicle,
+) -> list[Path]:
+    """Per sweep, NAME_identified_*.png: each channel measured vs simulated with the identified
+    stiffness (as the sensors see it) against the swing angle, with the periodic approximation
+    of each turn direction that the cost fits (a gap between the two is hysteresis)."""
+    from ..io.sensors import sensor_view
+    from ..plots.channels import plot_channels
+
+    plots: list[Path] = []
+    fine = np.radians(np.linspace(0.0, 360.0, 361))
+    for rec, sweep_y, approx in zip(recs, result.simulated, result.approximations, strict=True):
+        rows = np.flatnonzero(~np.isnan(rec.y).all(axis=1))
+        sigma = noise_levels(rec.sensors.with_vehicle_noise(vehicle.sensors))
+        # the cost's targets: the periodic approximation of each turn direction (a gap
+        # between the two is hysteresis), in the same figures as the fit
+        overlays = [
+            (f"approximation, theta {'up' if d > 0 else 'down'}", np.degrees(fine),
+             approx.evaluate(fine, d))
+            for d in approx.directions
+        ]  # fmt: skip
+        plots += plot_channels(
+            outdir,
+            f"{rec.name}_identified",
+            np.degrees(np.mod(rec.theta[rows], 2 * np.pi)),
+            "swing angle theta (deg)",
+            sensor_view(sweep_y, rec.sensors),
+            rec.y[rows],
+            sigma=sigma,
+            overlays=overlays,
+            title=f"{rec.name}: measured vs simulated, identified stiffness",
+        )
+    return plots

@@ -76,6 +76,7 @@ __all__ = [
     "run_montecarlo",
     "spread_from_identification",
     "spread_from_params",
+    "study_spread",
 ]
 
 #: Every input of a study, in the order of its standard-normal columns.
@@ -362,6 +363,27 @@ def parse_spread(obj: Any, source: str, base: Spread = DEFAULT_SPREAD) -> tuple[
 def load_spread_file(path: str | os.PathLike[str]) -> Any:
     """The JSON object of --spread SPEC.json; errors name the file."""
     return read_json(path, "--spread", error=SpreadError)
+
+
+def study_spread(
+    spread_path: str | os.PathLike[str] | None = None,
+    params_obj: Any = None,
+    params_source: str = "params",
+) -> Spread:
+    """The input distributions of a study: DEFAULT_SPREAD, then the stiffness spread of an
+    identify JSON (`params_obj`, from `params_source`) unless the spread file says
+    "stiffness_from_params": false, then the spread file's own keys (SPEC.json, --spread)."""
+    spread = DEFAULT_SPREAD
+    from_params = True
+    spec = None
+    if spread_path:
+        spec = load_spread_file(spread_path)
+        _, from_params = parse_spread(spec, str(spread_path))  # validates, names the key
+    if params_obj is not None and from_params:
+        spread = spread_from_params(params_obj, params_source, spread) or spread
+    if spec is not None:
+        spread, _ = parse_spread(spec, str(spread_path), spread)
+    return spread
 
 
 # ---------------------------------------------------------------------------------------------

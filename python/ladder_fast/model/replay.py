@@ -22,6 +22,7 @@ __all__ = [
     "default_mode",
     "events_from_contact",
     "normalise_events",
+    "plot_replay",
     "pose_history",
     "replay",
     "residual_table",
@@ -116,3 +117,33 @@ def write_outputs_csv(path: Path, t: np.ndarray, y: np.ndarray, label: str = "")
     lines = [",".join(("t",) + SENSOR_CHANNELS)]
     lines += [fmt % tuple(row) for row in np.column_stack([t, y]).tolist()]
     atomic_write(path, "\n".join(lines) + "\n", label)
+
+
+def plot_replay(
+    outdir: str | Path,
+    name: str,
+    mode: str,
+    t: np.ndarray,
+    y: np.ndarray,
+    rec: Recording | None = None,
+    sensors: SensorSettings | None = None,
+) -> list[Path]:
+    """NAME_*.png per channel group: with a recording, measured vs simulated as the sensors see
+    the model (`sensors`: the settings `residual_table` used, for the noise band) against the
+    recording's own x axis; without one, the model outputs against time."""
+    from ..io.sensors import noise_levels, sensor_view
+    from ..plots.channels import plot_channels, recording_x_axis
+
+    if rec is None:
+        return plot_channels(outdir, name, t, "t (s)", y, None, title=f"{name} ({mode})")
+    x, x_label = recording_x_axis(rec)
+    return plot_channels(
+        outdir,
+        name,
+        x,
+        x_label,
+        sensor_view(y, rec.sensors),
+        rec.y,
+        sigma=noise_levels(sensors if sensors is not None else rec.sensors),
+        title=f"{name} ({mode}; measured vs simulated as the sensors see it)",
+    )
