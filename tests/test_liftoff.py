@@ -15,6 +15,7 @@ from ladder_fast.liftoff.liftoff import (
     compare_liftoff,
     critical_load,
     critical_load_batch,
+    first_tipping_angle,
     format_tables,
     measured_critical_load,
 )
@@ -213,3 +214,17 @@ def test_cli_liftoff_bad_input_is_one_line(shared_dir, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "alpha_sweep_clean.json: key 'test' is 'sweep', not 'liftoff'" in err
+
+
+def test_a_payload_the_chassis_cannot_carry_is_located_and_refused(vehicle, shared_dir, capsys):
+    """100 t in the cage tips alpha over at theta 0 even at the shortest length, and at no other
+    quarter angle; 90 t it carries everywhere. montecarlo refuses the payload naming that angle."""
+    assert first_tipping_angle(vehicle, [90.0, 180.0, 270.0], 45.0, 1.0e5) is None
+    assert first_tipping_angle(vehicle, [90.0, 180.0, 270.0, 0.0], 45.0, 1.0e5) == 0.0
+    assert first_tipping_angle(vehicle, [0.0, 90.0, 180.0, 270.0], 45.0, 9.0e4) is None
+    path = str(shared_dir / "vehicles" / "alpha.toml")
+    argv = ["montecarlo", "--vehicle", path, "--samples", "8", "--theta-deg", "90,0"]
+    assert cli.main(argv + ["--payload", "100000"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "--payload 100000 kg" in err[0] and "tips over) at theta 0 deg" in err[0]

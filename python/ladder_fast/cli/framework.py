@@ -545,25 +545,16 @@ def check_payload_holds(
     payload: float,
     p: np.ndarray,
 ) -> None:
-    """--payload within what the vehicle can carry: with nominal inputs the chassis must have a
-    static equilibrium at the shortest ladder length at every angle (else it tips over and no
-    critical length exists). The vehicle file gives no payload limit; this is the physical one."""
-    length_min = float(vehicle.ladder["length_min"])
-    poses = np.array(
-        [[math.radians(th), math.radians(alpha_deg), length_min, payload, 0.0] for th in thetas]
-    )
-    try:
-        sim.simulate_static(vehicle, poses, p=p)
-    except (RuntimeError, ValueError):
-        pass
-    else:
-        return
-    for th, pose in zip(thetas, poses, strict=True):  # name the first angle that fails
-        try:
-            sim.simulate_static(vehicle, pose[None, :], p=p)
-        except (RuntimeError, ValueError):
-            raise InputError(
-                f"--payload {payload:g} kg: more than vehicle {vehicle.name} ({vehicle_path}) "
-                f"carries: no static equilibrium (it tips over) at theta {th:g} deg, alpha "
-                f"{alpha_deg:g} deg, even at the shortest ladder length {length_min:g} m"
-            ) from None
+    """--payload within what the vehicle can carry (liftoff.first_tipping_angle: with nominal
+    inputs the chassis must stand at the shortest ladder length at every angle). `sim` is the
+    native-checked model module of the caller (import_sim)."""
+    from ..liftoff.liftoff import first_tipping_angle
+
+    th = first_tipping_angle(vehicle, thetas, alpha_deg, payload, p)
+    if th is not None:
+        length_min = float(vehicle.ladder["length_min"])
+        raise InputError(
+            f"--payload {payload:g} kg: more than vehicle {vehicle.name} ({vehicle_path}) "
+            f"carries: no static equilibrium (it tips over) at theta {th:g} deg, alpha "
+            f"{alpha_deg:g} deg, even at the shortest ladder length {length_min:g} m"
+        )

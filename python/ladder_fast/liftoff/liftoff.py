@@ -28,6 +28,7 @@ __all__ = [
     "compare_liftoff",
     "critical_load",
     "critical_load_batch",
+    "first_tipping_angle",
     "format_tables",
     "ladder_length_range",
     "measured_critical_load",
@@ -559,3 +560,32 @@ def plot_liftoff(
     path = Path(path)
     save_figure(fig, path, dpi=110)
     return path
+
+
+def first_tipping_angle(
+    vehicle: sim.Vehicle,
+    thetas_deg: Sequence[float],
+    alpha_deg: float,
+    payload: float,
+    p: np.ndarray | None = None,
+) -> float | None:
+    """The first swing angle (deg) of thetas_deg at which the chassis has no static equilibrium
+    even at the shortest ladder length (it tips over: no critical length exists there), or None
+    when it stands at every angle. The vehicle file gives no payload limit; this is the physical
+    one."""
+    length_min = float(vehicle.ladder["length_min"])
+    poses = np.array(
+        [[math.radians(th), math.radians(alpha_deg), length_min, payload, 0.0] for th in thetas_deg]
+    )
+    try:
+        sim.simulate_static(vehicle, poses, p=p)
+    except (RuntimeError, ValueError):
+        pass
+    else:
+        return None
+    for th, pose in zip(thetas_deg, poses, strict=True):  # the first angle that fails
+        try:
+            sim.simulate_static(vehicle, pose[None, :], p=p)
+        except (RuntimeError, ValueError):
+            return float(th)
+    return None
