@@ -186,7 +186,7 @@ def _check_plot_path(path: Path) -> None:
     check_not_input(path, "--plot")
 
 
-def _run(ctx: Context) -> dict:
+def _run(ctx: Context) -> dict[str, Any]:
     from ..dynamics.envelope import dynamic_envelope, plot_envelope
     from ..dynamics.maneuvers import get_maneuver
 

@@ -17,14 +17,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO
 
 import numpy as np
 
 from ..errors import InputError, NativeModuleMissing
 from ..io.io_safe import atomic_write, clip, protect, read_json
 from ..io.recording import Recording, read_recording, recording_paths
-from ..io.vehicles import bundled_recording, list_bundled
+from ..io.vehicles import bundled_recording, find_vehicle, list_bundled
 from ..names import PARAM_NAMES
 
 if TYPE_CHECKING:
@@ -58,6 +58,7 @@ __all__ = [
     "load_params_file",
     "load_recording_arg",
     "load_vehicle",
+    "vehicle_for_recordings",
     "make_dir",
     "one_line",
     "params_vector",
@@ -77,7 +78,7 @@ PROG = "ladder-fast"
 class Parser(argparse.ArgumentParser):
     """An argparse parser whose usage errors become one line (exit 2), never a usage dump."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         raise InputError(f"{self.prog}: error: {message} (see {self.prog} --help)")
 
 
@@ -171,7 +172,7 @@ class Command:
     description: str
     epilog: str
     add_arguments: Callable[[argparse.ArgumentParser], None]
-    run: Callable[[Context], dict]
+    run: Callable[[Context], dict[str, Any]]
 
 
 def common_options() -> Parser:
@@ -406,7 +407,7 @@ def parse_pose(text: str) -> tuple[float, float, float, float]:
     return math.radians(theta_deg), math.radians(alpha_deg), length, payload
 
 
-def load_params_file(path: str | os.PathLike) -> dict[str, float]:
+def load_params_file(path: str | os.PathLike[str]) -> dict[str, float]:
     """Stiffness parameters from --params: {"p": {name: value}} (identify's JSON), {"p": [10]},
     or a flat {name: value}. A subset is allowed (the rest keeps the vehicle's nominal values).
     Raises InputError naming the file and key."""
@@ -464,12 +465,34 @@ def load_vehicle(sim: ModuleType, path: Path) -> Vehicle:
     """sim.load_vehicle, with any complaint about the file reported as bad input naming it."""
     protect(path)
     try:
-        return sim.load_vehicle(path)
+        vehicle: Vehicle = sim.load_vehicle(path)
+        return vehicle
     except (ValueError, OSError, KeyError, TypeError) as exc:
         message = one_line(str(exc))
         if str(path) not in message and path.name not in message:
             message = f"{path}: {message}"
         raise InputError(message) from None
+
+
+def vehicle_for_recordings(ctx: Context, recs: list[Recording]) -> tuple[Vehicle, Path]:
+    """The vehicle of recordings (--vehicle, else the one their sidecars name; recordings that
+    name different vehicles need --vehicle), loaded, and its file."""
+    args = ctx.args
+    if args.vehicle is None:
+        names = sorted({r.vehicle for r in recs})
+        if len(names) > 1:
+            raise InputError(
+                f"the recordings name different vehicles ({', '.join(names)}): give --vehicle"
+            )
+    first = recs[0]
+    path = find_vehicle(
+        args.vehicle,
+        name=first.vehicle,
+        recording_path=first.path,
+        source=f"{first.sidecar_path} key 'vehicle'",
+    )
+    sim = import_sim()
+    return load_vehicle(sim, path), path
 
 
 def params_vector(vehicle: Vehicle, overrides: dict[str, float]) -> np.ndarray:
@@ -522,25 +545,16 @@ def check_payload_holds(
     payload: float,
     p: np.ndarray,
 ) -> None:
-    """--payload within what the vehicle can carry: with nominal inputs the chassis must have a
-    static equilibrium at the shortest ladder length at every angle (else it tips over and no
-    critical length exists). The vehicle file gives no payload limit; this is the physical one."""
-    length_min = float(vehicle.ladder["length_min"])
-    poses = np.array(
-        [[math.radians(th), math.radians(alpha_deg), length_min, payload, 0.0] for th in thetas]
-    )
-    try:
-        sim.simulate_static(vehicle, poses, p=p)
-    except (RuntimeError, ValueError):
-        pass
-    else:
-        return
-    for th, pose in zip(thetas, poses, strict=True):  # name the first angle that fails
-        try:
-            sim.simulate_static(vehicle, pose[None, :], p=p)
-        except (RuntimeError, ValueError):
-            raise InputError(
-                f"--payload {payload:g} kg: more than vehicle {vehicle.name} ({vehicle_path}) "
-                f"carries: no static equilibrium (it tips over) at theta {th:g} deg, alpha "
-                f"{alpha_deg:g} deg, even at the shortest ladder length {length_min:g} m"
-            ) from None
+    """--payload within what the vehicle can carry (liftoff.first_tipping_angle: with nominal
+    inputs the chassis must stand at the shortest ladder length at every angle). `sim` is the
+    native-checked model module of the caller (import_sim)."""
+    from ..liftoff.liftoff import first_tipping_angle
+
+    th = first_tipping_angle(vehicle, thetas, alpha_deg, payload, p)
+    if th is not None:
+        length_min = float(vehicle.ladder["length_min"])
+        raise InputError(
+            f"--payload {payload:g} kg: more than vehicle {vehicle.name} ({vehicle_path}) "
+            f"carries: no static equilibrium (it tips over) at theta {th:g} deg, alpha "
+            f"{alpha_deg:g} deg, even at the shortest ladder length {length_min:g} m"
+        )

@@ -30,7 +30,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -118,8 +118,8 @@ class Maneuver:
             end = max(end, float(self.slew_t[-1]) + float(reach))
         return end + 2.0 * mode_period
 
-    def to_json(self) -> dict:
-        out = {
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
             "name": self.name,
             "description": self.description,
             "source": self.source,

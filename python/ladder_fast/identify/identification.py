@@ -6,6 +6,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,6 +37,7 @@ __all__ = [
     "Problem",
     "identify",
     "parse_bounds",
+    "plot_identification",
 ]
 
 #: Run 1 (global, differential evolution): the parameters the sensitivity analysis ranks
@@ -308,7 +310,8 @@ def _weighted_offsets(r: np.ndarray, weights: np.ndarray, cols: np.ndarray) -> n
     w = weights[:, cols]  # (ndir, 8)
     num = np.einsum("kdmi,di->ki", r[..., cols], w)
     den = w.sum(axis=0) * r.shape[2]
-    return num / den[None, :]
+    offsets: np.ndarray = num / den[None, :]
+    return offsets
 
 
 # ---------------------------------------------------------------------------------------------
@@ -343,7 +346,7 @@ class IdentificationResult:
     fixed: list[str]
     mae: dict[str, float]
     cost: float
-    runs: list[dict]
+    runs: list[dict[str, Any]]
     method: str
     identified: list[str]
     std_rel: dict[str, float]
@@ -363,7 +366,7 @@ class IdentificationResult:
     def p_vector(self) -> np.ndarray:
         return np.array([self.p[n] for n in PARAM_NAMES])
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         """The keys of INTERFACE.md (p, ci95, fixed, mae, cost, runs) and a few more."""
         return {
             "method": self.method,
@@ -412,7 +415,9 @@ class IdentificationResult:
 class _Space:
     """Log-scaled coordinates x = ln(p / p_ref) of a subset of the parameters."""
 
-    def __init__(self, names: Sequence[str], base: np.ndarray, ref: np.ndarray, bounds: dict):
+    def __init__(
+        self, names: Sequence[str], base: np.ndarray, ref: np.ndarray, bounds: dict[str, Any]
+    ):
         self.names = list(names)
         self.idx = np.array([PARAM_NAMES.index(n) for n in names])
         self.base = base.copy()
@@ -428,7 +433,8 @@ class _Space:
         return out
 
     def x_of(self, p: np.ndarray) -> np.ndarray:
-        return np.clip(np.log(p[self.idx] / self.ref), self.lower, self.upper)
+        x: np.ndarray = np.clip(np.log(p[self.idx] / self.ref), self.lower, self.upper)
+        return x
 
     def pinned(self, x: np.ndarray) -> list[tuple[str, str, float]]:
         width = self.upper - self.lower
@@ -443,7 +449,7 @@ class _Space:
 
 def _run_record(
     name: str, method: str, space: _Space, p: np.ndarray, evals: int, wall: float, cost: float
-) -> dict:
+) -> dict[str, Any]:
     return {
         "name": name,
         "method": method,
@@ -464,7 +470,7 @@ def _run_de(
     maxiter: int,
     tol: float,
     progress: ProgressCallback | None,
-) -> tuple[np.ndarray, dict]:
+) -> tuple[np.ndarray, dict[str, Any]]:
     started, evals0 = time.perf_counter(), problem.evaluations
     generation = [0]
 
@@ -512,7 +518,7 @@ def _run_nelder_mead(
     xatol: float,
     fatol: float,
     progress: ProgressCallback | None,
-) -> tuple[np.ndarray, dict]:
+) -> tuple[np.ndarray, dict[str, Any]]:
     started, evals0 = time.perf_counter(), problem.evaluations
     x0 = space.x_of(p0)
     n = len(x0)
@@ -557,7 +563,7 @@ class _Refined:
     jac: np.ndarray  # (N, n) at the optimum, in ln p (and offset / sigma) columns
     residual: np.ndarray
     ys: list[np.ndarray]
-    record: dict | None
+    record: dict[str, Any] | None
 
 
 def _refine(
@@ -797,7 +803,7 @@ def identify(
             raise IdentificationError(f"fixed: unknown parameter {name!r}")
         base[PARAM_NAMES.index(name)] = float(value)
     notes: list[str] = list(problem.notes)
-    runs: list[dict] = []
+    runs: list[dict[str, Any]] = []
 
     if method == "two-run":
         space1 = _Space(RUN1_PARAMS, base, nominal, box)
@@ -929,3 +935,41 @@ def identify(
         approximations=problem.approximations,
         seed=seed,
     )
+
+
+def plot_identification(
+    outdir: str | Path,
+    recs: Sequence[Recording],
+    result: IdentificationResult,
+    vehicle: sim.Vehicle,
+) -> list[Path]:
+    """Per sweep, NAME_identified_*.png: each channel measured vs simulated with the identified
+    stiffness (as the sensors see it) against the swing angle, with the periodic approximation
+    of each turn direction that the cost fits (a gap between the two is hysteresis)."""
+    from ..io.sensors import sensor_view
+    from ..plots.channels import plot_channels
+
+    plots: list[Path] = []
+    fine = np.radians(np.linspace(0.0, 360.0, 361))
+    for rec, sweep_y, approx in zip(recs, result.simulated, result.approximations, strict=True):
+        rows = np.flatnonzero(~np.isnan(rec.y).all(axis=1))
+        sigma = noise_levels(rec.sensors.with_vehicle_noise(vehicle.sensors))
+        # the cost's targets: the periodic approximation of each turn direction (a gap
+        # between the two is hysteresis), in the same figures as the fit
+        overlays = [
+            (f"approximation, theta {'up' if d > 0 else 'down'}", np.degrees(fine),
+             approx.evaluate(fine, d))
+            for d in approx.directions
+        ]  # fmt: skip
+        plots += plot_channels(
+            outdir,
+            f"{rec.name}_identified",
+            np.degrees(np.mod(rec.theta[rows], 2 * np.pi)),
+            "swing angle theta (deg)",
+            sensor_view(sweep_y, rec.sensors),
+            rec.y[rows],
+            sigma=sigma,
+            overlays=overlays,
+            title=f"{rec.name}: measured vs simulated, identified stiffness",
+        )
+    return plots
