@@ -161,7 +161,11 @@ def _run_slewing(
 
 
 def _outcome(
-    length: float, t_out: np.ndarray, y: np.ndarray, contact: np.ndarray, events: list[dict]
+    length: float,
+    t_out: np.ndarray,
+    y: np.ndarray,
+    contact: np.ndarray,
+    events: list[dict[str, Any]],
 ) -> ManeuverRun:
     """Whether a run lifts an outrigger, its least plate force, which one and when."""
     fo = y[:, :4]

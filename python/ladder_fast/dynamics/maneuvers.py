@@ -319,7 +319,7 @@ def read_maneuver_table(path: str | Path, vehicle: Vehicle) -> Maneuver:
     t = t - t[0]
     cols = {c: np.radians(values[:, i]) for i, c in enumerate(header) if i}
     what = " and ".join(c.replace("_", "-") for c in commands)
-    slew: dict = {}
+    slew: dict[str, Any] = {}
     if "slew_rate" in cols:
         _, a, _ = _slew(vehicle)
         slew = {"slew_t": t, "slew_rate": cols["slew_rate"], "slew_accel": np.full(len(t), a)}

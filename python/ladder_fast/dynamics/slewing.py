@@ -28,7 +28,7 @@ def _c(a: npt.ArrayLike) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def _events(raw: list[tuple[float, int, bool]]) -> list[dict]:
+def _events(raw: list[tuple[float, int, bool]]) -> list[dict[str, Any]]:
     return [
         {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
         for te, m, lift in raw
@@ -134,8 +134,8 @@ class SlewRun:
     x: np.ndarray
     y: np.ndarray
     contact: np.ndarray
-    events: list[dict]
-    stats: dict
+    events: list[dict[str, Any]]
+    stats: dict[str, Any]
     history: ManeuverHistory
 
     @property
