@@ -41,9 +41,10 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::{LadderError, Result};
 use crate::events::Crossing;
-use crate::integrator::{integrate, OdeSystem, Options, State, Stats};
+use crate::integrator::{integrate, OdeSystem, Options, State, Stats, Structure};
+use crate::joint_dynamics::{ChassisMode, JointCarrier, JointEvent, JointState, WithJoints};
 use crate::load::{LadderLoad, Pose};
-use crate::model::{Contact, Model, VecQ, VecX, VecY};
+use crate::model::{Contact, JointForce, Model, VecQ, VecX, VecY};
 use crate::simulate::{chassis_outputs, ChassisOde, ContactEvent, DynamicOptions, LoadSource};
 use crate::statics::{equilibrium, StaticOptions};
 use crate::vehicle::{Ladder, Vehicle};
@@ -473,12 +474,15 @@ impl LadderChassisOde<'_> {
     }
 }
 
-impl OdeSystem<NX_LADDER> for LadderChassisOde<'_> {
-    type Mode = Contact;
+/// The chassis part of the ladder system can carry the joint laws (`joint_dynamics`).
+impl JointCarrier<NX_LADDER> for LadderChassisOde<'_> {
+    fn model(&self) -> &Model {
+        self.model
+    }
 
-    fn rhs(&self, _t: f64, x: &VecXL, mode: Contact) -> VecXL {
+    fn rhs_forced(&self, _t: f64, x: &VecXL, mode: Contact, jf: Option<&JointForce>) -> VecXL {
         let u = self.load_of(x);
-        let xc = self.model.xdot(&Self::chassis_state(x), &u, &mode);
+        let xc = self.model.xdot_with(&Self::chassis_state(x), &u, &mode, jf);
         let qdd: VecQ = xc.fixed_rows::<NQ>(NQ).into();
         let mut f = VecXL::zeros();
         f.fixed_rows_mut::<26>(0).copy_from(&xc);
@@ -488,15 +492,16 @@ impl OdeSystem<NX_LADDER> for LadderChassisOde<'_> {
         f
     }
 
-    fn jacobian(&self, t: f64, x: &VecXL, mode: Contact) -> (MatXL, VecXL) {
-        let (_, j, ft) = self.rhs_and_jacobian(t, x, mode);
-        (j, ft)
-    }
-
-    fn rhs_and_jacobian(&self, _t: f64, x: &VecXL, mode: Contact) -> (VecXL, MatXL, VecXL) {
+    fn rhs_and_jacobian_forced(
+        &self,
+        _t: f64,
+        x: &VecXL,
+        mode: Contact,
+        jf: Option<&JointForce>,
+    ) -> (VecXL, MatXL, VecXL) {
         let u = self.load_of(x);
         let xc = Self::chassis_state(x);
-        let (jc, ju, qdd) = self.model.xdot_jacobian(&xc, &u, &mode);
+        let (jc, ju, qdd) = self.model.xdot_jacobian_with(&xc, &u, &mode, jf);
         let mut f = VecXL::zeros();
         f.fixed_rows_mut::<NQ>(0)
             .copy_from(&xc.fixed_rows::<NQ>(NQ));
@@ -555,6 +560,27 @@ impl OdeSystem<NX_LADDER> for LadderChassisOde<'_> {
         (f, jac, VecXL::zeros())
     }
 
+    fn carrier_structure(&self) -> Structure {
+        Structure::Dense
+    }
+}
+
+impl OdeSystem<NX_LADDER> for LadderChassisOde<'_> {
+    type Mode = Contact;
+
+    fn rhs(&self, t: f64, x: &VecXL, mode: Contact) -> VecXL {
+        self.rhs_forced(t, x, mode, None)
+    }
+
+    fn jacobian(&self, t: f64, x: &VecXL, mode: Contact) -> (MatXL, VecXL) {
+        let (_, j, ft) = self.rhs_and_jacobian(t, x, mode);
+        (j, ft)
+    }
+
+    fn rhs_and_jacobian(&self, t: f64, x: &VecXL, mode: Contact) -> (VecXL, MatXL, VecXL) {
+        self.rhs_and_jacobian_forced(t, x, mode, None)
+    }
+
     fn n_events(&self) -> usize {
         4
     }
@@ -591,6 +617,10 @@ pub struct LadderResult {
     /// The load u = [Fz, Mx, My] at the output times.
     pub u: Vec<[f64; 3]>,
     pub events: Vec<ContactEvent>,
+    /// Joint friction and play branches at the output times (all `Off` without joint effects).
+    pub joints: Vec<JointState>,
+    /// Stick, slip and play events (empty without joint effects).
+    pub joint_events: Vec<JointEvent>,
     pub stats: Stats,
 }
 
@@ -623,7 +653,7 @@ pub fn simulate_ladder(
     coupling: Coupling,
     opts: &DynamicOptions,
 ) -> Result<LadderResult> {
-    model.joints.require_none("the ladder-mode simulation")?;
+    model.joints.validate()?;
     check_times(t0, t_out)?;
     if !alpha0.is_finite() {
         return Err(LadderError::Input {
@@ -648,6 +678,11 @@ pub fn simulate_ladder(
 
     let t_end = *t_out.last().unwrap();
     let mut mode = eq.contact;
+    // With joint effects the mode carries their branches too (`joint_dynamics`).
+    let with_joints = !model.joints.is_none();
+    let mut jmode = ChassisMode::start(model, &eq);
+    let mut jstates = Vec::new();
+    let mut joint_events = Vec::new();
     let mut t = t0;
     let mut xs = Vec::with_capacity(t_out.len());
     let mut modes = Vec::with_capacity(t_out.len());
@@ -667,6 +702,32 @@ pub fn simulate_ladder(
             coupling,
             rate,
         };
+        if with_joints {
+            let summary = integrate(
+                &WithJoints(sys),
+                &o,
+                State { t, x, mode: jmode },
+                end,
+                &t_out[j0..i_out],
+                |_, xi, m| {
+                    xs.push(*xi);
+                    modes.push(m.contact);
+                    jstates.push(m.joints);
+                },
+            )?;
+            add_stats(&mut stats, &summary.stats);
+            events.extend(
+                summary
+                    .events
+                    .iter()
+                    .filter_map(ContactEvent::from_mode_event),
+            );
+            joint_events.extend(summary.events.iter().filter_map(JointEvent::from_event));
+            t = summary.last.t;
+            x = summary.last.x;
+            jmode = summary.last.mode;
+            continue;
+        }
         let summary = integrate(
             &sys,
             &o,
@@ -683,6 +744,9 @@ pub fn simulate_ladder(
         t = summary.last.t;
         x = summary.last.x;
         mode = summary.last.mode;
+    }
+    if !with_joints {
+        jstates = vec![JointState::OFF; xs.len()];
     }
     let mut y = Vec::with_capacity(xs.len());
     let mut u = Vec::with_capacity(xs.len());
@@ -702,6 +766,8 @@ pub fn simulate_ladder(
         contact: modes,
         u,
         events,
+        joints: jstates,
+        joint_events,
         stats,
     })
 }
@@ -717,7 +783,7 @@ pub fn simulate_load_table(
     tstops: &[f64],
     opts: &DynamicOptions,
 ) -> Result<(crate::simulate::DynamicResult, Stats)> {
-    model.joints.require_none("the load-table simulation")?;
+    model.joints.validate()?;
     load.check()?;
     check_times(t0, t_out)?;
     if tstops.len() > crate::time_axis::MAX_SAMPLES || tstops.iter().any(|v| !v.is_finite()) {
@@ -748,6 +814,24 @@ pub fn simulate_load_table(
     stops.sort_by(f64::total_cmp);
     stops.dedup();
     o.tstops = stops;
+    if !model.joints.is_none() {
+        let sol = crate::integrator::solve(
+            &WithJoints(sys),
+            &o,
+            State {
+                t: t0,
+                x: x0,
+                mode: ChassisMode::start(model, &eq),
+            },
+            t_end,
+            t_out,
+        )?;
+        let stats = sol.stats;
+        return Ok((
+            crate::simulate::DynamicResult::from_joint_solution(model, sol),
+            stats,
+        ));
+    }
     let mut xs = Vec::with_capacity(t_out.len());
     let mut modes = Vec::with_capacity(t_out.len());
     let summary = integrate(
@@ -775,8 +859,10 @@ pub fn simulate_load_table(
     Ok((
         crate::simulate::DynamicResult {
             t: t_out.to_vec(),
+            joints: vec![JointState::OFF; xs.len()],
             x: xs,
             y,
+            joint_events: Vec::new(),
             contact: modes,
             events,
             steps: stats.steps,

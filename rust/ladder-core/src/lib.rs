@@ -4,6 +4,7 @@ pub mod batch;
 pub mod error;
 pub mod integrator;
 pub mod interrupt;
+pub mod joint_dynamics;
 pub mod joints;
 pub mod ladder_mode;
 pub mod liftoff;

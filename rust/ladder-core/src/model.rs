@@ -70,6 +70,15 @@ fn flags(s: &Contact) -> [f64; 4] {
     s.map(|b| if b { 1.0 } else { 0.0 })
 }
 
+/// A generalised force on the four joint angles q[0..4] (the joint friction and play of a
+/// dynamic run, `crate::joint_dynamics`) and its derivative d force[m] / d q[m] (the laws are
+/// per joint and do not depend on the rates).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct JointForce {
+    pub force: [f64; 4],
+    pub slope: [f64; 4],
+}
+
 /// Partial derivatives of the right-hand side r of M(q) qdd = r.
 pub struct RhsJacobian {
     pub dq: MatQ,
@@ -265,10 +274,27 @@ impl Model {
 
     /// xdot = [qd, M^-1 r].
     pub fn xdot(&self, x: &VecX, u: &[f64; 3], s: &Contact) -> VecX {
+        self.xdot_with(x, u, s, None)
+    }
+
+    /// xdot = [qd, M^-1 (r + f)] with an extra generalised force f on the joint angles
+    /// (`crate::joint_dynamics`); None is exactly `xdot`.
+    pub fn xdot_with(
+        &self,
+        x: &VecX,
+        u: &[f64; 3],
+        s: &Contact,
+        extra: Option<&JointForce>,
+    ) -> VecX {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
         let m = self.mass_matrix(&q);
         let mut qdd = self.rhs(&q, &qd, u, s);
+        if let Some(f) = extra {
+            for k in 0..4 {
+                qdd[k] += f.force[k];
+            }
+        }
         MassSolver::new(&m).solve_columns(qdd.as_mut_slice());
         let mut xd = VecX::zeros();
         xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
@@ -283,11 +309,28 @@ impl Model {
         u: &[f64; 3],
         s: &Contact,
     ) -> (MatX, SMatrix<f64, 26, NU>, VecQ) {
+        self.xdot_jacobian_with(x, u, s, None)
+    }
+
+    /// `xdot_jacobian` with an extra generalised force f on the joint angles (its derivative
+    /// df/dq is diagonal, `JointForce::slope`); None is exactly `xdot_jacobian`.
+    pub fn xdot_jacobian_with(
+        &self,
+        x: &VecX,
+        u: &[f64; 3],
+        s: &Contact,
+        extra: Option<&JointForce>,
+    ) -> (MatX, SMatrix<f64, 26, NU>, VecQ) {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
         let m = self.mass_matrix(&q);
         let solver = MassSolver::new(&m);
         let mut qdd = self.rhs(&q, &qd, u, s);
+        if let Some(f) = extra {
+            for k in 0..4 {
+                qdd[k] += f.force[k];
+            }
+        }
         solver.solve_columns(qdd.as_mut_slice());
         // Only the blocks the integrator needs: dr/dq, dr/dqd, dr/du.
         let mut a_q = MatQ::zeros();
@@ -305,6 +348,11 @@ impl Model {
             bqd.as_mut_slice(),
             bu.as_mut_slice(),
         );
+        if let Some(f) = extra {
+            for k in 0..4 {
+                a_q[(k, k)] += f.slope[k];
+            }
+        }
         // d(M^-1 r)/dq = M^-1 (dr/dq - d(M a)/dq |_{a = qdd})
         let dma = self.mass_times_jacobian(&q, &qdd);
         a_q -= dma;

@@ -4,8 +4,9 @@
 use crate::error::{LadderError, Result};
 use crate::events::{Crossing, Event};
 use crate::integrator::{solve, OdeSystem, Options, Solution, State, Stats, Structure};
+use crate::joint_dynamics::{ChassisMode, JointCarrier, JointEvent, JointState, WithJoints};
 use crate::load::{LadderLoad, PoseHistory};
-use crate::model::{Contact, Model, VecQ, VecX, VecY};
+use crate::model::{Contact, JointForce, Model, VecQ, VecX, VecY};
 use crate::statics::{equilibrium, StaticOptions};
 use crate::time_axis;
 use ladder_eom::NQ;
@@ -136,12 +137,42 @@ pub struct ChassisOde<'a> {
     pub load: &'a LoadSource,
 }
 
+impl JointCarrier<26> for ChassisOde<'_> {
+    fn model(&self) -> &Model {
+        self.model
+    }
+
+    fn rhs_forced(&self, t: f64, x: &VecX, contact: Contact, f: Option<&JointForce>) -> VecX {
+        let u = self.load.value(t);
+        self.model.xdot_with(x, &u, &contact, f)
+    }
+
+    fn rhs_and_jacobian_forced(
+        &self,
+        t: f64,
+        x: &VecX,
+        contact: Contact,
+        jf: Option<&JointForce>,
+    ) -> (VecX, SMatrix<f64, 26, 26>, VecX) {
+        let (u, du) = self.load.load(t);
+        let (jac, ju, qdd) = self.model.xdot_jacobian_with(x, &u, &contact, jf);
+        let mut f = VecX::zeros();
+        f.fixed_rows_mut::<NQ>(0).copy_from(&x.fixed_rows::<NQ>(NQ));
+        f.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
+        let ft = ju * SVector::<f64, 3>::from_column_slice(&du);
+        (f, jac, ft)
+    }
+
+    fn carrier_structure(&self) -> Structure {
+        Structure::SecondOrder
+    }
+}
+
 impl OdeSystem<26> for ChassisOde<'_> {
     type Mode = Contact;
 
     fn rhs(&self, t: f64, x: &VecX, mode: Contact) -> VecX {
-        let u = self.load.value(t);
-        self.model.xdot(x, &u, &mode)
+        self.rhs_forced(t, x, mode, None)
     }
 
     fn jacobian(&self, t: f64, x: &VecX, mode: Contact) -> (SMatrix<f64, 26, 26>, VecX) {
@@ -155,13 +186,7 @@ impl OdeSystem<26> for ChassisOde<'_> {
         x: &VecX,
         mode: Contact,
     ) -> (VecX, SMatrix<f64, 26, 26>, VecX) {
-        let (u, du) = self.load.load(t);
-        let (jac, ju, qdd) = self.model.xdot_jacobian(x, &u, &mode);
-        let mut f = VecX::zeros();
-        f.fixed_rows_mut::<NQ>(0).copy_from(&x.fixed_rows::<NQ>(NQ));
-        f.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
-        let ft = ju * SVector::<f64, 3>::from_column_slice(&du);
-        (f, jac, ft)
+        self.rhs_and_jacobian_forced(t, x, mode, None)
     }
 
     fn structure(&self) -> Structure {
@@ -257,6 +282,18 @@ impl ContactEvent {
     }
 }
 
+impl ContactEvent {
+    /// The outrigger switch behind an event of a run with joint effects (None for a joint
+    /// event).
+    pub fn from_mode_event(e: &Event<ChassisMode>) -> Option<ContactEvent> {
+        (e.index < 4).then(|| ContactEvent {
+            t: e.t,
+            outrigger: e.index,
+            liftoff: e.mode_before.contact[e.index] && !e.mode_after.contact[e.index],
+        })
+    }
+}
+
 /// The trajectory at the requested output times.
 #[derive(Debug, Clone)]
 pub struct DynamicResult {
@@ -265,6 +302,10 @@ pub struct DynamicResult {
     pub y: Vec<VecY>,
     pub contact: Vec<Contact>,
     pub events: Vec<ContactEvent>,
+    /// Joint friction and play branches at the output times (all `Off` without joint effects).
+    pub joints: Vec<JointState>,
+    /// Stick, slip and play events, in time order (empty without joint effects).
+    pub joint_events: Vec<JointEvent>,
     pub steps: usize,
     pub rejected: usize,
     /// Every counter of the integrator (steps, LU factorisations, Jacobians, ...).
@@ -280,7 +321,7 @@ pub fn simulate(
     t_out: &[f64],
     opts: &DynamicOptions,
 ) -> Result<DynamicResult> {
-    model.joints.require_none("the dynamic simulation")?;
+    model.joints.validate()?;
     load.check()?;
     time_axis::check_output_times(t0, t_out)?;
     let (u0, _) = load.load(t0);
@@ -288,7 +329,6 @@ pub fn simulate(
         .map_err(LadderError::at_start)?;
     let mut x0 = VecX::zeros();
     x0.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
-    let sys = ChassisOde { model, load };
     let mut atol = VecX::repeat(opts.atol);
     for k in NQ..26 {
         atol[k] = opts.atol * 1e3;
@@ -302,18 +342,34 @@ pub fn simulate(
         .into_iter()
         .filter(|&t| t > t0 && t < t_end)
         .collect();
+    if model.joints.is_none() {
+        let sys = ChassisOde { model, load };
+        let sol = solve(
+            &sys,
+            &o,
+            State {
+                t: t0,
+                x: x0,
+                mode: eq.contact,
+            },
+            t_end,
+            t_out,
+        )?;
+        return Ok(DynamicResult::from_solution(model, sol));
+    }
+    let sys = WithJoints(ChassisOde { model, load });
     let sol = solve(
         &sys,
         &o,
         State {
             t: t0,
             x: x0,
-            mode: eq.contact,
+            mode: ChassisMode::start(model, &eq),
         },
         t_end,
         t_out,
     )?;
-    Ok(DynamicResult::from_solution(model, sol))
+    Ok(DynamicResult::from_joint_solution(model, sol))
 }
 
 /// The chassis outputs y at states x (26: q then qd) with contact flags s.
@@ -334,9 +390,36 @@ impl DynamicResult {
         DynamicResult {
             y: chassis_outputs(model, &sol.x, &sol.modes),
             events: sol.events.iter().map(ContactEvent::from_event).collect(),
+            joints: vec![JointState::OFF; sol.t.len()],
+            joint_events: Vec::new(),
             t: sol.t,
             x: sol.x,
             contact: sol.modes,
+            steps: sol.stats.steps,
+            rejected: sol.stats.rejected,
+            stats: sol.stats,
+        }
+    }
+
+    /// Outputs, contact and joint events and step counts of a solution with joint effects.
+    pub fn from_joint_solution(model: &Model, sol: Solution<26, ChassisMode>) -> DynamicResult {
+        let contact: Vec<Contact> = sol.modes.iter().map(|m| m.contact).collect();
+        DynamicResult {
+            y: chassis_outputs(model, &sol.x, &contact),
+            events: sol
+                .events
+                .iter()
+                .filter_map(ContactEvent::from_mode_event)
+                .collect(),
+            joint_events: sol
+                .events
+                .iter()
+                .filter_map(JointEvent::from_event)
+                .collect(),
+            joints: sol.modes.iter().map(|m| m.joints).collect(),
+            t: sol.t,
+            x: sol.x,
+            contact,
             steps: sol.stats.steps,
             rejected: sol.stats.rejected,
             stats: sol.stats,

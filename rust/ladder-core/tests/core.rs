@@ -11,6 +11,7 @@ mod integrator_benchmarks;
 mod integrator_contact;
 mod integrator_sweep;
 mod jacobians;
+mod joint_dynamics;
 mod joints;
 mod ladder_mode;
 mod liftoff;
