@@ -81,13 +81,12 @@ CORE_ERRORS = [
         "stiffness p[0] (kL) must be finite and > 0, got 0",
     ),
     (
-        "joints_in_dynamics",
+        "bad_joints_in_dynamics",
         lambda v: _core.simulate_dynamic(
-            v, _T2, np.zeros((2, 4)), _T2, joints=np.array([1.0, 0, 0, 0, 1e5, 0, 0, 0, 0])
+            v, _T2, np.zeros((2, 4)), _T2, joints=np.array([-1.0, 0, 0, 0, 1e5, 0, 0, 0, 0])
         ),
         errors.InputError,
-        "invalid input: joint friction and joint play are supported in static paths only, "
-        "not in the dynamic simulation",
+        "joints: invalid input: joint effect friction_torque_RR must be >= 0, got -1",
     ),
     (
         "no_equilibrium",

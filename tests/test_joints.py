@@ -194,11 +194,12 @@ def test_friction_recording_is_reproduced_to_the_noise(shared_dir, keys, vehicle
     assert rms["without"][FR] > 5 * rms["with"][FR]
 
 
-def test_joint_effects_are_static_only_and_validated(vehicle):
+def test_joint_effects_are_validated_and_refused_by_the_dynamic_batch(vehicle):
     t = np.array([0.0, 1.0])
     poses = sweep(180.0)[:2]
-    with pytest.raises(_core.InputError, match="static paths only"):
-        sim.simulate_dynamic(vehicle, t, poses, ext=friction_fr())
+    # a single dynamic run carries them (tests/test_joint_dynamics.py), the batch does not
+    ((msg, res),) = sim.simulate_dynamic_batch(vehicle, [t], [poses], ext=[friction_fr()])
+    assert res is None and "dynamic batch" in msg
     with pytest.raises(_core.InputError, match="friction_torque_RR"):
         sim.simulate_static(
             vehicle, poses, ext=sim.Extensions(friction_torque=np.array([-1.0, 0, 0, 0]))

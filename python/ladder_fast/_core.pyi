@@ -264,6 +264,7 @@ def simulate_load_table(
     rtol: float = 1e-6,
     atol: float = 1e-9,
     h_max: float = 1.0,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],
@@ -288,6 +289,7 @@ def simulate_ladder(
     atol: float = 1e-9,
     h_max: float = 1.0,
     freq_hz: float | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],

@@ -11,7 +11,15 @@ import numpy.typing as npt
 
 from .. import _core
 from ..io.recording import Recording, RecordingError
-from ..model.sim import ExtensionsArg, Stiffness, Vehicle, check_poses, e_vector, p_vector
+from ..model.sim import (
+    ExtensionsArg,
+    Stiffness,
+    Vehicle,
+    check_poses,
+    e_vector,
+    j_vector,
+    p_vector,
+)
 from ..names import CORNERS
 
 __all__ = [
@@ -229,7 +237,9 @@ def simulate_ladder_mode(
     (du/dt has a kink there). coupling="two-way": drive and mode as extra states of the Rust
     integrator (30 states), the chassis feeding back into the mode; the mode's fixed-base
     frequency is `fixed_base_hz`, by default calibrated so that the coupled ladder mode at the
-    start pose has the vehicle file's frequency (see `modes.fixed_base_frequency`)."""
+    start pose has the vehicle file's frequency (see `modes.fixed_base_frequency`). The joint
+    friction and play of `ext` are carried by the integrator in both routes (stick, slip and
+    play events located; `stats["joint_events"]` counts them)."""
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling {coupling!r}: expected one of {', '.join(COUPLINGS)}")
     t_out = _c(t_out)
@@ -270,6 +280,7 @@ def simulate_ladder_mode(
             atol,
             h_max,
             float(fixed_base_hz),
+            joints=j_vector(ext),
         )
         x = np.asarray(x)
         strain_per_m = vehicle.sensors["strain_per_deflection"]
@@ -306,6 +317,7 @@ def simulate_ladder_mode(
         rtol,
         atol,
         h_max,
+        joints=j_vector(ext),
     )
     at_out = ladder_history(
         vehicle, pose, t_cmd, rate_cmd, alpha0, t_out, with_mode=with_mode, t0=t0

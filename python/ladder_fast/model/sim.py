@@ -93,7 +93,8 @@ class Extensions:
     damping dG under its plate; tyre_damping_factor: each tyre's factor on its axle's dWR or dWF
     (the dampings act in dynamic runs only).
 
-    Joint effects of the outriggers RR RL FR FL (static paths only; the core's joint array
+    Joint effects of the outriggers RR RL FR FL (static paths and single dynamic runs, not the
+    dynamic batch; the core's joint array
     `joint_vector()`): friction_torque (N m, Coulomb friction of each joint, an elastoplastic
     element with stick stiffness stick_stiffness (N m/rad) in parallel with kL, whose slip is
     carried along a static path, so the two turn directions of a sweep differ) and play (rad:
@@ -426,8 +427,10 @@ def simulate_dynamic(
     touch-down located as an event. `load` (n, 3) replaces the static load model by a
     tabulated u(t) = [Fz (N), Mx (N m), My (N m)] (e.g. with the ladder mode). Outputs at t_out
     (s, default: t); rtol, atol: integrator tolerances, h_max (s): largest step; p, ext as in
-    `simulate_static`. Joint friction and play are static-only: an ext with them raises
-    InputError. The default tolerances keep the same contact events and every output within
+    `simulate_static`. Joint friction and play of `ext` are carried by the integrator: the
+    stick / slip of each joint and the ends of its play are located events (the start's slip
+    is that of the static path's first equilibrium; `stats["joint_events"]` counts them). The
+    default tolerances keep the same contact events and every output within
     0.06 sensor sigma of a run at rtol 1e-9 (tests/test_dynamic_accuracy.py; README decisions)."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     poses = check_poses(vehicle, poses)
@@ -496,7 +499,10 @@ def simulate_dynamic_batch(
             to = entry("t_out", i)
             e = entry("ext", i)
             if j_vector(e) is not None:
-                raise InputError("joint friction and play are static-only (ext of this run)")
+                raise InputError(
+                    "joint friction and play are not supported in the dynamic batch (ext of this "
+                    "run): use simulate_dynamic"
+                )
             runs.append(
                 (
                     ti,

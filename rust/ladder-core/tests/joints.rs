@@ -580,10 +580,12 @@ fn newton_converges_from_cold_starts_with_every_joint_effect() {
     }
 }
 
-/// The dynamic simulation does not model joint friction or play: a clear error, not a silently
-/// nominal result.
+/// The dynamic simulation carries joint friction (issue 14 item 4; it used to refuse it): the
+/// friction branch of each joint is part of the result (`tests/joint_dynamics.rs` has the
+/// physics).
 #[test]
-fn dynamic_simulation_refuses_joint_effects() {
+fn dynamic_simulation_carries_joint_effects() {
+    use ladder_core::joint_dynamics::Slider;
     use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
     let v = vehicle();
     let model = nominal_model(&v).with_joints(friction_fr(6000.0));
@@ -591,11 +593,11 @@ fn dynamic_simulation_refuses_joint_effects() {
         t: vec![0.0, 1.0],
         u: vec![[0.0; 3], [0.0; 3]],
     };
-    let err = simulate(&model, &load, 0.0, &[0.0, 0.1], &DynamicOptions::default())
-        .expect_err("joint friction must be refused in dynamics");
-    let msg = err.to_string();
-    assert!(msg.contains("static paths only"), "{msg}");
-    assert!(msg.contains("dynamic simulation"), "{msg}");
+    let res = simulate(&model, &load, 0.0, &[0.0, 0.1], &DynamicOptions::default()).unwrap();
+    assert!(res
+        .joints
+        .iter()
+        .all(|s| s.slider[FR] != Slider::Off && s.slider[0] == Slider::Off));
 }
 
 #[test]

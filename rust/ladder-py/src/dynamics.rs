@@ -1,6 +1,6 @@
 //! Bindings of the dynamic-excitation features: ladder mode, tabulated-load runs, linearisation.
 
-use crate::{fixed, input_err, model_of, rows, run_core, PyVehicle};
+use crate::{fixed, input_err, joints, model_of, rows, run_core, PyVehicle};
 use ladder_core::integrator::Stats;
 use ladder_core::ladder_mode::{
     elevation_acceleration, ladder_history as core_history, mode_frequency_hz,
@@ -41,6 +41,12 @@ pub(crate) fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py,
     d.set_item("lu_decomps", s.lu_decomps)?;
     d.set_item("events", s.events)?;
     d.set_item("event_steps", s.event_steps)?;
+    Ok(d)
+}
+
+/// The counters with the number of joint stick / slip / play events added.
+pub(crate) fn with_joint_events(d: Bound<'_, PyDict>, n: usize) -> PyResult<Bound<'_, PyDict>> {
+    d.set_item("joint_events", n)?;
     Ok(d)
 }
 
@@ -197,7 +203,7 @@ type TableArrays<'py> = (
 /// `t`: finite, strictly increasing, 2 to 1,000,000 rows over at most 10,000 s; `t_out`:
 /// sorted, from t[0], as bounded (`ladder_core::time_axis`).
 #[pyfunction]
-#[pyo3(signature = (vehicle, t, load, t_out, tstops=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0))]
+#[pyo3(signature = (vehicle, t, load, t_out, tstops=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, joints=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_load_table<'py>(
     py: Python<'py>,
@@ -211,6 +217,7 @@ fn simulate_load_table<'py>(
     rtol: f64,
     atol: f64,
     h_max: f64,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<TableArrays<'py>> {
     let t = t.as_slice()?.to_vec();
     let u = rows::<3>(&load, "load")?;
@@ -229,7 +236,7 @@ fn simulate_load_table<'py>(
         Some(s) => s.as_slice()?.to_vec(),
         None => Vec::new(),
     };
-    let model = model_of(vehicle, p, e)?;
+    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let opts = options(rtol, atol, h_max)?;
     let t0 = t[0];
     let source = LoadSource::Table { t, u };
@@ -245,7 +252,7 @@ fn simulate_load_table<'py>(
         y.into_pyarray(py),
         c.into_pyarray(py),
         events_list(&res.events),
-        stats_dict(py, &stats)?,
+        with_joint_events(stats_dict(py, &stats)?, res.joint_events.len())?,
     ))
 }
 
@@ -266,7 +273,7 @@ type LadderArrays<'py> = (
 /// increasing, `t_out` sorted from t0; each finite, at most 1,000,000 times over at most
 /// 10,000 s (`ladder_core::time_axis`).
 #[pyfunction]
-#[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t_out, coupling="one-way", t0=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, freq_hz=None))]
+#[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t_out, coupling="one-way", t0=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, freq_hz=None, joints=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_ladder<'py>(
     py: Python<'py>,
@@ -286,6 +293,7 @@ fn simulate_ladder<'py>(
     atol: f64,
     h_max: f64,
     freq_hz: Option<f64>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<LadderArrays<'py>> {
     let mode = ladder_of(py, vehicle, theta, length, payload, freq_hz)?;
     let cmd = command_of(py, t_cmd, rate_cmd)?;
@@ -295,7 +303,7 @@ fn simulate_ladder<'py>(
         ladder_core::time_axis::check("t_out", &t_out, 1, ladder_core::time_axis::Order::Sorted)
     })?;
     let t0 = t0.unwrap_or(t_out[0]);
-    let model = model_of(vehicle, p, e)?;
+    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let opts = options(rtol, atol, h_max)?;
     let res = run_core(py, || {
         core_simulate_ladder(&model, &mode, &cmd, alpha0, t0, &t_out, coupling, &opts)
@@ -311,7 +319,7 @@ fn simulate_ladder<'py>(
         c.into_pyarray(py),
         u.into_pyarray(py),
         events_list(&res.events),
-        stats_dict(py, &res.stats)?,
+        with_joint_events(stats_dict(py, &res.stats)?, res.joint_events.len())?,
     ))
 }
 

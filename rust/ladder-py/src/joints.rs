@@ -1,6 +1,6 @@
-//! Bindings of the joint effects (friction and play of the outrigger joints, static paths only):
-//! conversion of the joint arrays, the static path with its slip history, and the path
-//! sensitivity including the derivatives w.r.t. the joint parameters.
+//! Bindings of the joint effects (friction and play of the outrigger joints): conversion of the
+//! joint arrays (the dynamic runs take them too), the static path with its slip history, and
+//! the path sensitivity including the derivatives w.r.t. the joint parameters.
 //!
 //! Joint array layout (9,): [friction_torque RR RL FR FL (N m), stick_stiffness (N m/rad),
 //! play RR RL FR FL (rad)]; a batch takes one row per set (k, 9).
@@ -174,18 +174,6 @@ pub(crate) fn e_rows_of(
         )));
     }
     Ok(Some(r))
-}
-
-/// Error for a joint array given to a simulation that does not model joint effects.
-pub(crate) fn require_no_joints(
-    py: Python<'_>,
-    j: Option<PyReadonlyArray1<'_, f64>>,
-    what: &str,
-) -> PyResult<()> {
-    match joints_of(j)? {
-        Some(j) => run_core(py, || j.require_none(what)),
-        None => Ok(()),
-    }
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -1,7 +1,7 @@
 //! Binding of the dynamic simulation of a logged pose history (or a tabulated load at its times),
 //! one run or a batch of runs on all cores.
 
-use crate::dynamics::stats_dict;
+use crate::dynamics::{stats_dict, with_joint_events};
 use crate::{input_err, joints, model_of, raw_rows, rows, run_core, run_core_ok, PyVehicle};
 use ladder_core::batch::{simulate_batch, DynamicRun};
 use ladder_core::load::{LadderLoad, Pose, PoseHistory};
@@ -23,7 +23,8 @@ type DynamicArrays<'py> = (
 
 /// Dynamic simulation of a logged pose history (times t (n,), poses (n, 4)) from the static
 /// equilibrium at t[0]: returns x (m, 26), y (m, 16), contact (m, 4) at t_out, the events
-/// (t, outrigger index, is_liftoff) and integrator statistics. `t`: finite, strictly
+/// (t, outrigger index, is_liftoff) and integrator statistics (with `joint_events`, the number
+/// of stick, slip and play events; `joints`: the joint array, friction and play). `t`: finite, strictly
 /// increasing, 2 to 1,000,000 samples (`time_axis::MAX_SAMPLES`) over at most 10,000 s
 /// (`time_axis::MAX_DURATION`); `t_out`: sorted, from t[0], at most as many and as long.
 #[pyfunction]
@@ -43,13 +44,13 @@ fn simulate_dynamic<'py>(
     load: Option<PyReadonlyArray2<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<DynamicArrays<'py>> {
-    joints::require_no_joints(py, joints, "the dynamic simulation")?;
     let t = t.as_slice()?.to_vec();
     let t_out = t_out.as_slice()?.to_vec();
     run_core(py, || {
         time_axis::check("t", &t, 2, time_axis::Order::Strict)
     })?;
-    let model = model_of(vehicle, p, e)?;
+    // Joint friction and play (the joint array of `joints.rs`) are carried by the integrator.
+    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let source = match load {
         // A tabulated load u(t) (n, 3) at the times t replaces the static load model.
         Some(u) => {
@@ -120,7 +121,7 @@ fn arrays_of<'py>(py: Python<'py>, res: &DynamicResult) -> PyResult<DynamicArray
         y.into_pyarray(py),
         c.into_pyarray(py),
         events,
-        stats_dict(py, &res.stats)?,
+        with_joint_events(stats_dict(py, &res.stats)?, res.joint_events.len())?,
     ))
 }
 
