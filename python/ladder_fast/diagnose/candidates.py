@@ -762,7 +762,8 @@ class JointFriction(Candidate):
     description = "Coulomb friction in the outrigger joint (hysteresis between turn directions)"
 
     def applicable(self, ctx):
-        return ctx.has("friction_torque") and ctx.quasi_static
+        # static paths carry the slip history, dynamic runs the stick-slip events
+        return ctx.has("friction_torque")
 
     def locations(self, ctx):
         return list(CORNERS)
@@ -775,7 +776,7 @@ class JointFriction(Candidate):
 
     def columns(self, eff, loc, theta, ctx):
         m = CORNERS.index(loc)
-        if "friction_torque" in ctx.jlayout and theta[0] > 0:
+        if "friction_torque" in ctx.jlayout and theta[0] > 0 and ctx.quasi_static:
             # exact, through the slip history; at zero friction the core's one-sided
             # derivative can vanish, so the screening takes a step through the simulator
             return [Column("e", de=ctx.dj("friction_torque", m), joints=True)]
@@ -798,7 +799,7 @@ class JointPlay(Candidate):
     description = "the joint's spring acts only beyond a play |dbeta| > play"
 
     def applicable(self, ctx):
-        return ctx.has("play") and ctx.quasi_static
+        return ctx.has("play")
 
     def locations(self, ctx):
         return list(CORNERS)
@@ -811,7 +812,7 @@ class JointPlay(Candidate):
 
     def columns(self, eff, loc, theta, ctx):
         m = CORNERS.index(loc)
-        if "play" in ctx.jlayout and theta[0] > 0:
+        if "play" in ctx.jlayout and theta[0] > 0 and ctx.quasi_static:
             return [Column("e", de=ctx.dj("play", m), joints=True)]
         h = max(0.05 * float(theta[0]), 0.02 * ctx.dbeta)
 

@@ -22,6 +22,10 @@
 //! run follows the static path with friction. Without joint effects the wrapped system adds
 //! nothing and watches only the contact: its results are bit-identical to the nominal ones.
 
+// The four joints are indexed by m across several arrays at once (the law's parameters, the
+// angles, the branches): index loops read as the law does.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::events::{Crossing, Event};
