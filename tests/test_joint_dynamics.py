@@ -1,6 +1,7 @@
 """Joint friction and play in the dynamic runs (issue 14 item 4): a slow dynamic sweep follows
-the static path with friction, and a joint that never slips is a stiffer hinge, in the plain
-dynamic run and in both ladder-mode routes of the impulse test."""
+the static path with friction, a joint that never slips is a stiffer hinge (in the plain dynamic
+run and in both ladder-mode routes of the impulse test), the lift-off search with them is the
+event of the static path, and impulse recordings generated with them are diagnosed as such."""
 
 from __future__ import annotations
 
@@ -10,7 +11,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from effects_injector import make_impulse
+from ladder_fast.diagnose import diagnose
 from ladder_fast.dynamics.ladder_mode import LadderPose, simulate_ladder_mode
+from ladder_fast.liftoff.liftoff import critical_load
 from ladder_fast.model import sim
 
 FR = 2
@@ -126,3 +130,54 @@ def test_impulse_routes_carry_the_joint_laws(vehicle, coupling):
     assert dev <= 1e-2 * SIGMA_SCALE
     assert fric.stats["joint_events"] >= 2
     assert effect > SIGMA_SCALE
+
+
+# Diagnosis of impulse recordings generated with the effect (tests/effects_injector.py: the
+# simulator with the sensors' noise), as the static tests' are: the effect, its outrigger, its
+# size within 20 %, and a clean recording stays clean.
+IMPULSE_CASES = [
+    ([{"effect": "joint_friction", "location": "FR", "friction_torque": 3000.0}], 7),
+    ([{"effect": "joint_play", "location": "FR", "play": 5e-4}], 11),
+    ([], 13),
+]
+
+
+@pytest.mark.parametrize(
+    "effects, seed",
+    IMPULSE_CASES,
+    ids=["+".join(e["effect"] for e in eff) or "clean" for eff, _ in IMPULSE_CASES],
+)
+def test_impulse_with_joint_effects_is_diagnosed(vehicle, effects, seed):
+    rec = make_impulse(vehicle, effects, seed=seed)
+    t0 = time.perf_counter()
+    d = diagnose(rec, vehicle)
+    print(f"{effects}: {time.perf_counter() - t0:.1f} s\n{d.summary()}")
+    if not effects:
+        assert d.verdict == "clean", d.summary()
+        return
+    assert d.verdict == "explained", d.summary()
+    (truth,) = effects
+    (found,) = d.findings
+    assert (found.effect, found.location) == (truth["effect"], truth["location"]), d.summary()
+    name = "friction_torque" if truth["effect"] == "joint_friction" else "play"
+    assert found.params[name] == pytest.approx(truth[name], rel=0.2)
+
+
+def test_liftoff_search_with_friction_and_play_is_the_event_of_the_static_path(vehicle):
+    theta, alpha, payload = math.radians(120.0), math.radians(45.0), 270.0
+    ext = sim.Extensions(friction_torque=np.full(4, 6000.0), play=np.array([0, 3e-4, 0, 0]))
+    r = critical_load(vehicle, theta, alpha, payload, ext=ext)
+    nominal = critical_load(vehicle, theta, alpha, payload)
+    lo = vehicle.ladder["length_min"]
+    lengths = np.append(np.linspace(lo, r.L_crit - 1e-7, 401), r.L_crit + 1e-7)
+    n = len(lengths)
+    poses = np.column_stack([np.full(n, theta), np.full(n, alpha), lengths, np.full(n, payload)])
+    path = sim.simulate_static(vehicle, poses, ext=ext)
+    m = ["RR", "RL", "FR", "FL"].index(r.outrigger)
+    print(
+        f"lift-off with joints: {r.outrigger} at {r.L_crit:.5f} m, M_crit "
+        f"{r.M_crit / 1e3:.2f} kN m (nominal {nominal.outrigger} at {nominal.L_crit:.5f} m)"
+    )
+    assert r.status == "liftoff"
+    assert path.contact[-2, m] and not path.contact[-1, m]
+    assert abs(r.L_crit - nominal.L_crit) > 1e-3  # the joints shift the event

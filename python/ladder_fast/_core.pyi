@@ -206,6 +206,7 @@ def critical_load(
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
     length_range: tuple[float, float] | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> dict[str, object]: ...
 def critical_load_batch(
     vehicle: Vehicle,

@@ -117,15 +117,12 @@ def critical_load(
     """Critical ladder length and moment of the pose (theta, alpha in rad, payload in kg) with
     stiffness p (vector, {name: value} or None = nominal) and extensions `ext` (sim.Extensions
     or the vector e), searched over `length_range` (m; default the vehicle's length_min..max).
+    With joint friction or play in `ext` the static path is followed from the start of the
+    range with its slip (the joints unstressed at the reference) and the event bisected on it.
     Never raises for a stable pose: the status says so."""
     rng = ladder_length_range(vehicle, length_range)
     # the package's one pose check (radians, the vehicle's ranges), at the search's first length
     sim.check_poses(vehicle, [[theta, alpha, rng[0], payload]], where="critical_load")
-    if isinstance(ext, sim.Extensions) and getattr(ext, "has_joint_effects", lambda: False)():
-        raise InputError(
-            "critical_load: joint friction or play (Extensions.friction_torque / play) is not "
-            "supported by the lift-off search; it assumes the elastic model"
-        )
     r: dict[str, Any] = _core.critical_load(
         vehicle.core,
         float(theta),
@@ -134,6 +131,7 @@ def critical_load(
         sim.p_vector(vehicle, p),
         sim.e_vector(ext),
         rng,
+        joints=sim.j_vector(ext),
     )
     m = r["outrigger"]
     return CriticalLoad(

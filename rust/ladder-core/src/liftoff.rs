@@ -19,8 +19,10 @@
 //! steps and the augmented Newton reuse one factorisation of K (chord Newton), refreshed only
 //! when an iteration contracts slowly; the converged point solves the full equations either
 //! way. A typical search is one LU, about a dozen residual evaluations and two continuation
-//! steps (the first aims just beyond the tangent's prediction of the event). The model's joint
-//! friction and play (`Model::joints`, history-dependent) are not supported: a `Failed` status.
+//! steps (the first aims just beyond the tangent's prediction of the event). With the model's
+//! joint friction or play (`Model::joints`, history-dependent) the path is followed from the
+//! start of the range with its slip instead, and the step of the event bisected
+//! (`critical_load_with_joints`).
 
 use crate::load::{LadderLoad, Pose};
 use crate::model::{check_extensions, check_stiffness, Contact, Model, VecQ};
@@ -324,12 +326,9 @@ pub fn critical_load(
         return Liftoff::failed(format!("pose is not finite: {pose:?}"), 0);
     }
     if !model.joints.is_none() {
-        // Joint friction makes the static path depend on its history; the event search here
-        // assumes the smooth elastic model.
-        return Liftoff::failed(
-            "the lift-off search does not support joint friction or play (model.joints)".into(),
-            0,
-        );
+        // Joint friction makes the static path depend on its history, play makes it kinked:
+        // the path is followed with its slip from the start of the range instead.
+        return critical_load_with_joints(model, ladder, pose, range, opts);
     }
     let moment = |l: f64| ladder.moment_abs(&pose.at(l));
     // Start: chord Newton from the reference on the all-contact branch (K at q = 0 serves the
@@ -567,6 +566,119 @@ pub fn critical_load_batch(
     let mut out = vec![Liftoff::pending(); samples.len()];
     critical_load_batch_into(base, ladder, samples, range, opts, &mut out);
     out
+}
+
+/// Continuation steps of the lift-off search with joint effects (a fraction 1/400 of the range).
+const JOINT_PATH_STEPS: usize = 400;
+
+/// The lift-off search of a model with joint friction or play: the static path in L from the
+/// start of the range (slip 0 there: the joints unstressed at the reference, as every static
+/// path starts), its slip carried from step to step (`joints`), in `JOINT_PATH_STEPS` steps;
+/// the step where a loaded outrigger's flag flips is bisected to `length_tol` (relative to
+/// 1 + L) by solves from the step's start with its slip. The return mapping is exact while
+/// each joint moves one way within a step, so the event is that of the path itself.
+fn critical_load_with_joints(
+    model: &Model,
+    ladder: &LadderLoad,
+    pose: &LiftoffPose,
+    range: [f64; 2],
+    opts: &LiftoffOptions,
+) -> Liftoff {
+    if let Err(e) = model.joints.validate() {
+        return Liftoff::failed(e.to_string(), 0);
+    }
+    let [l_lo, l_hi] = range;
+    let moment = |l: f64| ladder.moment_abs(&pose.at(l));
+    let solve = |l: f64, prev: &crate::statics::Equilibrium| {
+        crate::statics::equilibrium_with_slip(
+            model,
+            &ladder.load(&pose.at(l)),
+            &prev.q,
+            &prev.contact,
+            &prev.slip,
+            &opts.statics,
+        )
+    };
+    let start = match crate::statics::equilibrium_with_slip(
+        model,
+        &ladder.load(&pose.at(l_lo)),
+        &VecQ::zeros(),
+        &[true; 4],
+        &[0.0; 4],
+        &opts.statics,
+    ) {
+        Ok(eq) => eq,
+        Err(f) => return Liftoff::failed(format!("at L = {l_lo} m: {f}"), 0),
+    };
+    if let Some(m) = start.contact.iter().position(|c| !c) {
+        return Liftoff {
+            status: LiftoffStatus::UnloadedAtStart,
+            outrigger: Some(m),
+            length: l_lo,
+            moment: moment(l_lo),
+            q: start.q,
+            steps: 0,
+            newton_iterations: 0,
+            failure: None,
+        };
+    }
+    let mut prev = start;
+    let mut l_prev = l_lo;
+    for i in 1..=JOINT_PATH_STEPS {
+        if crate::interrupt::requested() {
+            return Liftoff::failed("interrupted".into(), i);
+        }
+        let l = l_lo + (l_hi - l_lo) * i as f64 / JOINT_PATH_STEPS as f64;
+        let eq = match solve(l, &prev) {
+            Ok(eq) => eq,
+            Err(f) => return Liftoff::failed(format!("at L = {l} m: {f}"), i),
+        };
+        if let Some(m0) = (0..4).find(|&m| prev.contact[m] && !eq.contact[m]) {
+            let (mut a, mut b, mut m_b, mut q_b) = (l_prev, l, m0, eq.q);
+            let mut iterations = 0;
+            while b - a > opts.length_tol.max(1e-12) * (1.0 + b.abs()) && iterations < 200 {
+                iterations += 1;
+                let mid = 0.5 * (a + b);
+                // Within rounding of the event the solver may find neither flag consistent
+                // (the force is zero to rounding on both branches): that is the event.
+                let Ok(e) = solve(mid, &prev) else {
+                    (a, b) = (mid, mid);
+                    break;
+                };
+                match (0..4).find(|&m| prev.contact[m] && !e.contact[m]) {
+                    Some(m) => {
+                        b = mid;
+                        m_b = m;
+                        q_b = e.q;
+                    }
+                    None => a = mid,
+                }
+            }
+            let length = 0.5 * (a + b);
+            return Liftoff {
+                status: LiftoffStatus::Liftoff,
+                outrigger: Some(m_b),
+                length,
+                moment: moment(length),
+                q: q_b,
+                steps: i,
+                newton_iterations: iterations,
+                failure: None,
+            };
+        }
+        prev = eq;
+        l_prev = l;
+    }
+    Liftoff {
+        status: LiftoffStatus::NoLiftoff,
+        outrigger: None,
+        length: f64::NAN,
+        moment: f64::NAN,
+        q: prev.q,
+        steps: JOINT_PATH_STEPS,
+        newton_iterations: 0,
+        failure: None,
+    }
 }
 
 /// The reference the event is tested against: the first length where a loaded outrigger's flag

@@ -149,6 +149,7 @@ pub fn free_response(
             msg: "free response: initial state and load must be finite".into(),
         });
     }
+    model.joints.require_none("the free response")?;
     crate::time_axis::check_output_times(t_out.first().copied().unwrap_or(0.0), t_out)?;
     let q: VecQ = x0.fixed_rows::<NQ>(0).into();
     let contact: Contact = model.gaps(&q, &VecQ::zeros()).outrigger.map(|g| g < 0.0);

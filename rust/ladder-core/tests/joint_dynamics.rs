@@ -464,3 +464,63 @@ fn slow_dynamic_run_follows_the_static_friction_path() {
     assert!(d_fric < 0.1 * effect);
     assert!(n_slip >= 4);
 }
+
+#[test]
+fn liftoff_search_with_joint_effects_is_the_event_of_the_static_path() {
+    use ladder_core::liftoff::{critical_load, LiftoffOptions, LiftoffPose, LiftoffStatus};
+    let v = vehicle();
+    let ladder = LadderLoad::from_vehicle(&v);
+    let base = Model::new(&v.vehicle_data(), v.nominal_p());
+    let pose = LiftoffPose {
+        theta: 120f64.to_radians(),
+        alpha: 45f64.to_radians(),
+        payload: 270.0,
+    };
+    let range = [12.0, 32.0];
+    let opts = LiftoffOptions::default();
+    let nominal = critical_load(&base, &ladder, &pose, range, &opts);
+    let mut j = JointEffects::none();
+    j.friction_torque = [6000.0; 4];
+    j.play[1] = 3e-4;
+    let model = base.clone().with_joints(j);
+    let r = critical_load(&model, &ladder, &pose, range, &opts);
+    assert_eq!(r.status, LiftoffStatus::Liftoff, "{:?}", r.failure);
+    let m = r.outrigger.unwrap();
+    // The static path with friction and play up to just before and just after the event.
+    let lengths: Vec<f64> = (0..=400)
+        .map(|i| range[0] + (r.length - 1e-7 - range[0]) * i as f64 / 400.0)
+        .chain([r.length + 1e-7])
+        .collect();
+    let loads: Vec<[f64; 3]> = lengths.iter().map(|&l| ladder.load(&pose.at(l))).collect();
+    let path = static_path(&model, &loads, &StaticOptions::default()).unwrap();
+    let n = path.len();
+    println!(
+        "lift-off with friction 6000 N m and play 3e-4 rad at RL: outrigger {m} at L = {:.6} m          (M = {:.1} kN m), nominal outrigger {:?} at {:.6} m",
+        r.length,
+        r.moment / 1e3,
+        nominal.outrigger,
+        nominal.length
+    );
+    assert!(path[n - 2].contact[m] && !path[n - 1].contact[m]);
+    assert!(
+        (r.length - nominal.length).abs() > 1e-3,
+        "the joints matter here"
+    );
+    // A friction of 1 N m is the nominal event to the size of its own effect.
+    let mut tiny = JointEffects::none();
+    tiny.friction_torque = [1.0; 4];
+    let r1 = critical_load(
+        &base.clone().with_joints(tiny),
+        &ladder,
+        &pose,
+        range,
+        &opts,
+    );
+    assert_eq!(r1.outrigger, nominal.outrigger);
+    assert!(
+        (r1.length - nominal.length).abs() < 1e-3,
+        "{} vs {}",
+        r1.length,
+        nominal.length
+    );
+}

@@ -169,7 +169,8 @@ fn stable_pose_and_unloaded_start_are_statuses() {
     );
     assert_eq!(r.status, LiftoffStatus::Failed);
     assert!(r.failure.unwrap().contains("length range"));
-    // Joint friction (history-dependent statics) is refused plainly.
+    // Joint friction (history-dependent statics): the path is followed with its slip
+    // (tests/joint_dynamics.rs checks the event against the static path).
     let mut j = [0.0; ladder_core::joints::NJ];
     j[0] = 500.0;
     j[4] = 2e8;
@@ -183,8 +184,7 @@ fn stable_pose_and_unloaded_start_are_statuses() {
         range_of(&v),
         &opts,
     );
-    assert_eq!(r.status, LiftoffStatus::Failed);
-    assert!(r.failure.unwrap().contains("joint friction"));
+    assert_eq!(r.status, LiftoffStatus::Liftoff);
 }
 
 #[test]

@@ -76,7 +76,7 @@ fn result_dict<'py>(py: Python<'py>, r: &Liftoff) -> PyResult<Bound<'py, PyDict>
 /// "no_liftoff", "unloaded_at_start", "failed"), outrigger (0..3 RR RL FR FL or None), L_crit
 /// (m), M_crit (N m), q (13) at the event, steps, newton_iterations, message.
 #[pyfunction]
-#[pyo3(signature = (vehicle, theta, alpha, payload, p=None, e=None, length_range=None))]
+#[pyo3(signature = (vehicle, theta, alpha, payload, p=None, e=None, length_range=None, joints=None))]
 #[allow(clippy::too_many_arguments)]
 fn critical_load<'py>(
     py: Python<'py>,
@@ -87,9 +87,11 @@ fn critical_load<'py>(
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
     length_range: Option<(f64, f64)>,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let pose = fixed::<3>(&[theta, alpha, payload], "pose (theta, alpha, payload)")?;
-    let model = model_of(vehicle, p, e)?;
+    // joint friction and play: the path with its slip (`liftoff::critical_load_with_joints`)
+    let model = crate::joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let range = range_of(vehicle, length_range)?;
     let ladder = LadderLoad::from_vehicle(&vehicle.inner);
     let pose = LiftoffPose {
