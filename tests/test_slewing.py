@@ -232,6 +232,25 @@ def test_slew_stop_loads_the_chassis_sideways(vehicle):
     assert freqs[int(np.argmax(spec))] == pytest.approx(f, rel=0.03)
 
 
+def test_slew_run_carries_joint_friction(vehicle):
+    """The slewing run carries the joints' stick-slip (their laws ride on the model): zero
+    friction is the nominal run exactly, 3000 N m in every joint changes the plate forces."""
+    L = 22.0
+    st, sr, sa = _trapezoid(vehicle)
+    t = np.arange(0.0, 10.0, 0.02)
+    pose = LadderPose(math.radians(150.0), L, 0.0)
+    nominal = simulate_maneuver(vehicle, pose, ALPHA, t, slew=(st, sr, sa))
+    zero = simulate_maneuver(
+        vehicle, pose, ALPHA, t, slew=(st, sr, sa), ext=sim.Extensions(friction_torque=np.zeros(4))
+    )
+    assert np.array_equal(zero.y, nominal.y)
+    rubbing = simulate_maneuver(
+        vehicle, pose, ALPHA, t, slew=(st, sr, sa),
+        ext=sim.Extensions(friction_torque=np.full(4, 3000.0)),
+    )  # fmt: skip
+    assert np.abs(rubbing.y[:, :8] - nominal.y[:, :8]).max() > 100.0  # N
+
+
 BAD_KEYS = [
     ("slew_rate_max_deg = -1.0", "ladder.slew_rate_max_deg"),
     ("slew_ramp_time = 0.0", "ladder.slew_ramp_time"),

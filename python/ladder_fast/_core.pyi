@@ -209,6 +209,7 @@ def critical_load(
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
     length_range: tuple[float, float] | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> dict[str, object]: ...
 def critical_load_batch(
     vehicle: Vehicle,
@@ -279,6 +280,7 @@ def simulate_maneuver(
     h_max: float = 1.0,
     table_dt: float = 0.002,
     with_modes: bool = True,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],
@@ -311,6 +313,7 @@ def simulate_load_table(
     rtol: float = 1e-6,
     atol: float = 1e-9,
     h_max: float = 1.0,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],
@@ -335,6 +338,7 @@ def simulate_ladder(
     atol: float = 1e-9,
     h_max: float = 1.0,
     freq_hz: float | None = None,
+    joints: npt.NDArray[np.float64] | None = None,
 ) -> tuple[
     npt.NDArray[np.float64],
     npt.NDArray[np.float64],

@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import _core
-from ..model.sim import ExtensionsArg, Stiffness, Vehicle, check_poses, e_vector, p_vector
+from ..model.sim import ExtensionsArg, Stiffness, Vehicle, check_poses, e_vector, j_vector, p_vector
 from ..names import CORNERS
 from .ladder_mode import TABLE_DT, LadderPose
 
@@ -172,6 +172,7 @@ def simulate_maneuver(
     x, y, c, raw, stats, hist = _core.simulate_maneuver(
         vehicle.core, pose.theta, pose.length, pose.payload, tc, rc, st, sr, sa, float(alpha0),
         t_out, t0, p_vector(vehicle, p), e_vector(ext), rtol, atol, h_max, table_dt, with_modes,
+        j_vector(ext),
     )  # fmt: skip
     return SlewRun(
         t=t_out,

@@ -153,7 +153,7 @@ type ManeuverArrays<'py> = (
 /// events (t, outrigger, is_liftoff), integrator statistics (with `table_rows`) and the
 /// history dict of `maneuver_history` at t_out.
 #[pyfunction]
-#[pyo3(signature = (vehicle, theta0, length, payload, t_cmd, rate_cmd, slew_t, slew_rate, slew_accel, alpha0, t_out, t0=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, table_dt=0.002, with_modes=true))]
+#[pyo3(signature = (vehicle, theta0, length, payload, t_cmd, rate_cmd, slew_t, slew_rate, slew_accel, alpha0, t_out, t0=None, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0, table_dt=0.002, with_modes=true, joints=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_maneuver<'py>(
     py: Python<'py>,
@@ -176,6 +176,7 @@ fn simulate_maneuver<'py>(
     h_max: f64,
     table_dt: f64,
     with_modes: bool,
+    joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<ManeuverArrays<'py>> {
     let ladder = ladder_of(py, vehicle, theta0, length, payload, None)?;
     let horizontal = run_core(py, || HorizontalMode::from_vehicle(&vehicle.inner, length))?;
@@ -187,7 +188,8 @@ fn simulate_maneuver<'py>(
             "simulate_maneuver needs at least one output time",
         ));
     }
-    let model = model_of(vehicle, p, e)?;
+    // joint friction and play ride on the model (the one-way run carries their events)
+    let model = crate::joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let opts = options(rtol, atol, h_max)?;
     let spec = ManeuverSpec {
         ladder: &ladder,
