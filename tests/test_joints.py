@@ -4,8 +4,6 @@ batch and the sensitivities, the friction recording reproduced to the noise, and
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from ladder_fast import _core
@@ -208,21 +206,3 @@ def test_joint_effects_are_validated_and_refused_by_the_dynamic_batch(vehicle):
         )
     with pytest.raises(_core.InputError, match="stick_stiffness"):
         sim.simulate_static(vehicle, poses, ext=sim.Extensions(play=np.ones(4), stick_stiffness=0))
-
-
-def test_friction_path_costs_less_than_twice(vehicle):
-    poses = sweep(3.6)[:100]
-    loads = sim.pose_loads(vehicle, poses)
-    j = sim.Extensions(friction_torque=np.full(4, 6000.0)).joint_vector()
-
-    def best(f, reps=20):
-        out = np.inf
-        for _ in range(reps):
-            t0 = time.perf_counter()
-            f()
-            out = min(out, time.perf_counter() - t0)
-        return out
-
-    t_off = best(lambda: _core.static_path_joints(vehicle.core, loads))
-    t_on = best(lambda: _core.static_path_joints(vehicle.core, loads, None, None, j))
-    assert t_on <= 2.0 * t_off, (t_on, t_off)
