@@ -1,11 +1,17 @@
 """Peers benchmark (issue 13): the same sweep, each integrator at stated tolerances, one table of
-CPU time, work and accuracy against one tight reference, with the ratios to the Rust core."""
+CPU time, work and accuracy against one tight reference, with the ratios to the Rust core.
+
+The peers: CasADi CVODES and IDAS on the SX model, scipy Radau, and the Rust peers of
+benches/peers_rs (SUNDIALS CVODE, diffsol BDF / TR-BDF2 / ESDIRK34 on the project's generated
+functions with root finding for the contact events), run as a subprocess when built."""
 
 from __future__ import annotations
 
 import argparse
 import inspect
+import json
 import os
+import subprocess
 import time
 from pathlib import Path
 from typing import Any
@@ -17,13 +23,49 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import common as cm  # noqa: E402
 import numpy as np  # noqa: E402
+from ladder_fast.names import CORNERS  # noqa: E402
 
 #: Accuracy the comparison asks of every integrator: the largest output deviation from the
 #: reference, in sensor sigma (issue 13: 0.15).
 MAX_SIGMA = 0.15
 
-#: The peers' tolerances: CVODES' and solve_ivp's usual setting, then tighter.
+#: The CasADi and scipy peers' tolerances: CVODES' and solve_ivp's usual setting, then tighter.
 PEER_TOLERANCES = ((1e-6, 1e-8), (1e-8, 1e-10))
+
+#: Events of a located run match the reference's when the same outriggers switch in the same
+#: order; their times are reported (largest difference), not bounded.
+PEERS_RS = cm.BENCH_DIR / "peers_rs" / "target" / "release" / "peers_rs"
+BUILD_HINT = (
+    "the Rust peers (SUNDIALS CVODE, diffsol) are not built: apt-get install libsundials-dev "
+    "libclang-dev && (cd benches/peers_rs && cargo build --release)"
+)
+
+#: The Rust peers' tolerances (rtol, atol of positions; velocities 1000 atol as in the core):
+#: each the cheapest (CPU) of the `--search` grid that meets the criterion on the whole sweep
+#: (benches/results/bench_peers_search.json).
+RS_PEERS: dict[str, tuple[float, float]] = {
+    "cvode": (1e-5, 1e-9),
+    "bdf": (1e-5, 1e-9),
+    "tr_bdf2": (1e-5, 1e-9),
+    "esdirk34": (1e-5, 1e-9),
+}
+RS_NAMES = {
+    "ladder": "Rust Rodas5P (core from Rust)",
+    "cvode": "SUNDIALS CVODE (C, sundials-sys)",
+    "bdf": "diffsol BDF",
+    "tr_bdf2": "diffsol SDIRK TR-BDF2",
+    "esdirk34": "diffsol SDIRK ESDIRK34",
+}
+RS_HOW = {
+    "ladder": "the same call without Python",
+    "cvode": "BDF, dense LU, analytic J, CVodeRootInit",
+    "bdf": "nalgebra dense LU, analytic J, roots",
+    "tr_bdf2": "nalgebra dense LU, analytic J, roots",
+    "esdirk34": "nalgebra dense LU, analytic J, roots",
+}
+#: The grid of `--search` (rtol x positions' atol).
+SEARCH_RTOL = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+SEARCH_ATOL = (1e-7, 3e-8, 1e-8, 3e-9, 1e-9, 3e-10, 1e-10)
 
 
 def sigma(vehicle: Any) -> np.ndarray:
@@ -55,19 +97,23 @@ def rust(vehicle: Any, t_end: float, tol: dict[str, float], repeats: int) -> dic
         "jac": st["jac_evals"],
         "rhs": st["rhs_evals"],
         "events": len(res.events),
+        "event_list": [(e["t"], e["outrigger"], e["kind"]) for e in res.events],
         "y": np.asarray(res.y),
     }
 
 
-def casadi_sx(vehicle: Any, t_end: float, rtol: float, atol: float) -> dict[str, Any]:
-    """CasADi CVODES on the SX model (if_else contact switch in the right-hand side)."""
+def casadi_sx(
+    vehicle: Any, t_end: float, rtol: float, atol: float, plugin: str = "cvodes"
+) -> dict[str, Any]:
+    """CasADi CVODES or IDAS (`plugin`) on the SX model (if_else contact switch in the
+    right-hand side), its default settings but the tolerances (and no step limit)."""
     import casadi as ca
     import casadi_baseline as cb
 
     dae, y_fn = cb.build_dae(vehicle, "SX")
     grid = cm.output_times(t_end)
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 10_000_000}
-    integ = ca.integrator("cvodes_sx", "cvodes", dae, 0.0, grid[1:], opts)
+    integ = ca.integrator(f"{plugin}_sx", plugin, dae, 0.0, grid[1:], opts)
     x0 = cb.initial_state(vehicle)
     t0, c0 = time.perf_counter(), time.process_time()
     out = integ(x0=x0)
@@ -120,6 +166,83 @@ def scipy_radau(vehicle: Any, t_end: float, rtol: float, atol: float) -> dict[st
     }
 
 
+def rust_peers(t_end: float, repeats: int, specs: list[str]) -> list[dict[str, Any]] | None:
+    """The Rust peers binary on the sweep, one result per spec `peer:rtol:atol` (None when the
+    binary is not built). Events as (t, outrigger, kind), y (n, 16)."""
+    if not PEERS_RS.is_file():
+        print(BUILD_HINT)
+        return None
+    cmd = [str(PEERS_RS), str(cm.VEHICLE_PATH), f"{t_end:g}", str(repeats), *specs]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    out = []
+    for line in proc.stdout.splitlines():
+        r = json.loads(line)
+        if r["ok"]:
+            r["y"] = np.asarray(r["y"])
+            r["event_list"] = [
+                (t, CORNERS[m], "liftoff" if lift else "touchdown") for t, m, lift in r["events"]
+            ]
+            r.update({k: r["stats"].get(k, -1) for k in ("steps", "lu", "jac", "rhs")})
+            r["events"] = len(r["event_list"])
+        out.append(r)
+    return out
+
+
+def event_check(ref: list[tuple], ev: list[tuple] | None) -> dict[str, Any]:
+    """Same contact events in the same order as the reference (outrigger and kind), and the
+    largest time difference between matching events (s)."""
+    if ev is None:
+        return {"located": False, "same": None, "n": None, "max_dt_s": None}
+    same = [e[1:] for e in ev] == [e[1:] for e in ref]
+    dt = max((abs(a[0] - b[0]) for a, b in zip(ev, ref, strict=False)), default=0.0)
+    return {"located": True, "same": same, "n": len(ev), "max_dt_s": dt if same else None}
+
+
+def accuracy(r: dict[str, Any], ref: dict[str, Any], sig: np.ndarray) -> dict[str, Any]:
+    """Largest output deviation from the reference (sensor sigma) and the event check."""
+    dev = float((np.abs(r["y"] - ref["y"]) / sig).max())
+    ev = event_check(ref["event_list"], r.get("event_list"))
+    ok = dev <= MAX_SIGMA and ev["same"] is not False
+    return {"dev_sigma": dev, "event_check": ev, "accurate": ok}
+
+
+def search(t_end: float, ref: dict[str, Any], sig: np.ndarray, peers: list[str]) -> int:
+    """The tolerance grid for the Rust peers: per peer the cheapest run that meets the
+    criterion; saved to benches/results/bench_peers_search.json."""
+    specs = [f"{p}:{r:g}:{a:g}" for p in peers for r in SEARCH_RTOL for a in SEARCH_ATOL]
+    res = rust_peers(t_end, 1, specs)
+    if res is None:
+        return 1
+    rows, best = [], {}
+    for spec, r in zip(specs, res, strict=True):
+        peer = spec.split(":")[0]
+        row: dict[str, Any] = {"peer": peer, "rtol": r["rtol"], "atol": r["atol"]}
+        if r["ok"]:
+            row.update(accuracy(r, ref, sig), cpu_s=r["cpu_s"], steps=r["steps"], lu=r["lu"])
+            if row["accurate"] and (peer not in best or r["cpu_s"] < best[peer]["cpu_s"]):
+                best[peer] = row
+        else:
+            row.update(accurate=False, error=r["error"][:200])
+        ev = row.get("event_check", {})
+        print(
+            f"{peer:9s} rtol {r['rtol']:7.0e} atol {r['atol']:7.0e} "
+            + (
+                f"{cm.fmt_s(row['cpu_s'])} steps {row['steps']:7d} dev {row['dev_sigma']:8.3f} "
+                f"events {'same' if ev.get('same') else 'DIFFER'} "
+                f"{'ok' if row['accurate'] else '--'}"
+                if r["ok"]
+                else f"failed: {row['error']}"
+            ),
+            flush=True,
+        )
+        rows.append(row)
+    for peer, b in best.items():
+        print(f"cheapest accurate {peer}: rtol {b['rtol']:g}, atol {b['atol']:g}")
+    out = {"machine": cm.machine_info(), "t_end_s": t_end, "rows": rows, "best": best}
+    print(f"results: {cm.save_result('bench_peers_search', out)}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument(
@@ -127,6 +250,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--repeats", type=int, default=5, help="repetitions of the Rust runs")
     ap.add_argument("--no-radau", action="store_true", help="skip scipy Radau")
+    ap.add_argument("--no-casadi", action="store_true", help="skip CasADi CVODES and IDAS")
+    ap.add_argument(
+        "--search",
+        nargs="*",
+        metavar="PEER",
+        help="only the tolerance grid of the Rust peers (default all: cvode bdf tr_bdf2 esdirk34)",
+    )
     ap.add_argument("--json", type=Path, help="write the results here (default benches/results/)")
     args = ap.parse_args(argv)
 
@@ -143,6 +273,8 @@ def main(argv: list[str] | None = None) -> int:
     default = {"rtol": par["rtol"].default, "atol": par["atol"].default}
     print(f"sweep 0-{t_end:g} s; reference: Rust at rtol 1e-9, atol 1e-12", flush=True)
     ref = rust(vehicle, t_end, {"rtol": 1e-9, "atol": 1e-12}, 1)
+    if args.search is not None:
+        return search(t_end, ref, sig, args.search or list(RS_PEERS))
 
     runs: list[tuple[str, str, dict[str, Any]]] = []
     runs.append(
@@ -152,15 +284,27 @@ def main(argv: list[str] | None = None) -> int:
             rust(vehicle, t_end, default, args.repeats),
         )
     )
-    for rtol, atol in PEER_TOLERANCES:
-        print(f"CasADi CVODES SX at rtol {rtol:g}, atol {atol:g} ...", flush=True)
-        runs.append(
-            (
-                "CasADi CVODES (SX)",
-                f"rtol {rtol:g}, atol {atol:g}, if_else switch",
-                casadi_sx(vehicle, t_end, rtol, atol),
-            )
-        )
+    specs = [f"ladder:{default['rtol']:g}:{default['atol']:g}"]
+    specs += [f"{p}:{r:g}:{a:g}" for p, (r, a) in RS_PEERS.items()]
+    print(f"Rust peers: {' '.join(specs)} (best of {args.repeats}) ...", flush=True)
+    for spec, r in zip(specs, rust_peers(t_end, args.repeats, specs) or [], strict=False):
+        peer = spec.split(":")[0]
+        if not r["ok"]:
+            print(f"{RS_NAMES[peer]} failed: {r['error']}")
+            continue
+        how = f"rtol {r['rtol']:g}, atol {r['atol']:g}, {RS_HOW[peer]}"
+        runs.append((RS_NAMES[peer], how, r))
+    if not args.no_casadi:
+        for plugin in ("cvodes", "idas"):
+            for rtol, atol in PEER_TOLERANCES[: 2 if plugin == "cvodes" else 1]:
+                print(f"CasADi {plugin} SX at rtol {rtol:g}, atol {atol:g} ...", flush=True)
+                runs.append(
+                    (
+                        f"CasADi {plugin.upper()} (SX)",
+                        f"rtol {rtol:g}, atol {atol:g}, if_else switch",
+                        casadi_sx(vehicle, t_end, rtol, atol, plugin),
+                    )
+                )
     if not args.no_radau:
         for rtol, atol in PEER_TOLERANCES[:1]:
             print(f"scipy Radau at rtol {rtol:g}, atol {atol:g} ...", flush=True)
@@ -174,34 +318,45 @@ def main(argv: list[str] | None = None) -> int:
     base = runs[0][2]["cpu_s"]
     rows = []
     print(
-        f"\n{'integrator':28s} {'settings':46s} {'CPU':>9s} {'ratio':>7s} {'steps':>6s} "
-        f"{'LU':>6s} {'jac':>6s} {'dev/sigma':>9s} ok"
+        f"\n{'integrator':34s} {'settings':52s} {'CPU':>10s} {'ratio':>7s} {'steps':>7s} "
+        f"{'LU':>6s} {'jac':>6s} {'dev/sigma':>9s} {'events':>7s} ok"
     )
     for name, how, r in runs:
-        dev = float((np.abs(r["y"] - ref["y"]) / sig).max())
-        ok = dev <= MAX_SIGMA
+        acc = accuracy(r, ref, sig)
+        ev = acc["event_check"]
+        evs = "n/a" if not ev["located"] else ("same" if ev["same"] else "DIFFER")
         ratio = r["cpu_s"] / base
         print(
-            f"{name:28s} {how:46s} {cm.fmt_s(r['cpu_s'])} {ratio:6.1f}x {r['steps']:6d} "
-            f"{r['lu']:6d} {r['jac']:6d} {dev:9.3f} {'yes' if ok else 'NO'}"
+            f"{name:34s} {how:52s} {cm.fmt_s(r['cpu_s'])} {ratio:6.1f}x {r['steps']:7d} "
+            f"{r['lu']:6d} {r['jac']:6d} {acc['dev_sigma']:9.3f} {evs:>7s} "
+            f"{'yes' if acc['accurate'] else 'NO'}"
         )
+        keep = ("cpu_s", "wall_s", "steps", "lu", "jac", "rhs", "events", "stats")
         rows.append(
             {
                 "integrator": name,
                 "settings": how,
-                "dev_sigma": dev,
-                "accurate": ok,
+                **acc,
                 "ratio_cpu": ratio,
-                **{k: v for k, v in r.items() if k != "y"},
+                **{k: r[k] for k in keep if k in r},
             }
         )
     print(
-        f"\nCPU time on one core (best of {args.repeats} for Rust, one run for the peers); "
-        f"dev: largest output deviation from the reference in sensor sigma (ok <= {MAX_SIGMA}); "
-        f"ratio: the integrator's CPU time over the Rust core's. load avg (1 min) at the end "
+        f"\nCPU time on one core (best of {args.repeats} for the Rust core and the Rust peers, "
+        f"one run for CasADi and scipy); dev: largest output deviation from the reference in "
+        f"sensor sigma (ok <= {MAX_SIGMA}); events: the same contact events in the same order as "
+        f"the reference ({ref['events']}; n/a: the switch is inside the right-hand side, no "
+        f"events located); ratio: CPU time over the Rust core's. load avg (1 min) at the end "
         f"{os.getloadavg()[0]:.2f}"
     )
-    out = {"machine": info, "t_end_s": t_end, "max_sigma": MAX_SIGMA, "rows": rows}
+    out = {
+        "machine": info,
+        "t_end_s": t_end,
+        "max_sigma": MAX_SIGMA,
+        "reference_events": ref["event_list"],
+        "loadavg_end": os.getloadavg()[0],
+        "rows": rows,
+    }
     path = cm.save_result("bench_peers", out, args.json)
     print(f"results: {path}")
     return 0
