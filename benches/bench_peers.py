@@ -13,6 +13,7 @@ import json
 import os
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -29,11 +30,15 @@ from ladder_fast.names import CORNERS  # noqa: E402
 #: reference, in sensor sigma (issue 13: 0.15).
 MAX_SIGMA = 0.15
 
-#: The CasADi and scipy peers' tolerances: CVODES' and solve_ivp's usual setting, then tighter.
-PEER_TOLERANCES = ((1e-6, 1e-8), (1e-8, 1e-10))
+#: The CasADi and scipy peers' tolerances (rtol, atol on all 26 states, as a CasADi user sets
+#: them): their usual setting 1e-6 / 1e-8 and looser ones, the cheapest accurate one counts.
+CASADI_TOLERANCES = {
+    "cvodes": ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8)),
+    "idas": ((1e-5, 1e-7), (1e-6, 1e-8)),
+}
+RADAU_TOLERANCES = ((1e-5, 1e-7), (1e-6, 1e-8))
 
-#: Events of a located run match the reference's when the same outriggers switch in the same
-#: order; their times are reported (largest difference), not bounded.
+#: The Rust peers' binary (benches/peers_rs) and how to build it.
 PEERS_RS = cm.BENCH_DIR / "peers_rs" / "target" / "release" / "peers_rs"
 BUILD_HINT = (
     "the Rust peers (SUNDIALS CVODE, diffsol) are not built: apt-get install libsundials-dev "
@@ -166,26 +171,41 @@ def scipy_radau(vehicle: Any, t_end: float, rtol: float, atol: float) -> dict[st
     }
 
 
-def rust_peers(t_end: float, repeats: int, specs: list[str]) -> list[dict[str, Any]] | None:
+def rust_peers(
+    t_end: float,
+    repeats: int,
+    specs: list[str],
+    on_result: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]] | None:
     """The Rust peers binary on the sweep, one result per spec `peer:rtol:atol` (None when the
-    binary is not built). Events as (t, outrigger, kind), y (n, 16)."""
+    binary is not built), each handed to `on_result` as it arrives. Events as (t, outrigger,
+    kind), y (n, 16)."""
     if not PEERS_RS.is_file():
         print(BUILD_HINT)
         return None
     cmd = [str(PEERS_RS), str(cm.VEHICLE_PATH), f"{t_end:g}", str(repeats), *specs]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
     out = []
-    for line in proc.stdout.splitlines():
-        r = json.loads(line)
-        if r["ok"]:
-            r["y"] = np.asarray(r["y"])
-            r["event_list"] = [
-                (t, CORNERS[m], "liftoff" if lift else "touchdown") for t, m, lift in r["events"]
-            ]
-            r.update({k: r["stats"].get(k, -1) for k in ("steps", "lu", "jac", "rhs")})
-            r["events"] = len(r["event_list"])
-        out.append(r)
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) as proc:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            out.append(_peer_result(json.loads(line)))
+            if on_result is not None:
+                on_result(out[-1])
+    if proc.returncode != 0:
+        raise RuntimeError(f"{PEERS_RS.name} exited with {proc.returncode}")
     return out
+
+
+def _peer_result(r: dict[str, Any]) -> dict[str, Any]:
+    """One JSON line of the peers binary, with y as an array and events as (t, corner, kind)."""
+    if r["ok"]:
+        r["y"] = np.asarray(r["y"])
+        r["event_list"] = [
+            (t, CORNERS[m], "liftoff" if lift else "touchdown") for t, m, lift in r["events"]
+        ]
+        r.update({k: r["stats"].get(k, -1) for k in ("steps", "lu", "jac", "rhs")})
+        r["events"] = len(r["event_list"])
+    return r
 
 
 def event_check(ref: list[tuple], ev: list[tuple] | None) -> dict[str, Any]:
@@ -210,12 +230,11 @@ def search(t_end: float, ref: dict[str, Any], sig: np.ndarray, peers: list[str])
     """The tolerance grid for the Rust peers: per peer the cheapest run that meets the
     criterion; saved to benches/results/bench_peers_search.json."""
     specs = [f"{p}:{r:g}:{a:g}" for p in peers for r in SEARCH_RTOL for a in SEARCH_ATOL]
-    res = rust_peers(t_end, 1, specs)
-    if res is None:
-        return 1
-    rows, best = [], {}
-    for spec, r in zip(specs, res, strict=True):
-        peer = spec.split(":")[0]
+    rows: list[dict[str, Any]] = []
+    best: dict[str, dict[str, Any]] = {}
+
+    def one(r: dict[str, Any]) -> None:
+        peer = r["peer"]
         row: dict[str, Any] = {"peer": peer, "rtol": r["rtol"], "atol": r["atol"]}
         if r["ok"]:
             row.update(accuracy(r, ref, sig), cpu_s=r["cpu_s"], steps=r["steps"], lu=r["lu"])
@@ -236,6 +255,9 @@ def search(t_end: float, ref: dict[str, Any], sig: np.ndarray, peers: list[str])
             flush=True,
         )
         rows.append(row)
+
+    if rust_peers(t_end, 1, specs, one) is None:
+        return 1
     for peer, b in best.items():
         print(f"cheapest accurate {peer}: rtol {b['rtol']:g}, atol {b['atol']:g}")
     out = {"machine": cm.machine_info(), "t_end_s": t_end, "rows": rows, "best": best}
@@ -255,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
         "--search",
         nargs="*",
         metavar="PEER",
-        help="only the tolerance grid of the Rust peers (default all: cvode bdf tr_bdf2 esdirk34)",
+        help="only the tolerance grid (default: ladder cvode bdf tr_bdf2 esdirk34)",
     )
     ap.add_argument("--json", type=Path, help="write the results here (default benches/results/)")
     args = ap.parse_args(argv)
@@ -274,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"sweep 0-{t_end:g} s; reference: Rust at rtol 1e-9, atol 1e-12", flush=True)
     ref = rust(vehicle, t_end, {"rtol": 1e-9, "atol": 1e-12}, 1)
     if args.search is not None:
-        return search(t_end, ref, sig, args.search or list(RS_PEERS))
+        return search(t_end, ref, sig, args.search or ["ladder", *RS_PEERS])
 
     runs: list[tuple[str, str, dict[str, Any]]] = []
     runs.append(
@@ -295,8 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         how = f"rtol {r['rtol']:g}, atol {r['atol']:g}, {RS_HOW[peer]}"
         runs.append((RS_NAMES[peer], how, r))
     if not args.no_casadi:
-        for plugin in ("cvodes", "idas"):
-            for rtol, atol in PEER_TOLERANCES[: 2 if plugin == "cvodes" else 1]:
+        for plugin, tols in CASADI_TOLERANCES.items():
+            for rtol, atol in tols:
                 print(f"CasADi {plugin} SX at rtol {rtol:g}, atol {atol:g} ...", flush=True)
                 runs.append(
                     (
@@ -306,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
                     )
                 )
     if not args.no_radau:
-        for rtol, atol in PEER_TOLERANCES[:1]:
+        for rtol, atol in RADAU_TOLERANCES:
             print(f"scipy Radau at rtol {rtol:g}, atol {atol:g} ...", flush=True)
             runs.append(
                 (
@@ -341,6 +363,22 @@ def main(argv: list[str] | None = None) -> int:
                 **{k: r[k] for k in keep if k in r},
             }
         )
+    print("\ncheapest accurate run of each integrator:")
+    cheapest: dict[str, dict[str, Any]] = {}
+    for row in rows:
+        c = cheapest.get(row["integrator"])
+        if row["accurate"] and (c is None or row["cpu_s"] < c["cpu_s"]):
+            cheapest[row["integrator"]] = row
+    for name in dict.fromkeys(r["integrator"] for r in rows):
+        c = cheapest.get(name)
+        print(
+            f"  {name:34s} "
+            + (
+                f"{c['settings']:52s} {cm.fmt_s(c['cpu_s'])} {c['ratio_cpu']:7.1f}x"
+                if c
+                else "none accurate"
+            )
+        )
     print(
         f"\nCPU time on one core (best of {args.repeats} for the Rust core and the Rust peers, "
         f"one run for CasADi and scipy); dev: largest output deviation from the reference in "
@@ -356,6 +394,7 @@ def main(argv: list[str] | None = None) -> int:
         "reference_events": ref["event_list"],
         "loadavg_end": os.getloadavg()[0],
         "rows": rows,
+        "cheapest_accurate": {k: v["settings"] for k, v in cheapest.items()},
     }
     path = cm.save_result("bench_peers", out, args.json)
     print(f"results: {path}")
