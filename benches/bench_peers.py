@@ -49,21 +49,25 @@ BUILD_HINT = (
 #: each the cheapest (CPU) of the `--search` grid that meets the criterion on the whole sweep
 #: (benches/results/bench_peers_search.json).
 RS_PEERS: dict[str, tuple[float, float]] = {
-    "cvode": (1e-5, 1e-9),
-    "bdf": (1e-5, 1e-9),
-    "tr_bdf2": (1e-5, 1e-9),
-    "esdirk34": (1e-5, 1e-9),
+    "ladder": (1e-3, 1e-7),
+    "cvode": (1e-4, 1e-10),
+    "cvode_q2": (1e-4, 1e-10),
+    "bdf": (1e-6, 1e-10),
+    "tr_bdf2": (1e-3, 1e-10),
+    "esdirk34": (1e-4, 1e-10),
 }
 RS_NAMES = {
     "ladder": "Rust Rodas5P (core from Rust)",
     "cvode": "SUNDIALS CVODE (C, sundials-sys)",
+    "cvode_q2": "SUNDIALS CVODE, max order 2",
     "bdf": "diffsol BDF",
     "tr_bdf2": "diffsol SDIRK TR-BDF2",
     "esdirk34": "diffsol SDIRK ESDIRK34",
 }
 RS_HOW = {
-    "ladder": "the same call without Python",
+    "ladder": "events located, no Python",
     "cvode": "BDF, dense LU, analytic J, CVodeRootInit",
+    "cvode_q2": "CVodeSetMaxOrd 2, otherwise as cvode",
     "bdf": "nalgebra dense LU, analytic J, roots",
     "tr_bdf2": "nalgebra dense LU, analytic J, roots",
     "esdirk34": "nalgebra dense LU, analytic J, roots",
@@ -260,6 +264,10 @@ def search(t_end: float, ref: dict[str, Any], sig: np.ndarray, peers: list[str])
         return 1
     for peer, b in best.items():
         print(f"cheapest accurate {peer}: rtol {b['rtol']:g}, atol {b['atol']:g}")
+    # the other peers' rows of an earlier search stay (a search of some peers adds to it)
+    old = cm.load_result("bench_peers_search") or {}
+    rows = [r for r in old.get("rows", []) if r["peer"] not in peers] + rows
+    best = {**{k: v for k, v in old.get("best", {}).items() if k not in peers}, **best}
     out = {"machine": cm.machine_info(), "t_end_s": t_end, "rows": rows, "best": best}
     print(f"results: {cm.save_result('bench_peers_search', out)}")
     return 0
@@ -277,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         "--search",
         nargs="*",
         metavar="PEER",
-        help="only the tolerance grid (default: ladder cvode bdf tr_bdf2 esdirk34)",
+        help="only the tolerance grid (default: every peer of RS_PEERS)",
     )
     ap.add_argument("--json", type=Path, help="write the results here (default benches/results/)")
     args = ap.parse_args(argv)
@@ -296,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"sweep 0-{t_end:g} s; reference: Rust at rtol 1e-9, atol 1e-12", flush=True)
     ref = rust(vehicle, t_end, {"rtol": 1e-9, "atol": 1e-12}, 1)
     if args.search is not None:
-        return search(t_end, ref, sig, args.search or ["ladder", *RS_PEERS])
+        return search(t_end, ref, sig, args.search or list(RS_PEERS))
 
     runs: list[tuple[str, str, dict[str, Any]]] = []
     runs.append(
@@ -369,12 +377,22 @@ def main(argv: list[str] | None = None) -> int:
         c = cheapest.get(row["integrator"])
         if row["accurate"] and (c is None or row["cpu_s"] < c["cpu_s"]):
             cheapest[row["integrator"]] = row
+    # the core's own cheapest accurate run on this sweep: the like-for-like ratio
+    core = min(
+        (c["cpu_s"] for n, c in cheapest.items() if n.startswith("Rust Rodas5P")), default=base
+    )
+    print(
+        f"  (ratios over the core at its defaults, and over its cheapest accurate {cm.fmt_s(core)})"
+    )
     for name in dict.fromkeys(r["integrator"] for r in rows):
         c = cheapest.get(name)
+        if c:
+            c["ratio_cpu_vs_core_cheapest"] = c["cpu_s"] / core
         print(
             f"  {name:34s} "
             + (
-                f"{c['settings']:52s} {cm.fmt_s(c['cpu_s'])} {c['ratio_cpu']:7.1f}x"
+                f"{c['settings']:52s} {cm.fmt_s(c['cpu_s'])} {c['ratio_cpu']:7.1f}x "
+                f"{c['ratio_cpu_vs_core_cheapest']:7.1f}x"
                 if c
                 else "none accurate"
             )
@@ -394,7 +412,15 @@ def main(argv: list[str] | None = None) -> int:
         "reference_events": ref["event_list"],
         "loadavg_end": os.getloadavg()[0],
         "rows": rows,
-        "cheapest_accurate": {k: v["settings"] for k, v in cheapest.items()},
+        "cheapest_accurate": {
+            k: {
+                "settings": v["settings"],
+                "cpu_s": v["cpu_s"],
+                "ratio": v["ratio_cpu"],
+                "ratio_vs_core_cheapest": v["ratio_cpu_vs_core_cheapest"],
+            }
+            for k, v in cheapest.items()
+        },
     }
     path = cm.save_result("bench_peers", out, args.json)
     print(f"results: {path}")

@@ -107,7 +107,9 @@ fn check(flag: c_int, what: &str) -> Result<(), String> {
     }
 }
 
-pub fn run(sw: &Sweep, rtol: f64, atol: f64) -> Result<Run, String> {
+/// CVODE's variants: its defaults (`cvode`), BDF order at most 2 (`cvode_q2`, A-stable, for
+/// the lightly damped stiff modes), or its stability limit detection (`cvode_stald`).
+pub fn run(sw: &Sweep, variant: &str, rtol: f64, atol: f64) -> Result<Run, String> {
     let user = User {
         sys: sw.ode(),
         mode: Cell::new(sw.mode0),
@@ -159,6 +161,11 @@ pub fn run(sw: &Sweep, rtol: f64, atol: f64) -> Result<Run, String> {
             let mut k_stop = 0;
             set_mode_opts(mem, sw.stops[k_stop])?;
             sd::CVodeSetNoInactiveRootWarn(mem);
+            match variant {
+                "cvode_q2" => check(sd::CVodeSetMaxOrd(mem, 2), "CVodeSetMaxOrd")?,
+                "cvode_stald" => check(sd::CVodeSetStabLimDet(mem, 1), "CVodeSetStabLimDet")?,
+                _ => {}
+            }
             out.x.push(sw.x0);
             out.modes.push(user.mode.get());
             let mut tret = t0;

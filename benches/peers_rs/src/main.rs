@@ -5,8 +5,8 @@
 //! switches; one JSON line per run (CPU time best of N, work counters, events, outputs y).
 //!
 //! Usage: peers_rs VEHICLE.toml T_END REPEATS RUN... with RUN = peer:rtol:atol, peer one of
-//! `ladder` (the project's Rodas5P, `simulate::simulate`), `cvode`, `bdf`, `tr_bdf2`,
-//! `esdirk34`. atol is the positions' (m, rad); velocities get 1000 atol, as in the project.
+//! `ladder` (the project's Rodas5P, `simulate::simulate`), `cvode` (`cvode_q2`: BDF order <= 2,
+//! `cvode_stald`: stability limit detection), `bdf`, `tr_bdf2`, `esdirk34`. atol is the positions' (m, rad); velocities get 1000 atol, as in the project.
 
 mod cvode;
 mod diffsol_peer;
@@ -151,7 +151,7 @@ fn run_ladder(sw: &Sweep, rtol: f64, atol: f64) -> Result<Run, String> {
 fn run_one(sw: &Sweep, peer: &str, rtol: f64, atol: f64) -> Result<Run, String> {
     match peer {
         "ladder" => run_ladder(sw, rtol, atol),
-        "cvode" => cvode::run(sw, rtol, atol),
+        "cvode" | "cvode_q2" | "cvode_stald" => cvode::run(sw, peer, rtol, atol),
         "bdf" | "tr_bdf2" | "esdirk34" => diffsol_peer::run(sw, peer, rtol, atol),
         _ => Err(format!("unknown peer {peer:?}")),
     }
