@@ -36,7 +36,8 @@ CASADI_TOLERANCES = {
     "cvodes": ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8)),
     "idas": ((1e-5, 1e-7), (1e-6, 1e-8)),
 }
-RADAU_TOLERANCES = ((1e-5, 1e-7), (1e-6, 1e-8))
+#: Radau at 1e-5 / 1e-7 had not finished after 30 min CPU (Dec 17): left out.
+RADAU_TOLERANCES = ((1e-6, 1e-8),)
 
 #: The Rust peers' binary (benches/peers_rs) and how to build it.
 PEERS_RS = cm.BENCH_DIR / "peers_rs" / "target" / "release" / "peers_rs"
