@@ -309,7 +309,10 @@ call = lambda: _core.critical_load_batch(v.core, poses)
 }
 
 _INTERRUPT_DEMO = """
-import sys, time
+import signal, sys, time
+# Ctrl-C live as at a terminal: a job started in the background of a non-interactive shell
+# inherits SIGINT ignored, and Python then leaves it ignored
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 from ladder_fast import _core
 from ladder_fast.model import sim
