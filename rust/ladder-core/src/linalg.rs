@@ -5,6 +5,30 @@
 //! loops over whole zero-padded columns of the compile-time length `N`: straight vector code
 //! without remainder loops or bounds checks. nalgebra's generic LU / Cholesky cost several times
 //! more for these sizes (13, 26).
+//!
+//! Each kernel runs its AVX2 compilation where the CPU has it (`avx2!`, the same switch as the
+//! generated equations of motion, `ladder_eom::avx2`): the same operations in the same order,
+//! so the results are bit-identical to the portable code, in 4-wide instead of 2-wide vectors.
+
+/// Calls `$portable($args)` compiled with AVX2 and FMA when the CPU has them (detected at run
+/// time), else the portable compilation of it. `$portable` must be `#[inline(always)]`.
+macro_rules! avx2 {
+    ($portable:path, [$($g:tt)*], ($($a:ident: $t:ty),*) -> $r:ty) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            #[target_feature(enable = "avx2,fma")]
+            fn compiled_avx2<$($g)*>($($a: $t),*) -> $r {
+                $portable($($a),*)
+            }
+            if ladder_eom::avx2() {
+                // SAFETY: `ladder_eom::avx2` detected AVX2 and FMA on this CPU.
+                #[allow(unsafe_code)]
+                return unsafe { compiled_avx2($($a),*) };
+            }
+        }
+        $portable($($a),*)
+    }};
+}
 
 use nalgebra::SMatrix;
 
@@ -57,9 +81,15 @@ impl<const N: usize> Lu<N> {
 
     /// Factors the leading `n x n` block of the columns `w` (overwritten; rows `>= n` of
     /// the first `n` columns must be zero) into `self`; `false` if singular or not finite.
+    pub fn factor(&mut self, w: &mut Columns<N>, n: usize) -> bool {
+        let lu = self;
+        avx2!(Lu::factor_portable, [const N: usize], (lu: &mut Lu<N>, w: &mut Columns<N>, n: usize) -> bool)
+    }
+
     // Index loops: rows and columns of the same working copy are addressed together.
     #[allow(clippy::needless_range_loop)]
-    pub fn factor(&mut self, w: &mut Columns<N>, n: usize) -> bool {
+    #[inline(always)]
+    fn factor_portable(&mut self, w: &mut Columns<N>, n: usize) -> bool {
         debug_assert!(n <= N);
         self.n = n;
         for k in 0..n {
@@ -108,8 +138,13 @@ impl<const N: usize> Lu<N> {
     }
 
     /// Solves in place for the first `n` entries of `b` (the others are left unchanged).
-    #[inline]
     pub fn solve_in_place(&self, b: &mut [f64; N]) {
+        let lu = self;
+        avx2!(Lu::solve_portable, [const N: usize], (lu: &Lu<N>, b: &mut [f64; N]) -> ())
+    }
+
+    #[inline(always)]
+    fn solve_portable(&self, b: &mut [f64; N]) {
         let n = self.n;
         for k in 0..n {
             b.swap(k, self.piv[k]);
@@ -154,6 +189,11 @@ pub struct Cholesky<const N: usize> {
 impl<const N: usize> Cholesky<N> {
     /// `None` if `a` is not (numerically) positive definite.
     pub fn new(a: &SMatrix<f64, N, N>) -> Option<Self> {
+        avx2!(Cholesky::new_portable, [const N: usize], (a: &SMatrix<f64, N, N>) -> Option<Cholesky<N>>)
+    }
+
+    #[inline(always)]
+    fn new_portable(a: &SMatrix<f64, N, N>) -> Option<Self> {
         let mut w = [[0.0; N]; N];
         for (j, col) in w.iter_mut().enumerate() {
             col.copy_from_slice(&a.as_slice()[j * N..(j + 1) * N]);
@@ -196,8 +236,13 @@ impl<const N: usize> Cholesky<N> {
     }
 
     /// Solves `a x = b` in place.
-    #[inline]
     pub fn solve_in_place(&self, b: &mut [f64; N]) {
+        let c = self;
+        avx2!(Cholesky::solve_portable, [const N: usize], (c: &Cholesky<N>, b: &mut [f64; N]) -> ())
+    }
+
+    #[inline(always)]
+    fn solve_portable(&self, b: &mut [f64; N]) {
         // Solved entries go to a second array (see `Lu::solve_in_place`).
         let mut y = [0.0; N];
         for k in 0..N {
@@ -222,6 +267,16 @@ impl<const N: usize> Cholesky<N> {
     /// columns at once (a transposed copy), `N (N - 1)` axpys of length `M` instead of `M`
     /// separate solves.
     pub fn solve_matrix<const M: usize>(&self, b: &mut SMatrix<f64, N, M>) {
+        let c = self;
+        avx2!(
+            Cholesky::solve_matrix_portable,
+            [const N: usize, const M: usize],
+            (c: &Cholesky<N>, b: &mut SMatrix<f64, N, M>) -> ()
+        )
+    }
+
+    #[inline(always)]
+    fn solve_matrix_portable<const M: usize>(&self, b: &mut SMatrix<f64, N, M>) {
         let mut rows = [[0.0; M]; N];
         for (c, col) in b.as_slice().chunks_exact(N).enumerate() {
             for (r, &v) in col.iter().enumerate() {
@@ -268,10 +323,16 @@ impl<const N: usize> Cholesky<N> {
 
     /// Solves `a X = B` in place for every column of `b` (column-major, `N` rows).
     pub fn solve_columns(&self, b: &mut [f64]) {
+        let c = self;
+        avx2!(Cholesky::solve_columns_portable, [const N: usize], (c: &Cholesky<N>, b: &mut [f64]) -> ())
+    }
+
+    #[inline(always)]
+    fn solve_columns_portable(&self, b: &mut [f64]) {
         for c in b.chunks_exact_mut(N) {
             let mut v = [0.0; N];
             v.copy_from_slice(c);
-            self.solve_in_place(&mut v);
+            self.solve_portable(&mut v);
             c.copy_from_slice(&v);
         }
     }

@@ -249,3 +249,63 @@ fn liftoff_time_matches_bisection_to_1e6_s() {
     );
     assert!((first.t - t_ref).abs() <= 1e-6);
 }
+
+/// The generated functions and the linear algebra run an AVX2 compilation where the CPU has it;
+/// it performs the same operations in the same order as the portable one, so a whole dynamic
+/// sweep with its contact events, and a static path, must be bit-identical either way.
+#[test]
+fn avx2_and_portable_code_give_bit_identical_runs() {
+    let v = vehicle();
+    let model = Model::new(&v.vehicle_data(), v.nominal_p());
+    let ladder = LadderLoad::from_vehicle(&v);
+    let history = sweep_history(12.0, 0.1);
+    let t_out: Vec<f64> = (0..=600).map(|i| i as f64 * 0.1).collect();
+    let load = LoadSource::Poses {
+        history: history.clone(),
+        ladder,
+    };
+    let loads: Vec<[f64; 3]> = t_out
+        .iter()
+        .map(|&t| ladder.load(&history.pose_at(t).0))
+        .collect();
+    let run = || {
+        let dynamic = simulate(&model, &load, 0.0, &t_out, &DynamicOptions::default()).unwrap();
+        let stat = static_path(&model, &loads, &StaticOptions::default()).unwrap();
+        (dynamic, stat)
+    };
+    ladder_eom::use_portable_code(true);
+    let (dyn_portable, stat_portable) = run();
+    ladder_eom::use_portable_code(false);
+    let (dyn_default, stat_default) = run();
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = ladder_eom::avx2();
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx2 = false;
+    println!(
+        "avx2 on this CPU: {avx2}; {} steps, {} events",
+        dyn_default.steps,
+        dyn_default.events.len()
+    );
+    assert!(
+        dyn_default.events.len() >= 4,
+        "the sweep must switch contacts"
+    );
+    assert_eq!(dyn_portable.steps, dyn_default.steps);
+    assert_eq!(dyn_portable.events.len(), dyn_default.events.len());
+    for (a, b) in dyn_portable.events.iter().zip(&dyn_default.events) {
+        assert_eq!(a.t.to_bits(), b.t.to_bits());
+    }
+    for (a, b) in dyn_portable.x.iter().zip(&dyn_default.x) {
+        assert!(a
+            .iter()
+            .zip(b.iter())
+            .all(|(p, q)| p.to_bits() == q.to_bits()));
+    }
+    for (a, b) in stat_portable.iter().zip(&stat_default) {
+        assert!(a
+            .q
+            .iter()
+            .zip(b.q.iter())
+            .all(|(p, q)| p.to_bits() == q.to_bits()));
+    }
+}

@@ -6,7 +6,8 @@ Usage: python generate.py            write rust/ladder-eom/src/generated/
 
 Each function of CONTRACT.md becomes one straight-line Rust function: the SX algorithm is walked
 instruction by instruction (work vector `w`), outputs are written dense column-major (structural
-zeros filled with 0). The output is deterministic and already rustfmt-clean.
+zeros filled with 0). The output is deterministic and already rustfmt-clean. Each algorithm is
+compiled twice, portable and with AVX2 (chosen at run time, bit-identical results).
 """
 
 from __future__ import annotations
@@ -288,36 +289,90 @@ def emit_function(spec: dict[str, Any], f: ca.Function) -> tuple[str, int]:
         lines.append(f"    let {n} = arr_mut::<{n_out[j]}>({n});")
         if len(written[j]) < n_out[j]:
             lines.append(f"    {n}.fill(0.0);")
-    lines.append(f"    let mut w = [0.0_f64; {sz_w}];")
-    chunks = [body[k : k + CHUNK] for k in range(0, len(body), CHUNK)]
-    if len(chunks) == 1:
-        lines.extend("    " + b for b, _ in body)
-        lines.append("}")
+    # The algorithm is compiled twice: portable and with AVX2 (x86-64-v3), chosen at run time.
+    # Same operations in the same order (Rust never contracts a * b + c into an FMA), so the
+    # results are bit-identical; the AVX2 code is ~20 % faster (3-operand forms, fewer moves).
+    params = [(n, f"&[f64; {SIZES[n]}]") for n in in_names if n in used]
+    params += [(n, f"&mut [f64; {n_out[j]}]") for j, n in enumerate(out_names)]
+    names_list = ", ".join(n for n, _ in params)
+    lines.append('    #[cfg(target_arch = "x86_64")]')
+    lines.append("    if super::avx2() {")
+    lines.append("        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.")
+    lines.append("        #[allow(unsafe_code)]")
+    inner = f"            algorithm_avx2({names_list})"
+    if len(inner) > 100:
+        inner_lines = [
+            "            algorithm_avx2(",
+            *(f"                {n}," for n, _ in params),
+            "            )",
+        ]
     else:
-        params = [(n, f"&[f64; {SIZES[n]}]") for n in in_names]
-        params += [(n, f"&mut [f64; {n_out[j]}]") for j, n in enumerate(out_names)]
-        parts = []
+        inner_lines = [inner]
+    lines += ["        unsafe {", *inner_lines, "        };"]
+    lines.append("        return;")
+    lines.append("    }")
+    call = f"    algorithm({names_list});"
+    if len(call) > 100:
+        lines += ["    algorithm(", *(f"        {n}," for n, _ in params), "    );"]
+    else:
+        lines.append(call)
+    lines.append("}")
+    sig_args = [f"{n}: {t}" for n, t in params]
+
+    chunks = [body[k : k + CHUNK] for k in range(0, len(body), CHUNK)]
+    single = len(chunks) == 1
+
+    def top(variant: str) -> list[str]:
+        """The algorithm's entry: the statements, or the calls of its chunks."""
+        out = [f"    let mut w = [0.0_f64; {sz_w}];"]
+        if single:
+            out += ["    " + b for b, _ in body]
+            return out
+        for c, chunk in enumerate(chunks):
+            cu = set().union(*(u for _, u in chunk))
+            ps = [n for n, _ in params if n in cu]
+            fn = f"chunk_{c}{variant}"
+            call = f"    {fn}(&mut w{''.join(', ' + n for n in ps)});"
+            if len(call) > 100:
+                out += [f"    {fn}(", "        &mut w,", *(f"        {n}," for n in ps), "    );"]
+            else:
+                out.append(call)
+        return out
+
+    lines.append("")
+    lines.append('#[cfg(target_arch = "x86_64")]')
+    lines.append('#[target_feature(enable = "avx2,fma")]')
+    lines += _signature("algorithm_avx2", sig_args, "")
+    lines += top("_avx2") if not single else ["    algorithm(" + names_list + ");"]
+    lines.append("}")
+    lines.append("")
+    lines.append("#[inline(always)]")
+    lines += _signature("algorithm", sig_args, "")
+    lines += top("")
+    lines.append("}")
+    if not single:
+        # Each chunk: its statements once, inlined into a portable and an AVX2 function
+        # (chunks stay separate functions: one 22k-statement function slows LLVM down).
         for c, chunk in enumerate(chunks):
             cu = set().union(*(u for _, u in chunk))
             ps = [(n, t) for n, t in params if n in cu]
-            parts.append((f"{name}_{c}", ps, chunk))
-            call = f"    {name}_{c}(&mut w{''.join(', ' + n for n, _ in ps)});"
-            if len(call) > 100:
-                lines += [
-                    f"    {name}_{c}(",
-                    "        &mut w,",
-                    *(f"        {n}," for n, _ in ps),
-                    "    );",
-                ]
-            else:
-                lines.append(call)
-        lines.append("}")
-        for pname, ps, chunk in parts:
+            cargs = [f"w: &mut [f64; {sz_w}]"] + [f"{n}: {t}" for n, t in ps]
+            cnames = ", ".join(["w"] + [n for n, _ in ps])
             lines.append("")
             lines.append("#[inline(never)]")
-            lines += _signature(
-                pname, [f"w: &mut [f64; {sz_w}]"] + [f"{n}: {t}" for n, t in ps], ""
-            )
+            lines += _signature(f"chunk_{c}", cargs, "")
+            lines.append(f"    chunk_{c}_statements({cnames});")
+            lines.append("}")
+            lines.append("")
+            lines.append('#[cfg(target_arch = "x86_64")]')
+            lines.append('#[target_feature(enable = "avx2,fma")]')
+            lines.append("#[inline(never)]")
+            lines += _signature(f"chunk_{c}_avx2", cargs, "")
+            lines.append(f"    chunk_{c}_statements({cnames});")
+            lines.append("}")
+            lines.append("")
+            lines.append("#[inline(always)]")
+            lines += _signature(f"chunk_{c}_statements", cargs, "")
             lines.extend("    " + b for b, _ in chunk)
             lines.append("}")
     return "\n".join(lines) + "\n", f.n_instructions()
@@ -358,6 +413,8 @@ def emit_mod(specs: list[dict[str, Any]]) -> str:
     lines.append("//! Equations of motion of MODEL.md, generated from the CasADi SX graph.")
     lines.append("#![allow(clippy::too_many_arguments, clippy::assign_op_pattern, clippy::eq_op)]")
     lines.append("")
+    lines.append("use std::sync::atomic::{AtomicBool, Ordering};")
+    lines.append("")
     mods = sorted([s["name"] for s in specs] + ["layout"])
     for n in mods:
         lines.append(f"{'pub ' if n == 'layout' else ''}mod {n};")
@@ -366,6 +423,27 @@ def emit_mod(specs: list[dict[str, Any]]) -> str:
         if n != "layout":
             lines.append(f"pub use {n}::{n};")
     lines += [
+        "",
+        "/// Set by [`use_portable_code`]: run the portable variants even where AVX2 is available.",
+        '#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]',
+        "static PORTABLE: AtomicBool = AtomicBool::new(false);",
+        "",
+        "/// Runs every function's portable variant (`true`) or, where the CPU has AVX2 and FMA,",
+        "/// its AVX2 variant (`false`, the default). Both give bit-identical results (the same",
+        "/// operations in the same order); the switch exists to show that, and to time them.",
+        "pub fn use_portable_code(on: bool) {",
+        "    PORTABLE.store(on, Ordering::Relaxed);",
+        "}",
+        "",
+        "/// Whether the AVX2 variants run: the CPU has AVX2 and FMA (std caches the detection);",
+        "/// public: the core's linear algebra dispatches on it too (x86-64 only).",
+        '#[cfg(target_arch = "x86_64")]',
+        "#[inline(always)]",
+        "pub fn avx2() -> bool {",
+        "    !PORTABLE.load(Ordering::Relaxed)",
+        '        && std::arch::is_x86_feature_detected!("avx2")',
+        '        && std::arch::is_x86_feature_detected!("fma")',
+        "}",
         "",
         "/// An input slice as an array of the contract's size; panics (at the caller) if short.",
         "#[inline(always)]",

@@ -28,6 +28,44 @@ pub fn contact(
     let gapdot_o = arr_mut::<4>(gapdot_o);
     let gap_w = arr_mut::<4>(gap_w);
     let gapdot_w = arr_mut::<4>(gapdot_w);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, qd, e, g, gap_o, gapdot_o, gap_w, gapdot_w)
+        };
+        return;
+    }
+    algorithm(q, qd, e, g, gap_o, gapdot_o, gap_w, gapdot_w);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    e: &[f64; NE],
+    g: &[f64; NG],
+    gap_o: &mut [f64; 4],
+    gapdot_o: &mut [f64; 4],
+    gap_w: &mut [f64; 4],
+    gapdot_w: &mut [f64; 4],
+) {
+    algorithm(q, qd, e, g, gap_o, gapdot_o, gap_w, gapdot_w);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    e: &[f64; NE],
+    g: &[f64; NG],
+    gap_o: &mut [f64; 4],
+    gapdot_o: &mut [f64; 4],
+    gap_w: &mut [f64; 4],
+    gapdot_w: &mut [f64; 4],
+) {
     let mut w = [0.0_f64; 69];
     w[0] = g[57];
     w[1] = q[12];

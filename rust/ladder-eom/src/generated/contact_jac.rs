@@ -18,6 +18,31 @@ pub fn contact_jac(q: &[f64], e: &[f64], g: &[f64], dgapo_dq: &mut [f64], dgapw_
     dgapo_dq.fill(0.0);
     let dgapw_dq = arr_mut::<52>(dgapw_dq);
     dgapw_dq.fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, g, dgapo_dq, dgapw_dq)
+        };
+        return;
+    }
+    algorithm(q, g, dgapo_dq, dgapw_dq);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    g: &[f64; NG],
+    dgapo_dq: &mut [f64; 52],
+    dgapw_dq: &mut [f64; 52],
+) {
+    algorithm(q, g, dgapo_dq, dgapw_dq);
+}
+
+#[inline(always)]
+fn algorithm(q: &[f64; NQ], g: &[f64; NG], dgapo_dq: &mut [f64; 52], dgapw_dq: &mut [f64; 52]) {
     let mut w = [0.0_f64; 32];
     w[0] = g[66];
     w[1] = q[0];

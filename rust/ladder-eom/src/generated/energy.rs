@@ -26,6 +26,42 @@ pub fn energy(
     let s = arr::<NS>(s);
     let g = arr::<NG>(g);
     let tv_out = arr_mut::<2>(tv_out);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, qd, p, e, s, g, tv_out)
+        };
+        return;
+    }
+    algorithm(q, qd, p, e, s, g, tv_out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    tv_out: &mut [f64; 2],
+) {
+    algorithm(q, qd, p, e, s, g, tv_out);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    tv_out: &mut [f64; 2],
+) {
     let mut w = [0.0_f64; 130];
     w[0] = 0.5;
     w[1] = g[5];

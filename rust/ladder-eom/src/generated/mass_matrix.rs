@@ -14,6 +14,26 @@ pub fn mass_matrix(q: &[f64], g: &[f64], m_out: &mut [f64]) {
     let q = arr::<NQ>(q);
     let g = arr::<NG>(g);
     let m_out = arr_mut::<169>(m_out);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, g, m_out)
+        };
+        return;
+    }
+    algorithm(q, g, m_out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(q: &[f64; NQ], g: &[f64; NG], m_out: &mut [f64; 169]) {
+    algorithm(q, g, m_out);
+}
+
+#[inline(always)]
+fn algorithm(q: &[f64; NQ], g: &[f64; NG], m_out: &mut [f64; 169]) {
     let mut w = [0.0_f64; 239];
     w[0] = g[67];
     w[1] = g[66];

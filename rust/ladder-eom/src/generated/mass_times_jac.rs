@@ -16,13 +16,53 @@ pub fn mass_times_jac(q: &[f64], a: &[f64], g: &[f64], out: &mut [f64]) {
     let g = arr::<NG>(g);
     let out = arr_mut::<169>(out);
     out.fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, a, g, out)
+        };
+        return;
+    }
+    algorithm(q, a, g, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(q: &[f64; NQ], a: &[f64; NQ], g: &[f64; NG], out: &mut [f64; 169]) {
     let mut w = [0.0_f64; 859];
-    mass_times_jac_0(&mut w, q, a, g, out);
-    mass_times_jac_1(&mut w, g, out);
+    chunk_0_avx2(&mut w, q, a, g, out);
+    chunk_1_avx2(&mut w, g, out);
+}
+
+#[inline(always)]
+fn algorithm(q: &[f64; NQ], a: &[f64; NQ], g: &[f64; NG], out: &mut [f64; 169]) {
+    let mut w = [0.0_f64; 859];
+    chunk_0(&mut w, q, a, g, out);
+    chunk_1(&mut w, g, out);
 }
 
 #[inline(never)]
-fn mass_times_jac_0(
+fn chunk_0(w: &mut [f64; 859], q: &[f64; NQ], a: &[f64; NQ], g: &[f64; NG], out: &mut [f64; 169]) {
+    chunk_0_statements(w, q, a, g, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_0_avx2(
+    w: &mut [f64; 859],
+    q: &[f64; NQ],
+    a: &[f64; NQ],
+    g: &[f64; NG],
+    out: &mut [f64; 169],
+) {
+    chunk_0_statements(w, q, a, g, out);
+}
+
+#[inline(always)]
+fn chunk_0_statements(
     w: &mut [f64; 859],
     q: &[f64; NQ],
     a: &[f64; NQ],
@@ -8032,7 +8072,19 @@ fn mass_times_jac_0(
 }
 
 #[inline(never)]
-fn mass_times_jac_1(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
+fn chunk_1(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
+    chunk_1_statements(w, g, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_1_avx2(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
+    chunk_1_statements(w, g, out);
+}
+
+#[inline(always)]
+fn chunk_1_statements(w: &mut [f64; 859], g: &[f64; NG], out: &mut [f64; 169]) {
     w[833] = g[51];
     w[833] = w[833] * w[22];
     w[837] = g[53];

@@ -4,6 +4,8 @@
 //! Equations of motion of MODEL.md, generated from the CasADi SX graph.
 #![allow(clippy::too_many_arguments, clippy::assign_op_pattern, clippy::eq_op)]
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 mod contact;
 mod contact_jac;
 mod energy;
@@ -32,6 +34,27 @@ pub use rhs_jac_state::rhs_jac_state;
 pub use static_jac::static_jac;
 pub use static_jac_params::static_jac_params;
 pub use static_rhs::static_rhs;
+
+/// Set by [`use_portable_code`]: run the portable variants even where AVX2 is available.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+static PORTABLE: AtomicBool = AtomicBool::new(false);
+
+/// Runs every function's portable variant (`true`) or, where the CPU has AVX2 and FMA,
+/// its AVX2 variant (`false`, the default). Both give bit-identical results (the same
+/// operations in the same order); the switch exists to show that, and to time them.
+pub fn use_portable_code(on: bool) {
+    PORTABLE.store(on, Ordering::Relaxed);
+}
+
+/// Whether the AVX2 variants run: the CPU has AVX2 and FMA (std caches the detection);
+/// public: the core's linear algebra dispatches on it too (x86-64 only).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub fn avx2() -> bool {
+    !PORTABLE.load(Ordering::Relaxed)
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma")
+}
 
 /// An input slice as an array of the contract's size; panics (at the caller) if short.
 #[inline(always)]

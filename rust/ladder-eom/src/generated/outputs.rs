@@ -26,6 +26,42 @@ pub fn outputs(
     let s = arr::<NS>(s);
     let g = arr::<NG>(g);
     let y_out = arr_mut::<16>(y_out);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, qd, p, e, s, g, y_out)
+        };
+        return;
+    }
+    algorithm(q, qd, p, e, s, g, y_out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    y_out: &mut [f64; 16],
+) {
+    algorithm(q, qd, p, e, s, g, y_out);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    y_out: &mut [f64; 16],
+) {
     let mut w = [0.0_f64; 51];
     w[0] = s[0];
     w[1] = p[1];

@@ -36,6 +36,48 @@ pub fn outputs_jac(
     dy_dp.fill(0.0);
     let dy_de = arr_mut::<640>(dy_de);
     dy_de.fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, qd, p, e, s, g, dy_dq, dy_dqd, dy_dp, dy_de)
+        };
+        return;
+    }
+    algorithm(q, qd, p, e, s, g, dy_dq, dy_dqd, dy_dp, dy_de);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dy_dq: &mut [f64; 208],
+    dy_dqd: &mut [f64; 208],
+    dy_dp: &mut [f64; 160],
+    dy_de: &mut [f64; 640],
+) {
+    algorithm(q, qd, p, e, s, g, dy_dq, dy_dqd, dy_dp, dy_de);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dy_dq: &mut [f64; 208],
+    dy_dqd: &mut [f64; 208],
+    dy_dp: &mut [f64; 160],
+    dy_de: &mut [f64; 640],
+) {
     let mut w = [0.0_f64; 216];
     w[0] = s[0];
     w[1] = p[1];

@@ -41,15 +41,97 @@ pub fn rhs_jac(
     dr_du.fill(0.0);
     let dr_de = arr_mut::<520>(dr_de);
     dr_de.fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, qd, u, p, e, s, g, dr_dq, dr_dqd, dr_dp, dr_du, dr_de)
+        };
+        return;
+    }
+    algorithm(q, qd, u, p, e, s, g, dr_dq, dr_dqd, dr_dp, dr_du, dr_de);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+    dr_dp: &mut [f64; 130],
+    dr_du: &mut [f64; 39],
+    dr_de: &mut [f64; 520],
+) {
     let mut w = [0.0_f64; 1380];
-    rhs_jac_0(&mut w, q, qd, u, p, e, s, g, dr_dq);
-    rhs_jac_1(&mut w, p, e, g, dr_dq, dr_dqd);
-    rhs_jac_2(&mut w, g, dr_dqd, dr_dp, dr_du, dr_de);
-    rhs_jac_3(&mut w, dr_de);
+    chunk_0_avx2(&mut w, q, qd, u, p, e, s, g, dr_dq);
+    chunk_1_avx2(&mut w, p, e, g, dr_dq, dr_dqd);
+    chunk_2_avx2(&mut w, g, dr_dqd, dr_dp, dr_du, dr_de);
+    chunk_3_avx2(&mut w, dr_de);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+    dr_dp: &mut [f64; 130],
+    dr_du: &mut [f64; 39],
+    dr_de: &mut [f64; 520],
+) {
+    let mut w = [0.0_f64; 1380];
+    chunk_0(&mut w, q, qd, u, p, e, s, g, dr_dq);
+    chunk_1(&mut w, p, e, g, dr_dq, dr_dqd);
+    chunk_2(&mut w, g, dr_dqd, dr_dp, dr_du, dr_de);
+    chunk_3(&mut w, dr_de);
 }
 
 #[inline(never)]
-fn rhs_jac_0(
+fn chunk_0(
+    w: &mut [f64; 1380],
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+) {
+    chunk_0_statements(w, q, qd, u, p, e, s, g, dr_dq);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_0_avx2(
+    w: &mut [f64; 1380],
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+) {
+    chunk_0_statements(w, q, qd, u, p, e, s, g, dr_dq);
+}
+
+#[inline(always)]
+fn chunk_0_statements(
     w: &mut [f64; 1380],
     q: &[f64; NQ],
     qd: &[f64; NQ],
@@ -8063,7 +8145,33 @@ fn rhs_jac_0(
 }
 
 #[inline(never)]
-fn rhs_jac_1(
+fn chunk_1(
+    w: &mut [f64; 1380],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+) {
+    chunk_1_statements(w, p, e, g, dr_dq, dr_dqd);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_1_avx2(
+    w: &mut [f64; 1380],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+) {
+    chunk_1_statements(w, p, e, g, dr_dq, dr_dqd);
+}
+
+#[inline(always)]
+fn chunk_1_statements(
     w: &mut [f64; 1380],
     p: &[f64; NP],
     e: &[f64; NE],
@@ -16074,7 +16182,33 @@ fn rhs_jac_1(
 }
 
 #[inline(never)]
-fn rhs_jac_2(
+fn chunk_2(
+    w: &mut [f64; 1380],
+    g: &[f64; NG],
+    dr_dqd: &mut [f64; 169],
+    dr_dp: &mut [f64; 130],
+    dr_du: &mut [f64; 39],
+    dr_de: &mut [f64; 520],
+) {
+    chunk_2_statements(w, g, dr_dqd, dr_dp, dr_du, dr_de);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_2_avx2(
+    w: &mut [f64; 1380],
+    g: &[f64; NG],
+    dr_dqd: &mut [f64; 169],
+    dr_dp: &mut [f64; 130],
+    dr_du: &mut [f64; 39],
+    dr_de: &mut [f64; 520],
+) {
+    chunk_2_statements(w, g, dr_dqd, dr_dp, dr_du, dr_de);
+}
+
+#[inline(always)]
+fn chunk_2_statements(
     w: &mut [f64; 1380],
     g: &[f64; NG],
     dr_dqd: &mut [f64; 169],
@@ -24085,7 +24219,19 @@ fn rhs_jac_2(
 }
 
 #[inline(never)]
-fn rhs_jac_3(w: &mut [f64; 1380], dr_de: &mut [f64; 520]) {
+fn chunk_3(w: &mut [f64; 1380], dr_de: &mut [f64; 520]) {
+    chunk_3_statements(w, dr_de);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_3_avx2(w: &mut [f64; 1380], dr_de: &mut [f64; 520]) {
+    chunk_3_statements(w, dr_de);
+}
+
+#[inline(always)]
+fn chunk_3_statements(w: &mut [f64; 1380], dr_de: &mut [f64; 520]) {
     w[1301] = w[677] * w[1301];
     dr_de[322] = w[1301];
     w[1200] = w[75] * w[1200];

@@ -35,14 +35,91 @@ pub fn rhs_jac_state(
     dr_dqd.fill(0.0);
     let dr_du = arr_mut::<39>(dr_du);
     dr_du.fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, qd, u, p, e, s, g, dr_dq, dr_dqd, dr_du)
+        };
+        return;
+    }
+    algorithm(q, qd, u, p, e, s, g, dr_dq, dr_dqd, dr_du);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+    dr_du: &mut [f64; 39],
+) {
     let mut w = [0.0_f64; 1232];
-    rhs_jac_state_0(&mut w, q, qd, u, p, e, s, g, dr_dq);
-    rhs_jac_state_1(&mut w, p, e, g, dr_dq, dr_dqd);
-    rhs_jac_state_2(&mut w, g, dr_dqd, dr_du);
+    chunk_0_avx2(&mut w, q, qd, u, p, e, s, g, dr_dq);
+    chunk_1_avx2(&mut w, p, e, g, dr_dq, dr_dqd);
+    chunk_2_avx2(&mut w, g, dr_dqd, dr_du);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+    dr_du: &mut [f64; 39],
+) {
+    let mut w = [0.0_f64; 1232];
+    chunk_0(&mut w, q, qd, u, p, e, s, g, dr_dq);
+    chunk_1(&mut w, p, e, g, dr_dq, dr_dqd);
+    chunk_2(&mut w, g, dr_dqd, dr_du);
 }
 
 #[inline(never)]
-fn rhs_jac_state_0(
+fn chunk_0(
+    w: &mut [f64; 1232],
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+) {
+    chunk_0_statements(w, q, qd, u, p, e, s, g, dr_dq);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_0_avx2(
+    w: &mut [f64; 1232],
+    q: &[f64; NQ],
+    qd: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+) {
+    chunk_0_statements(w, q, qd, u, p, e, s, g, dr_dq);
+}
+
+#[inline(always)]
+fn chunk_0_statements(
     w: &mut [f64; 1232],
     q: &[f64; NQ],
     qd: &[f64; NQ],
@@ -8056,7 +8133,33 @@ fn rhs_jac_state_0(
 }
 
 #[inline(never)]
-fn rhs_jac_state_1(
+fn chunk_1(
+    w: &mut [f64; 1232],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+) {
+    chunk_1_statements(w, p, e, g, dr_dq, dr_dqd);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_1_avx2(
+    w: &mut [f64; 1232],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+    dr_dqd: &mut [f64; 169],
+) {
+    chunk_1_statements(w, p, e, g, dr_dq, dr_dqd);
+}
+
+#[inline(always)]
+fn chunk_1_statements(
     w: &mut [f64; 1232],
     p: &[f64; NP],
     e: &[f64; NE],
@@ -16067,7 +16170,24 @@ fn rhs_jac_state_1(
 }
 
 #[inline(never)]
-fn rhs_jac_state_2(
+fn chunk_2(w: &mut [f64; 1232], g: &[f64; NG], dr_dqd: &mut [f64; 169], dr_du: &mut [f64; 39]) {
+    chunk_2_statements(w, g, dr_dqd, dr_du);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn chunk_2_avx2(
+    w: &mut [f64; 1232],
+    g: &[f64; NG],
+    dr_dqd: &mut [f64; 169],
+    dr_du: &mut [f64; 39],
+) {
+    chunk_2_statements(w, g, dr_dqd, dr_du);
+}
+
+#[inline(always)]
+fn chunk_2_statements(
     w: &mut [f64; 1232],
     g: &[f64; NG],
     dr_dqd: &mut [f64; 169],

@@ -27,6 +27,42 @@ pub fn static_jac(
     let g = arr::<NG>(g);
     let dr_dq = arr_mut::<169>(dr_dq);
     dr_dq.fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, u, p, e, s, g, dr_dq)
+        };
+        return;
+    }
+    algorithm(q, u, p, e, s, g, dr_dq);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+) {
+    algorithm(q, u, p, e, s, g, dr_dq);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dq: &mut [f64; 169],
+) {
     let mut w = [0.0_f64; 174];
     w[0] = q[0];
     w[1] = w[0] * w[0];

@@ -33,6 +33,44 @@ pub fn static_jac_params(
     dr_du.fill(0.0);
     let dr_de = arr_mut::<520>(dr_de);
     dr_de.fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, p, e, s, g, dr_dp, dr_du, dr_de)
+        };
+        return;
+    }
+    algorithm(q, p, e, s, g, dr_dp, dr_du, dr_de);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dp: &mut [f64; 130],
+    dr_du: &mut [f64; 39],
+    dr_de: &mut [f64; 520],
+) {
+    algorithm(q, p, e, s, g, dr_dp, dr_du, dr_de);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    dr_dp: &mut [f64; 130],
+    dr_du: &mut [f64; 39],
+    dr_de: &mut [f64; 520],
+) {
     let mut w = [0.0_f64; 144];
     w[0] = q[0];
     w[1] = 2.0 * w[0];

@@ -26,6 +26,42 @@ pub fn static_rhs(
     let s = arr::<NS>(s);
     let g = arr::<NG>(g);
     let r_out = arr_mut::<13>(r_out);
+    #[cfg(target_arch = "x86_64")]
+    if super::avx2() {
+        // SAFETY: `super::avx2` detected AVX2 and FMA on this CPU.
+        #[allow(unsafe_code)]
+        unsafe {
+            algorithm_avx2(q, u, p, e, s, g, r_out)
+        };
+        return;
+    }
+    algorithm(q, u, p, e, s, g, r_out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn algorithm_avx2(
+    q: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    r_out: &mut [f64; 13],
+) {
+    algorithm(q, u, p, e, s, g, r_out);
+}
+
+#[inline(always)]
+fn algorithm(
+    q: &[f64; NQ],
+    u: &[f64; NU],
+    p: &[f64; NP],
+    e: &[f64; NE],
+    s: &[f64; NS],
+    g: &[f64; NG],
+    r_out: &mut [f64; 13],
+) {
     let mut w = [0.0_f64; 97];
     w[0] = q[0];
     w[1] = 2.0 * w[0];
