@@ -252,12 +252,18 @@ pub struct ChassisMode {
 impl ChassisMode {
     /// The mode at the start equilibrium of a dynamic run of `model`.
     pub fn start(model: &Model, eq: &Equilibrium) -> ChassisMode {
+        ChassisMode::at(model, &eq.q, eq.contact)
+    }
+
+    /// The mode of a run of `model` starting at coordinates `q` with the contact flags
+    /// `contact` (the joints' branches there with slip 0).
+    pub fn at(model: &Model, q: &VecQ, contact: Contact) -> ChassisMode {
         ChassisMode {
-            contact: eq.contact,
+            contact,
             joints: if model.joints.is_none() {
                 JointState::OFF
             } else {
-                JointState::initial(&model.joints, eq.q.as_slice())
+                JointState::initial(&model.joints, q.as_slice())
             },
         }
     }

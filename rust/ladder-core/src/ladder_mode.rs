@@ -41,14 +41,16 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::{LadderError, Result};
 use crate::events::Crossing;
-use crate::integrator::{integrate, OdeSystem, Options, State, Stats, Structure};
+use crate::integrator::{integrate, OdeSystem, State, Stats, Structure};
 use crate::joint_dynamics::{ChassisMode, JointCarrier, JointEvent, JointState, WithJoints};
 use crate::load::{LadderLoad, Pose};
 use crate::model::{Contact, JointForce, Model, VecQ, VecX, VecY};
-use crate::simulate::{chassis_outputs, ChassisOde, ContactEvent, DynamicOptions, LoadSource};
-use crate::statics::{equilibrium, StaticOptions};
+use crate::simulate::{start_equilibrium, ContactEvent, DynamicOptions};
 use crate::vehicle::{Ladder, Vehicle};
 use ladder_eom::NQ;
+
+/// The plain tabulated-load run lives beside `simulate`; this is the path the binding imports.
+pub use crate::simulate::simulate_load_table;
 
 /// Number of states of the chassis + ladder system: q, qd (26), alpha, alphadot, eta, etadot.
 pub const NX_LADDER: usize = 30;
@@ -624,10 +626,6 @@ pub struct LadderResult {
     pub stats: Stats,
 }
 
-fn check_times(t0: f64, t_out: &[f64]) -> Result<()> {
-    crate::time_axis::check_output_times(t0, t_out)
-}
-
 fn add_stats(a: &mut Stats, b: &Stats) {
     a.steps += b.steps;
     a.rejected += b.rejected;
@@ -654,27 +652,17 @@ pub fn simulate_ladder(
     opts: &DynamicOptions,
 ) -> Result<LadderResult> {
     model.joints.validate()?;
-    check_times(t0, t_out)?;
+    crate::time_axis::check_output_times(t0, t_out)?;
     if !alpha0.is_finite() {
         return Err(LadderError::Input {
             msg: format!("start elevation alpha0 = {alpha0} is not finite"),
         });
     }
-    let u0 = ladder.static_load(alpha0);
-    let eq = equilibrium(model, &u0, &VecQ::zeros(), &StaticOptions::default())
-        .map_err(LadderError::at_start)?;
+    let eq = start_equilibrium(model, &ladder.static_load(alpha0))?;
     let mut x = VecXL::zeros();
     x.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
     x[I_ALPHA] = alpha0;
-    let mut atol = VecXL::repeat(opts.atol);
-    for k in NQ..26 {
-        atol[k] = opts.atol * 1e3;
-    }
-    atol[I_ALPHADOT] = opts.atol * 1e3;
-    atol[I_ETADOT] = opts.atol * 1e3;
-    let mut o = Options::<NX_LADDER>::new(opts.rtol, opts.atol).with_atol(atol);
-    o.h_max = opts.h_max;
-    o.dense_error_control = opts.dense_error_control;
+    let o = opts.integrator::<NX_LADDER>((NQ..26).chain([I_ALPHADOT, I_ETADOT]));
 
     let t_end = *t_out.last().unwrap();
     let mut mode = eq.contact;
@@ -770,107 +758,6 @@ pub fn simulate_ladder(
         joint_events,
         stats,
     })
-}
-
-/// The chassis driven by a tabulated load u(t) (linear between the rows), from the static
-/// equilibrium at rest for u(t0); the integrator lands exactly on every time of `tstops` (e.g.
-/// the elevation command's changes, where du/dt has a kink) besides the table's own kinks.
-pub fn simulate_load_table(
-    model: &Model,
-    load: &LoadSource,
-    t0: f64,
-    t_out: &[f64],
-    tstops: &[f64],
-    opts: &DynamicOptions,
-) -> Result<(crate::simulate::DynamicResult, Stats)> {
-    model.joints.validate()?;
-    load.check()?;
-    check_times(t0, t_out)?;
-    if tstops.len() > crate::time_axis::MAX_SAMPLES || tstops.iter().any(|v| !v.is_finite()) {
-        return Err(LadderError::Input {
-            msg: format!(
-                "tstops must be finite, at most {} of them",
-                crate::time_axis::MAX_SAMPLES
-            ),
-        });
-    }
-    let (u0, _) = load.load(t0);
-    let eq = equilibrium(model, &u0, &VecQ::zeros(), &StaticOptions::default())
-        .map_err(LadderError::at_start)?;
-    let mut x0 = VecX::zeros();
-    x0.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
-    let sys = ChassisOde { model, load };
-    let mut atol = VecX::repeat(opts.atol);
-    for k in NQ..26 {
-        atol[k] = opts.atol * 1e3;
-    }
-    let mut o = Options::<26>::new(opts.rtol, opts.atol).with_atol(atol);
-    o.h_max = opts.h_max;
-    o.dense_error_control = opts.dense_error_control;
-    let t_end = *t_out.last().unwrap();
-    let mut stops: Vec<f64> = load.kinks();
-    stops.extend_from_slice(tstops);
-    stops.retain(|&s| s > t0 && s < t_end);
-    stops.sort_by(f64::total_cmp);
-    stops.dedup();
-    o.tstops = stops;
-    if !model.joints.is_none() {
-        let sol = crate::integrator::solve(
-            &WithJoints(sys),
-            &o,
-            State {
-                t: t0,
-                x: x0,
-                mode: ChassisMode::start(model, &eq),
-            },
-            t_end,
-            t_out,
-        )?;
-        let stats = sol.stats;
-        return Ok((
-            crate::simulate::DynamicResult::from_joint_solution(model, sol),
-            stats,
-        ));
-    }
-    let mut xs = Vec::with_capacity(t_out.len());
-    let mut modes = Vec::with_capacity(t_out.len());
-    let summary = integrate(
-        &sys,
-        &o,
-        State {
-            t: t0,
-            x: x0,
-            mode: eq.contact,
-        },
-        t_end,
-        t_out,
-        |_, xi, m| {
-            xs.push(*xi);
-            modes.push(m);
-        },
-    )?;
-    let y = chassis_outputs(model, &xs, &modes);
-    let events = summary
-        .events
-        .iter()
-        .map(ContactEvent::from_event)
-        .collect();
-    let stats = summary.stats;
-    Ok((
-        crate::simulate::DynamicResult {
-            t: t_out.to_vec(),
-            joints: vec![JointState::OFF; xs.len()],
-            x: xs,
-            y,
-            joint_events: Vec::new(),
-            contact: modes,
-            events,
-            steps: stats.steps,
-            rejected: stats.rejected,
-            stats,
-        },
-        stats,
-    ))
 }
 
 /// The tabulated one-way load of a ladder history: u(t) at each time of `t` (with or without

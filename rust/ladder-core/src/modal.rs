@@ -13,12 +13,12 @@
 //! (ladder_mode.rs) about the same equilibrium, the input being the elevation-rate command.
 
 use crate::error::{LadderError, Result};
-use crate::integrator::{solve, OdeSystem, Options, State};
+use crate::integrator::OdeSystem;
 use crate::ladder_mode::{
     Coupling, LadderChassisOde, LadderMode, VecXL, I_ALPHA, I_ALPHADOT, I_ETA, I_ETADOT, NX_LADDER,
 };
 use crate::model::{Contact, MatQ, Model, VecQ, VecX, VecY};
-use crate::simulate::{ChassisOde, DynamicOptions, DynamicResult, LoadSource};
+use crate::simulate::{run_chassis, DynamicOptions, DynamicResult, LoadSource, Start};
 use crate::statics::{equilibrium, StaticOptions};
 use ladder_eom::{NQ, NU, NY};
 use nalgebra::SMatrix;
@@ -157,25 +157,6 @@ pub fn free_response(
         t: vec![t_out[0]],
         u: vec![*u],
     };
-    let sys = ChassisOde { model, load: &load };
-    let mut atol = VecX::repeat(opts.atol);
-    for k in NQ..26 {
-        atol[k] = opts.atol * 1e3;
-    }
-    let mut o = Options::<26>::new(opts.rtol, opts.atol).with_atol(atol);
-    o.h_max = opts.h_max;
-    o.dense_error_control = opts.dense_error_control;
-    let t_end = *t_out.last().unwrap();
-    let sol = solve(
-        &sys,
-        &o,
-        State {
-            t: t_out[0],
-            x: *x0,
-            mode: contact,
-        },
-        t_end,
-        t_out,
-    )?;
-    Ok(DynamicResult::from_solution(model, sol))
+    let start = Start::State { x: *x0, contact };
+    run_chassis(model, &load, start, t_out[0], t_out, &[], opts)
 }

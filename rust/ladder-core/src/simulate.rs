@@ -1,5 +1,8 @@
 //! Dynamic simulation of a load history: the chassis model as an ODE with contact events,
 //! integrated by the Rosenbrock integrator from the static equilibrium at the start.
+//!
+//! Every chassis run (a pose history, a load table, the free response, each run of a batch) is
+//! made by `run_chassis`: start, integrator options, stops, solve with or without joint effects.
 
 use crate::error::{LadderError, Result};
 use crate::events::{Crossing, Event};
@@ -7,7 +10,7 @@ use crate::integrator::{solve, OdeSystem, Options, Solution, State, Stats, Struc
 use crate::joint_dynamics::{ChassisMode, JointCarrier, JointEvent, JointState, WithJoints};
 use crate::load::{LadderLoad, PoseHistory};
 use crate::model::{Contact, JointForce, Model, VecQ, VecX, VecY};
-use crate::statics::{equilibrium, StaticOptions};
+use crate::statics::{equilibrium, Equilibrium, StaticOptions};
 use crate::time_axis;
 use ladder_eom::NQ;
 use nalgebra::{SMatrix, SVector};
@@ -260,6 +263,21 @@ impl Default for DynamicOptions {
     }
 }
 
+impl DynamicOptions {
+    /// The integrator's options for a state of `N` entries: `atol` on positions and angles,
+    /// 1000 times it on the entries `rates` (the velocities).
+    pub fn integrator<const N: usize>(&self, rates: impl IntoIterator<Item = usize>) -> Options<N> {
+        let mut atol = SVector::<f64, N>::repeat(self.atol);
+        for k in rates {
+            atol[k] = self.atol * 1e3;
+        }
+        let mut o = Options::<N>::new(self.rtol, self.atol).with_atol(atol);
+        o.h_max = self.h_max;
+        o.dense_error_control = self.dense_error_control;
+        o
+    }
+}
+
 /// An outrigger lift-off or touch-down.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactEvent {
@@ -324,51 +342,107 @@ pub fn simulate(
     model.joints.validate()?;
     load.check()?;
     time_axis::check_output_times(t0, t_out)?;
-    let (u0, _) = load.load(t0);
-    let eq = equilibrium(model, &u0, &VecQ::zeros(), &StaticOptions::default())
-        .map_err(LadderError::at_start)?;
-    let mut x0 = VecX::zeros();
-    x0.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
-    let mut atol = VecX::repeat(opts.atol);
-    for k in NQ..26 {
-        atol[k] = opts.atol * 1e3;
+    run_chassis(model, load, Start::Equilibrium, t0, t_out, &[], opts)
+}
+
+/// The chassis driven by a tabulated load u(t) (linear between the rows), from the static
+/// equilibrium at rest for u(t0); the integrator lands exactly on every time of `tstops` (e.g.
+/// the elevation command's changes, where du/dt has a kink) besides the table's own kinks.
+/// The statistics are returned beside the result too (as the binding takes them).
+pub fn simulate_load_table(
+    model: &Model,
+    load: &LoadSource,
+    t0: f64,
+    t_out: &[f64],
+    tstops: &[f64],
+    opts: &DynamicOptions,
+) -> Result<(DynamicResult, Stats)> {
+    model.joints.validate()?;
+    load.check()?;
+    time_axis::check_output_times(t0, t_out)?;
+    if tstops.len() > time_axis::MAX_SAMPLES || tstops.iter().any(|v| !v.is_finite()) {
+        return Err(LadderError::Input {
+            msg: format!(
+                "tstops must be finite, at most {} of them",
+                time_axis::MAX_SAMPLES
+            ),
+        });
     }
-    let mut o = Options::<26>::new(opts.rtol, opts.atol).with_atol(atol);
-    o.h_max = opts.h_max;
-    o.dense_error_control = opts.dense_error_control;
-    let t_end = *t_out.last().unwrap();
-    o.tstops = load
-        .kinks()
-        .into_iter()
-        .filter(|&t| t > t0 && t < t_end)
-        .collect();
+    let res = run_chassis(model, load, Start::Equilibrium, t0, t_out, tstops, opts)?;
+    let stats = res.stats;
+    Ok((res, stats))
+}
+
+/// Where a chassis run starts.
+// The state variant is 26 numbers and the other none: one value per run, not worth a box.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy)]
+pub enum Start {
+    /// At rest in the static equilibrium for the load at t0 (`start_equilibrium`).
+    Equilibrium,
+    /// At state `x` (q then qd) with the contact flags `contact` (e.g. the free response's
+    /// release from an equilibrium plus a mode shape).
+    State { x: VecX, contact: Contact },
+}
+
+/// The static equilibrium a dynamic run starts from, at rest under the load `u0` (from q = 0,
+/// all outriggers loaded); a failure is `NoStartEquilibrium`.
+pub fn start_equilibrium(model: &Model, u0: &[f64; 3]) -> Result<Equilibrium> {
+    equilibrium(model, u0, &VecQ::zeros(), &StaticOptions::default()).map_err(LadderError::at_start)
+}
+
+/// The one chassis run behind `simulate`, `simulate_load_table`, the free response
+/// (`modal::free_response`) and the dynamic batch: from `start` at `t0` under `load` to the
+/// last output time, landing exactly on the load's kinks and on `tstops` inside the span, with
+/// or without joint effects (their branches start at the start's q, slip 0). The caller has
+/// checked its arguments (`t_out` sorted, not empty, from `t0`).
+pub fn run_chassis(
+    model: &Model,
+    load: &LoadSource,
+    start: Start,
+    t0: f64,
+    t_out: &[f64],
+    tstops: &[f64],
+    opts: &DynamicOptions,
+) -> Result<DynamicResult> {
+    let Some(&t_end) = t_out.last() else {
+        return Err(LadderError::Input {
+            msg: "a chassis run needs at least one output time".into(),
+        });
+    };
+    let (x0, contact) = match start {
+        Start::Equilibrium => {
+            let eq = start_equilibrium(model, &load.load(t0).0)?;
+            let mut x0 = VecX::zeros();
+            x0.fixed_rows_mut::<NQ>(0).copy_from(&eq.q);
+            (x0, eq.contact)
+        }
+        Start::State { x, contact } => (x, contact),
+    };
+    let mut o = opts.integrator::<26>(NQ..26);
+    let mut stops = load.kinks();
+    stops.extend_from_slice(tstops);
+    stops.retain(|&s| s > t0 && s < t_end);
+    stops.sort_by(f64::total_cmp);
+    stops.dedup();
+    o.tstops = stops;
+    let sys = ChassisOde { model, load };
     if model.joints.is_none() {
-        let sys = ChassisOde { model, load };
-        let sol = solve(
-            &sys,
-            &o,
-            State {
-                t: t0,
-                x: x0,
-                mode: eq.contact,
-            },
-            t_end,
-            t_out,
-        )?;
-        return Ok(DynamicResult::from_solution(model, sol));
-    }
-    let sys = WithJoints(ChassisOde { model, load });
-    let sol = solve(
-        &sys,
-        &o,
-        State {
+        let start = State {
             t: t0,
             x: x0,
-            mode: ChassisMode::start(model, &eq),
-        },
-        t_end,
-        t_out,
-    )?;
+            mode: contact,
+        };
+        let sol = solve(&sys, &o, start, t_end, t_out)?;
+        return Ok(DynamicResult::from_solution(model, sol));
+    }
+    let q: VecQ = x0.fixed_rows::<NQ>(0).into();
+    let start = State {
+        t: t0,
+        x: x0,
+        mode: ChassisMode::at(model, &q, contact),
+    };
+    let sol = solve(&WithJoints(sys), &o, start, t_end, t_out)?;
     Ok(DynamicResult::from_joint_solution(model, sol))
 }
 

@@ -33,7 +33,7 @@ use nalgebra::SMatrix;
 use crate::error::{LadderError, Result};
 use crate::ladder_mode::{ladder_history, ElevationCommand, LadderMode};
 use crate::model::Model;
-use crate::simulate::{DynamicOptions, DynamicResult, LoadSource};
+use crate::simulate::{simulate_load_table, DynamicOptions, DynamicResult, LoadSource};
 use crate::vehicle::Vehicle;
 
 /// Width (s) of the table's jump at a kink of the slew drive: the row at a kink holds the left
@@ -582,8 +582,7 @@ pub fn simulate_maneuver(
         .collect();
     let rows = grid.len();
     let source = LoadSource::Table { t: grid, u };
-    let (dynamic, _) =
-        crate::ladder_mode::simulate_load_table(model, &source, t0, t_out, &special, opts)?;
+    let (dynamic, _) = simulate_load_table(model, &source, t0, t_out, &special, opts)?;
     let (states_out, _) = spec.history(t_out)?;
     let u_out = states_out
         .iter()

@@ -1,12 +1,16 @@
 //! Physics of the dynamic simulation: a slow sweep agrees with the static path, energy is
-//! conserved without damping and switching, and a lift-off time is located to 1e-6 s.
+//! conserved without damping and switching, a lift-off time is located to 1e-6 s, and the one
+//! chassis run starts the same from the equilibrium as from that equilibrium given as a state.
 
 use std::time::Instant;
 
 use ladder_core::integrator::{solve, OdeSystem, Options, State};
+use ladder_core::joints::JointEffects;
 use ladder_core::load::{LadderLoad, Pose, PoseHistory};
 use ladder_core::model::{Contact, Model, VecQ, VecX};
-use ladder_core::simulate::{simulate, ChassisOde, DynamicOptions, LoadSource};
+use ladder_core::simulate::{
+    run_chassis, simulate, start_equilibrium, ChassisOde, DynamicOptions, LoadSource, Start,
+};
 use ladder_core::statics::{equilibrium, static_path, StaticOptions};
 use ladder_core::Vehicle;
 use nalgebra::SMatrix;
@@ -248,4 +252,41 @@ fn liftoff_time_matches_bisection_to_1e6_s() {
         (first.t - t_ref).abs()
     );
     assert!((first.t - t_ref).abs() <= 1e-6);
+}
+
+#[test]
+fn a_run_released_at_rest_in_the_start_equilibrium_is_the_equilibrium_run() {
+    // `run_chassis` from a given state (the free response's start) with the start equilibrium
+    // as that state is the run from the equilibrium, bit for bit, with and without joint
+    // friction (the joints' branches come from the start's q either way).
+    let v = vehicle();
+    let ladder = LadderLoad::from_vehicle(&v);
+    let load = LoadSource::Poses {
+        history: sweep_history(2.0, 1.0),
+        ladder,
+    };
+    let t_out: Vec<f64> = (0..=90).map(|i| i as f64).collect();
+    let opts = DynamicOptions::default();
+    let friction = JointEffects {
+        friction_torque: [0.0, 0.0, 6000.0, 0.0],
+        ..JointEffects::none()
+    };
+    let nominal = Model::new(&v.vehicle_data(), v.nominal_p());
+    for model in [nominal.clone(), nominal.with_joints(friction)] {
+        let eq = start_equilibrium(&model, &load.load(0.0).0).unwrap();
+        let mut x = VecX::zeros();
+        x.fixed_rows_mut::<13>(0).copy_from(&eq.q);
+        let start = Start::State {
+            x,
+            contact: eq.contact,
+        };
+        let released = run_chassis(&model, &load, start, 0.0, &t_out, &[], &opts).unwrap();
+        let run = simulate(&model, &load, 0.0, &t_out, &opts).unwrap();
+        assert!(!run.events.is_empty(), "the sweep lifts an outrigger off");
+        assert_eq!(released.x, run.x);
+        assert_eq!(released.events, run.events);
+        assert_eq!(released.joint_events, run.joint_events);
+        assert_eq!(released.joints, run.joints);
+        assert_eq!(released.steps, run.steps);
+    }
 }

@@ -2,12 +2,11 @@
 
 use ladder_core::integrator::OdeSystem;
 use ladder_core::ladder_mode::{
-    ladder_history, simulate_ladder, simulate_load_table, tabulated_load, Coupling,
-    ElevationCommand, LadderChassisOde, LadderMode, VecXL, I_ALPHA, I_ALPHADOT, I_ETA, I_ETADOT,
-    NX_LADDER,
+    ladder_history, simulate_ladder, tabulated_load, Coupling, ElevationCommand, LadderChassisOde,
+    LadderMode, VecXL, I_ALPHA, I_ALPHADOT, I_ETA, I_ETADOT, NX_LADDER,
 };
 use ladder_core::model::{Model, VecQ};
-use ladder_core::simulate::{DynamicOptions, LoadSource};
+use ladder_core::simulate::{simulate_load_table, DynamicOptions, LoadSource};
 use ladder_core::statics::{equilibrium, StaticOptions};
 use ladder_core::Vehicle;
 

@@ -4,10 +4,9 @@
 //! would stop the other tests of this binary.)
 
 use ladder_core::batch::static_path_batch;
-use ladder_core::ladder_mode::simulate_load_table;
 use ladder_core::load::{LadderLoad, Pose, PoseHistory};
 use ladder_core::model::Model;
-use ladder_core::simulate::{simulate, DynamicOptions, LoadSource};
+use ladder_core::simulate::{simulate, simulate_load_table, DynamicOptions, LoadSource};
 use ladder_core::statics::{static_path, StaticOptions};
 use ladder_core::time_axis::{MAX_DURATION, MAX_SAMPLES};
 use ladder_core::{LadderError, Vehicle};
