@@ -115,6 +115,21 @@ impl Liftoff {
         }
     }
 
+    /// Outrigger `outrigger` carries no load already at the range start `length` (moment
+    /// `moment` there), at the start equilibrium `q`: no search is made.
+    fn unloaded_at_start(outrigger: usize, length: f64, moment: f64, q: VecQ) -> Liftoff {
+        Liftoff {
+            status: LiftoffStatus::UnloadedAtStart,
+            outrigger: Some(outrigger),
+            length,
+            moment,
+            q,
+            steps: 0,
+            newton_iterations: 0,
+            failure: None,
+        }
+    }
+
     fn failed(msg: String, steps: usize) -> Liftoff {
         Liftoff {
             status: LiftoffStatus::Failed,
@@ -362,18 +377,7 @@ pub fn critical_load(
                 Err(f) => return Liftoff::failed(format!("at L = {l_lo} m: {f}"), 0),
             };
             match start.contact.iter().position(|c| !c) {
-                Some(m) => {
-                    return Liftoff {
-                        status: LiftoffStatus::UnloadedAtStart,
-                        outrigger: Some(m),
-                        length: l_lo,
-                        moment: moment(l_lo),
-                        q: start.q,
-                        steps: 0,
-                        newton_iterations: 0,
-                        failure: None,
-                    }
-                }
+                Some(m) => return Liftoff::unloaded_at_start(m, l_lo, moment(l_lo), start.q),
                 None => (model.gaps(&start.q, &VecQ::zeros()).outrigger, start.q),
             }
         }
@@ -611,16 +615,7 @@ fn critical_load_with_joints(
         Err(f) => return Liftoff::failed(format!("at L = {l_lo} m: {f}"), 0),
     };
     if let Some(m) = start.contact.iter().position(|c| !c) {
-        return Liftoff {
-            status: LiftoffStatus::UnloadedAtStart,
-            outrigger: Some(m),
-            length: l_lo,
-            moment: moment(l_lo),
-            q: start.q,
-            steps: 0,
-            newton_iterations: 0,
-            failure: None,
-        };
+        return Liftoff::unloaded_at_start(m, l_lo, moment(l_lo), start.q);
     }
     let mut prev = start;
     let mut l_prev = l_lo;
