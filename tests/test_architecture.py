@@ -83,6 +83,19 @@ def test_commands_leave_the_domain_to_the_studies():
         assert not bad, f"{path.name} imports {bad}"
 
 
+def test_commands_leave_the_json_of_results_to_the_studies():
+    """A study writes its own results to JSON (`to_json`, `impulse.impulse_json`,
+    `linear_models.linearize_json`, `linear_models.mode_json`): a command module defines no JSON
+    builder of its own; it adds only the echo of its options and inputs."""
+    commands = sorted((PACKAGE / "cli").glob("commands_*.py"))
+    assert len(commands) >= 6
+    for path in commands:
+        tree = ast.parse(path.read_text())
+        defs = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+        builders = sorted(d for d in defs if d.endswith("_json") or d.startswith("to_json"))
+        assert not builders, f"{path.name} builds JSON of a result: {builders}"
+
+
 def test_names_agree_with_the_core():
     from ladder_fast import _core, names
     from ladder_fast.model import sim

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ..io.vehicles import find_vehicle
 from ..names import OUTRIGGERS, PARAM_NAMES, Q_NAMES
@@ -20,10 +20,6 @@ from .framework import (
     params_vector,
     parse_pose,
 )
-
-if TYPE_CHECKING:
-    from ..dynamics.impulse import ImpulseComparison
-    from ..dynamics.modes import Mode
 
 __all__ = ["IMPULSE", "MODES"]
 
@@ -99,12 +95,6 @@ def _add_impulse_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _rounded(v: float | None, digits: int = 4) -> float | None:
-    if v is None or not math.isfinite(v):
-        return None
-    return float(f"{v:.{digits}g}")
-
-
 def _fmt_pct(v: float | None) -> str:
     return "      -" if v is None else f"{v:+7.2f}"
 
@@ -117,28 +107,14 @@ def _fmt_val(ch: str, v: float) -> str:
     return f"{v * 1e3:10.4f} mrad"
 
 
-def _comparison_json(res: ImpulseComparison) -> dict[str, Any]:
-    m = res.metrics
-    return {
-        "with_mode": res.with_mode,
-        "coupling": res.coupling,
-        "offset_err_pct": {k: _rounded(v.offset_err_pct) for k, v in m.items()},
-        "amplitude_err_pct": {k: _rounded(v.amplitude_err_pct) for k, v in m.items()},
-        "rms_residual": {k: v.rms_residual for k, v in m.items()},
-        "residual_peak": {
-            k: {
-                "freq_hz": v.residual_peak_hz,
-                "amplitude": v.residual_peak_amplitude,
-                "at_ladder_freq": v.residual_at_ladder,
-            }
-            for k, v in m.items()
-            if v.residual_peak_hz is not None
-        },
-    }
-
-
 def _run_impulse(ctx: Context) -> dict[str, Any]:
-    from ..dynamics.impulse import DEFINITIONS, check_impulse_recording, impulse_test, plot_impulse
+    from ..dynamics.impulse import (
+        check_impulse_recording,
+        impulse_alternative,
+        impulse_json,
+        impulse_test,
+        plot_impulse,
+    )
 
     args = ctx.args
     rec = load_recording_arg(args.recording)
@@ -162,7 +138,7 @@ def _run_impulse(ctx: Context) -> dict[str, Any]:
         main = impulse_test(vehicle, rec, p, with_mode=with_mode, coupling=args.coupling)
         bar.update()
         bar.stage("the other variant")
-        other = impulse_test(vehicle, rec, p, with_mode=not with_mode, coupling="one-way")
+        other = impulse_alternative(vehicle, rec, p, main)
         bar.update()
     plots: list[Path] = []
     if args.plots:
@@ -216,32 +192,7 @@ def _run_impulse(ctx: Context) -> dict[str, Any]:
         "vehicle": vehicle.name,
         "recording": rec.name,
         "vehicle_file": str(vehicle_path),
-        **_comparison_json(main),
-        "steady_state": {
-            k: {"meas": m.steady_meas, "sim": m.steady_sim} for k, m in main.metrics.items()
-        },
-        "largest_amplitude": {
-            k: {"meas": m.amp_meas, "sim": m.amp_sim, "sim_continuous": m.amp_sim_continuous}
-            for k, m in main.metrics.items()
-        },
-        "noise": {k: m.noise for k, m in main.metrics.items()},
-        "sampling": {
-            k: {
-                "period_s": m.period_s,
-                "samples": m.samples,
-                "nyquist_hz": 0.5 / m.period_s if m.period_s > 0 else None,
-                "ladder_alias_hz": m.ladder_alias_hz,
-            }
-            for k, m in main.metrics.items()
-        },
-        "ladder_freq_hz": main.ladder_freq_hz,
-        "ladder_model_freq_hz": main.run.freq_hz,
-        "t_excitation": main.t_excitation,
-        "t_drive_stop": main.t_drive_stop,
-        "events": main.run.events,
-        "alternative": _comparison_json(other),
-        "notes": main.notes,
-        "definitions": DEFINITIONS,
+        **impulse_json(main, other),
         "params": dict(zip(PARAM_NAMES, p.tolist(), strict=True)),
         "params_file": args.params,
         "plots": [str(x) for x in plots],
@@ -303,16 +254,8 @@ def _add_modes_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _mode_json(m: Mode) -> dict[str, Any]:
-    return {
-        "freq_hz": m.freq_hz,
-        "damping_ratio": m.damping_ratio,
-        "natural_freq_hz": m.natural_freq_hz,
-        "shape": {k: round(v, 6) + 0.0 for k, v in m.shape.items()},
-    }
-
-
 def _run_modes(ctx: Context) -> dict[str, Any]:
+    from ..dynamics.linear_models import mode_json
     from ..dynamics.modes import PoseError, default_pose, modal_analysis
 
     args = ctx.args
@@ -353,7 +296,7 @@ def _run_modes(ctx: Context) -> dict[str, Any]:
     out = {
         "vehicle": vehicle.name,
         "vehicle_file": str(vehicle_path),
-        "modes": [_mode_json(m) for m in res.modes],
+        "modes": [mode_json(m) for m in res.modes],
         "ladder_freq_hz": res.ladder_freq_hz,
         "ratio_lowest_chassis_to_ladder": res.ratio_lowest_chassis_to_ladder,
         "pose": {
@@ -377,7 +320,7 @@ def _run_modes(ctx: Context) -> dict[str, Any]:
             + " Hz"
         )
         out["coupled"] = {
-            "modes": [_mode_json(m) for m in res.coupled],
+            "modes": [mode_json(m) for m in res.coupled],
             "coupled_ladder_freq_hz": res.coupled_ladder_freq_hz,
         }
     return out

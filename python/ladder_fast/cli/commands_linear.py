@@ -101,7 +101,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run(ctx: Context) -> dict[str, Any]:
-    from ..dynamics.linear_models import SUFFIXES, linearize, write_bode, zeros_json
+    from ..dynamics.linear_models import SUFFIXES, linearize, linearize_json, write_bode
     from ..dynamics.modes import PoseError
 
     args = ctx.args
@@ -170,8 +170,7 @@ def _run(ctx: Context) -> dict[str, Any]:
     return {
         "vehicle": vehicle.name,
         "vehicle_file": str(vehicle_path),
-        **model.to_dict(),
-        "zeros": zeros_json(continuous),
+        **linearize_json(model, continuous),
         "out": args.out,
         "plots": [str(x) for x in plots],
         "params": dict(zip(PARAM_NAMES, p.tolist(), strict=True)),

@@ -38,6 +38,8 @@ __all__ = [
     "ImpulseComparison",
     "aliased_frequency",
     "check_impulse_recording",
+    "impulse_alternative",
+    "impulse_json",
     "impulse_test",
     "largest_amplitude",
     "plot_impulse",
@@ -127,6 +129,34 @@ class ImpulseComparison:
 
     def amplitude_err_pct(self) -> dict[str, float | None]:
         return {k: m.amplitude_err_pct for k, m in self.metrics.items()}
+
+    def to_json(self) -> dict[str, Any]:
+        """The variant and its errors as `ladder-fast impulse` writes them (also under
+        "alternative"): with_mode, coupling, the percentages to 4 significant digits (null where
+        not reported), rms_residual and the residual's spectral peak of the dense channels."""
+        m = self.metrics
+        return {
+            "with_mode": self.with_mode,
+            "coupling": self.coupling,
+            "offset_err_pct": {k: _rounded(v.offset_err_pct) for k, v in m.items()},
+            "amplitude_err_pct": {k: _rounded(v.amplitude_err_pct) for k, v in m.items()},
+            "rms_residual": {k: v.rms_residual for k, v in m.items()},
+            "residual_peak": {
+                k: {
+                    "freq_hz": v.residual_peak_hz,
+                    "amplitude": v.residual_peak_amplitude,
+                    "at_ladder_freq": v.residual_at_ladder,
+                }
+                for k, v in m.items()
+                if v.residual_peak_hz is not None
+            },
+        }
+
+
+def _rounded(v: float | None, digits: int = 4) -> float | None:
+    if v is None or not math.isfinite(v):
+        return None
+    return float(f"{v:.{digits}g}")
 
 
 def check_impulse_recording(rec: Recording, vehicle: Vehicle | None = None) -> None:
@@ -345,6 +375,49 @@ def impulse_test(
         view=view,
         notes=notes,
     )
+
+
+def impulse_alternative(
+    vehicle: Vehicle, rec: Recording, p: Stiffness, main: ImpulseComparison
+) -> ImpulseComparison:
+    """The variant shown beside `main` for comparison: without the ladder mode for a run with
+    it, with it (one-way, the paper's coupling) for a run without."""
+    return impulse_test(vehicle, rec, p, with_mode=not main.with_mode, coupling="one-way")
+
+
+def impulse_json(main: ImpulseComparison, other: ImpulseComparison) -> dict[str, Any]:
+    """The study's part of the JSON of `ladder-fast impulse` (INTERFACE.md), in its order:
+    `main`'s variant and errors, steady states, largest amplitudes, noise, each channel's
+    sampling (period, samples, Nyquist frequency, where the ladder frequency aliases to), the
+    ladder frequency of the file and of the model, the excitation's times, the contact events,
+    the `other` variant under "alternative", the notes and DEFINITIONS."""
+    m = main.metrics
+    return {
+        **main.to_json(),
+        "steady_state": {k: {"meas": v.steady_meas, "sim": v.steady_sim} for k, v in m.items()},
+        "largest_amplitude": {
+            k: {"meas": v.amp_meas, "sim": v.amp_sim, "sim_continuous": v.amp_sim_continuous}
+            for k, v in m.items()
+        },
+        "noise": {k: v.noise for k, v in m.items()},
+        "sampling": {
+            k: {
+                "period_s": v.period_s,
+                "samples": v.samples,
+                "nyquist_hz": 0.5 / v.period_s if v.period_s > 0 else None,
+                "ladder_alias_hz": v.ladder_alias_hz,
+            }
+            for k, v in m.items()
+        },
+        "ladder_freq_hz": main.ladder_freq_hz,
+        "ladder_model_freq_hz": main.run.freq_hz,
+        "t_excitation": main.t_excitation,
+        "t_drive_stop": main.t_drive_stop,
+        "events": main.run.events,
+        "alternative": other.to_json(),
+        "notes": main.notes,
+        "definitions": DEFINITIONS,
+    }
 
 
 def plot_impulse(

@@ -36,6 +36,8 @@ __all__ = [
     "bode_table",
     "load_linear_model",
     "linearize",
+    "linearize_json",
+    "mode_json",
     "state_matrix_modes",
     "state_names",
     "write_bode",
@@ -358,6 +360,13 @@ def zeros_json(model: LinearModel) -> dict[str, dict[str, list[list[float]]]]:
             z = model.zeros(o, inp)
             out[inp][o] = [[float(v.real), float(v.imag)] for v in z if v.imag >= -1e-12]
     return out
+
+
+def linearize_json(model: LinearModel, continuous: LinearModel) -> dict[str, Any]:
+    """The study's part of the JSON of `ladder-fast linearize` (INTERFACE.md): `model` (the
+    continuous one or its discretisation) as `LinearModel.to_dict` writes it, and the
+    transmission zeros of the `continuous` model (`zeros_json`)."""
+    return {**model.to_dict(), "zeros": zeros_json(continuous)}
 
 
 def mode_json(m: Mode) -> dict[str, Any]:
