@@ -105,6 +105,10 @@ def test_names_agree_with_the_core():
     assert names.Y_NAMES == tuple(_core.Y_NAMES)
     assert names.JOINT_PARAM_NAMES == tuple(_core.JOINT_PARAM_NAMES)
     assert (names.NE, names.NJ) == (_core.NE, _core.NJ)
+    assert names.CORNERS == tuple(_core.CORNERS)
+    # The extension layout: the generator emits it from model.py's E_FIELDS.
+    layout = {n: slice(start, start + n_values) for n, start, n_values in _core.E_FIELDS}
+    assert names.EXT_LAYOUT == layout
     # the layouts tile e and the joint array, and each field lands where the layout says
     for layout, size, method in (
         (names.EXT_LAYOUT, names.NE, "vector"),

@@ -12,6 +12,8 @@ from ladder_fast.errors import SimulationError as SimulationError
 from ladder_fast.errors import VehicleError as VehicleError
 
 __all__ = [
+    "CORNERS",
+    "E_FIELDS",
     "InputError",
     "JOINT_PARAM_NAMES",
     "LIFTOFF_STATUS",
@@ -55,7 +57,9 @@ __version__: str
 PARAM_NAMES: list[str]
 Q_NAMES: list[str]
 Y_NAMES: list[str]
+CORNERS: list[str]
 NE: int
+E_FIELDS: list[tuple[str, int, int]]
 NJ: int
 JOINT_PARAM_NAMES: list[str]
 

@@ -1,7 +1,8 @@
 """The model's vocabulary, defined once: the stiffness parameters, coordinates and outputs
 (MODEL.md), the four corners, the sensor channels, and the layout of the core's extension vector
 e and joint array (docs/CONTRACT.md). Pure Python (no native code), so that reading and checking
-input needs nothing else; tests/test_architecture.py checks it against the core's own lists."""
+input needs nothing else; tests/test_architecture.py checks it against the core's own lists,
+which the generator emits from its model (rust/ladder-eom/generator/model.py)."""
 
 from __future__ import annotations
 

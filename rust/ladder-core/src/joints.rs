@@ -368,9 +368,12 @@ pub fn path_sensitivity_rows(
             let d = eq.q[m];
             let (_, dt) = j.generalised_torque(m, kl[m], d, z_prev[m]);
             k[(m, m)] += dt;
-            // Play: t = kL_m clamp(d, -c, c), kL_m = kL e[20 + m].
+            // Play: t = kL_m clamp(d, -c, c), kL_m = kL times the hinge factor.
             if j.play[m] > 0.0 {
-                let (factor, k0) = (model.e[20 + m], model.p[0]);
+                let (factor, k0) = (
+                    model.e[ladder_eom::generated::layout::e::HINGE_FACTOR + m],
+                    model.p[0],
+                );
                 let clamp = if j.inside_play(m, d) {
                     d
                 } else {

@@ -3,6 +3,7 @@
 
 use crate::error::LadderError;
 use crate::joints::JointEffects;
+use ladder_eom::generated::layout::e as ext;
 use ladder_eom::{NE, NG, NP, NQ, NU, NY};
 use nalgebra::{SMatrix, SVector};
 
@@ -17,20 +18,8 @@ pub type MatX = SMatrix<f64, 26, 26>;
 /// Contact flags of the outriggers RR RL FR FL (true = in contact).
 pub type Contact = [bool; 4];
 
-/// Names of p in order (MODEL.md sec. 2).
-pub const PARAM_NAMES: [&str; NP] = [
-    "kL", "kG", "kT1", "kT2", "kT3", "kB1", "kB2", "kB3", "kWR", "kWF",
-];
-/// Names of q in order.
-pub const Q_NAMES: [&str; NQ] = [
-    "dbeta_RR", "dbeta_RL", "dbeta_FR", "dbeta_FL", "phi1", "phi2", "phi3", "phi4", "psi1", "psi2",
-    "psi3", "psi4", "z1",
-];
-/// Names of y in order.
-pub const Y_NAMES: [&str; NY] = [
-    "FO_RR", "FO_RL", "FO_FR", "FO_FL", "FW_RR", "FW_RL", "FW_FR", "FW_FL", "phi1", "phi2", "phi3",
-    "phi4", "psi1", "psi2", "psi3", "psi4",
-];
+/// The model's names, emitted by the generator from model.py (MODEL.md's order).
+pub use ladder_eom::generated::layout::{CORNERS, PARAM_NAMES, Q_NAMES, Y_NAMES};
 
 /// Why a stiffness set p cannot be used, naming the parameter: every value must be finite
 /// and > 0 (a zero or negative spring has no equilibrium). The single calls and every row of a
@@ -61,8 +50,11 @@ pub fn check_extensions(e: &[f64; NE]) -> crate::error::Result<()> {
 /// dL, dG, dW, no cubic springs (layout in docs/CONTRACT.md).
 pub fn nominal_extensions() -> [f64; NE] {
     let mut e = [0.0; NE];
-    e[8..12].fill(1.0);
-    e[20..40].fill(1.0);
+    for (name, start, len) in ext::FIELDS {
+        if name.ends_with("_factor") {
+            e[start..start + len].fill(1.0);
+        }
+    }
     e
 }
 
@@ -126,9 +118,9 @@ impl Model {
         self
     }
 
-    /// Each outrigger's hinge stiffness kL e[20 + m] (N m/rad), RR RL FR FL.
+    /// Each outrigger's hinge stiffness kL times its hinge factor (N m/rad), RR RL FR FL.
     pub fn hinge_stiffness(&self) -> [f64; 4] {
-        [0, 1, 2, 3].map(|m| self.p[0] * self.e[20 + m])
+        [0, 1, 2, 3].map(|m| self.p[0] * self.e[ext::HINGE_FACTOR + m])
     }
 
     pub fn geometry(&self) -> &[f64; NG] {

@@ -379,7 +379,11 @@ def emit_function(spec: dict[str, Any], f: ca.Function) -> tuple[str, int]:
 
 
 def emit_layout() -> str:
-    lines = [HEADER.rstrip("\n"), "", "//! Sizes and the layout of the vehicle-constant vector g."]
+    lines = [HEADER.rstrip("\n"), ""]
+    lines.append(
+        "//! Sizes, the layout of the vehicle-constant vector g and of the extensions e, and the"
+    )
+    lines.append("//! model's names.")
     lines.append("")
     consts = [
         ("NQ", mdl.NQ, "Generalised coordinates q."),
@@ -404,6 +408,35 @@ def emit_layout() -> str:
         if name == "NG":
             continue
         lines.append(f"    pub const {name}: usize = {val};")
+    lines.append("}")
+    # The vocabulary (model.py): one item a line, which rustfmt would regroup.
+    lines.append("")
+    names = [
+        ("CORNERS", "NS", mdl.NAMES, "The corners in the order of every per-corner quantity."),
+        ("PARAM_NAMES", "NP", mdl.PARAM_NAMES, "Names of p in order (MODEL.md sec. 2)."),
+        ("Q_NAMES", "NQ", mdl.Q_NAMES, "Names of q in order."),
+        ("Y_NAMES", "NY", mdl.Y_NAMES, "Names of y in order."),
+    ]
+    for name, size, items, doc in names:
+        lines += [f"/// {doc}", "#[rustfmt::skip]", f"pub const {name}: [&str; {size}] = ["]
+        lines += [f'    "{n}",' for n in items]
+        lines.append("];")
+    lines.append("")
+    lines.append(
+        "/// The fields of the extension vector e (model.py `E_FIELDS`, docs/CONTRACT.md), four"
+    )
+    lines.append(
+        "/// values each, one per corner: each field's first index, and `FIELDS` = (name, first"
+    )
+    lines.append("/// index, length) in order.")
+    lines.append("pub mod e {")
+    for name, doc in mdl.E_FIELDS:
+        lines.append(f"    /// {doc[0].upper() + doc[1:]}.")
+        lines.append(f"    pub const {name.upper()}: usize = {mdl.E[name]};")
+    lines.append("    #[rustfmt::skip]")
+    lines.append(f"    pub const FIELDS: [(&str, usize, usize); {len(mdl.E_FIELDS)}] = [")
+    lines += [f'        ("{n}", {mdl.E[n]}, 4),' for n, _ in mdl.E_FIELDS]
+    lines.append("    ];")
     lines.append("}")
     return "\n".join(lines) + "\n"
 

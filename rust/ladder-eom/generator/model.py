@@ -23,6 +23,37 @@ NE = 40  # model extensions (CONTRACT.md)
 GRAVITY = 9.81  # m/s^2, exactly (MODEL.md)
 NAMES = ("RR", "RL", "FR", "FL")
 
+# The model's vocabulary, emitted into the Rust layout (and checked against names.py by the tests).
+PARAM_NAMES = ("kL", "kG", "kT1", "kT2", "kT3", "kB1", "kB2", "kB3", "kWR", "kWF")
+Q_NAMES = (
+    *(f"dbeta_{c}" for c in NAMES),
+    *(f"phi{i}" for i in range(1, 5)),
+    *(f"psi{i}" for i in range(1, 5)),
+    "z1",
+)
+Y_NAMES = (
+    *(f"FO_{c}" for c in NAMES),
+    *(f"FW_{c}" for c in NAMES),
+    *(f"phi{i}" for i in range(1, 5)),
+    *(f"psi{i}" for i in range(1, 5)),
+)
+#: The extension vector e (CONTRACT.md): ten fields of four values, one per corner (RR RL FR FL),
+#: in this order; `E[name]` is a field's first index.
+E_FIELDS = (
+    ("ground_outrigger", "ground height under each outrigger plate (m)"),
+    ("ground_wheel", "ground height under each tyre (m)"),
+    ("kG_factor", "factor on kG under each plate"),
+    ("joint_k3", "cubic hinge stiffness of each outrigger (N m/rad^3)"),
+    ("tyre_k3", "cubic stiffness of each tyre (N/m^3)"),
+    ("hinge_factor", "factor on the hinge stiffness kL of each outrigger"),
+    ("tyre_factor", "factor on each tyre's axle stiffness kWR / kWF"),
+    ("hinge_damping_factor", "factor on the hinge damping dL of each outrigger"),
+    ("ground_damping_factor", "factor on the ground damping dG under each plate"),
+    ("tyre_damping_factor", "factor on each tyre's axle damping dWR / dWF"),
+)
+E = {name: 4 * i for i, (name, _) in enumerate(E_FIELDS)}
+assert 4 * len(E_FIELDS) == NE
+
 
 def _g_layout() -> dict[str, int]:
     """Offsets into the vehicle-constant vector g (mirrored as Rust constants in geometry.rs)."""
@@ -229,8 +260,12 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
     pts0 = points(sym.zeros(NQ, 1), gv)
 
     # contact gaps (negative = compressed), with the extensions' ground heights
-    gap_o = _vec(*(pts["feet"][m][2] - pts0["feet"][m][2] - e[m] for m in range(4)))
-    gap_w = _vec(*(pts["wheels"][j][2] - pts0["wheels"][j][2] - e[4 + j] for j in range(4)))
+    gap_o = _vec(
+        *(pts["feet"][m][2] - pts0["feet"][m][2] - e[E["ground_outrigger"] + m] for m in range(4))
+    )
+    gap_w = _vec(
+        *(pts["wheels"][j][2] - pts0["wheels"][j][2] - e[E["ground_wheel"] + j] for j in range(4))
+    )
     jac_o = ca.jacobian(gap_o, q)
     jac_w = ca.jacobian(gap_w, q)
     gapdot_o = ca.mtimes(jac_o, qd)
@@ -283,33 +318,34 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
         coriolis += ca.mtimes((jw_dot - ca.jacobian(om, q)).T, h)
 
     # potential energy (eqs. 16-17, 22) with the extensions
-    # e[24 + j]: each tyre's factor on its axle's stiffness (about the preloaded state)
+    # each tyre's factor on its axle's stiffness (about the preloaded state)
     kw = [
         (gv[wheel_off(j, "WHEEL_REAR")] * k_wr + (1 - gv[wheel_off(j, "WHEEL_REAR")]) * k_wf)
-        * e[24 + j]
+        * e[E["tyre_factor"] + j]
         for j in range(4)
     ]
-    # e[36 + j]: each tyre's factor on its axle's damping dWR or dWF
+    # each tyre's factor on its axle's damping dWR or dWF
     dw = [
         (
             gv[wheel_off(j, "WHEEL_REAR")] * gv[G["D_WR"]]
             + (1 - gv[wheel_off(j, "WHEEL_REAR")]) * gv[G["D_WF"]]
         )
-        * e[36 + j]
+        * e[E["tyre_damping_factor"] + j]
         for j in range(4)
     ]
-    kg = [k_g * e[8 + m] for m in range(4)]
+    kg = [k_g * e[E["kG_factor"] + m] for m in range(4)]
     preload = [gv[wheel_off(j, "WHEEL_PRELOAD")] for j in range(4)]
-    # e[28 + m], e[32 + m]: that outrigger's factors on the hinge damping dL and the ground
-    # damping dG under its plate
-    d_l = [gv[G["D_L"]] * e[28 + m] for m in range(4)]
-    d_g = [gv[G["D_G"]] * e[32 + m] for m in range(4)]
+    # that outrigger's factors on the hinge damping dL and the ground damping dG under its plate
+    d_l = [gv[G["D_L"]] * e[E["hinge_damping_factor"] + m] for m in range(4)]
+    d_g = [gv[G["D_G"]] * e[E["ground_damping_factor"] + m] for m in range(4)]
     for m in range(4):
         v_pot += s[m] * 0.5 * kg[m] * gap_o[m] ** 2
-        # e[20 + m]: that outrigger's factor on the hinge stiffness kL
-        v_pot += 0.5 * k_l * e[20 + m] * q[m] ** 2 + e[12 + m] / 4 * q[m] ** 4
+        # that outrigger's factor on the hinge stiffness kL, and its cubic hinge stiffness
+        factor, k3 = e[E["hinge_factor"] + m], e[E["joint_k3"] + m]
+        v_pot += 0.5 * k_l * factor * q[m] ** 2 + k3 / 4 * q[m] ** 4
     for j in range(4):
-        v_pot += 0.5 * kw[j] * gap_w[j] ** 2 - preload[j] * gap_w[j] + e[16 + j] / 4 * gap_w[j] ** 4
+        k3 = e[E["tyre_k3"] + j]
+        v_pot += 0.5 * kw[j] * gap_w[j] ** 2 - preload[j] * gap_w[j] + k3 / 4 * gap_w[j] ** 4
     phi = [q[4 + i] for i in range(4)]
     psi = [q[8 + i] for i in range(4)]
     for k, (i, j) in enumerate(((1, 0), (2, 0), (3, 2))):
@@ -330,7 +366,10 @@ def build(sym: Any = ca.SX, flags_symbolic: bool = True) -> dict[str, Any]:
     fo = _vec(*(s[m] * (-kg[m] * gap_o[m] - d_g[m] * gapdot_o[m]) for m in range(4)))
     fw = _vec(
         *(
-            preload[j] - kw[j] * gap_w[j] - dw[j] * gapdot_w[j] - e[16 + j] * gap_w[j] ** 3
+            preload[j]
+            - kw[j] * gap_w[j]
+            - dw[j] * gapdot_w[j]
+            - e[E["tyre_k3"] + j] * gap_w[j] ** 3
             for j in range(4)
         )
     )

@@ -36,7 +36,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PARAM_NAMES", ladder_core::model::PARAM_NAMES.to_vec())?;
     m.add("Q_NAMES", ladder_core::model::Q_NAMES.to_vec())?;
     m.add("Y_NAMES", ladder_core::model::Y_NAMES.to_vec())?;
+    m.add("CORNERS", ladder_core::model::CORNERS.to_vec())?;
     m.add("NE", NE)?;
+    // The extension vector's fields (name, first index, length), as the generator emits them.
+    m.add(
+        "E_FIELDS",
+        ladder_eom::generated::layout::e::FIELDS.to_vec(),
+    )?;
     m.add_class::<PyVehicle>()?;
     statics::register(m)?;
     simulate::register(m)?;
