@@ -67,10 +67,18 @@ def rust_run(vehicle: Any, s: dict[str, Any], t_end: float = T_END) -> dict[str,
     from ladder_fast import _core
 
     t_out = s["t_out"][s["t_out"] <= t_end + 1e-9]
-    x, y, c, events, stats = _core.simulate_load_table(
+    from ladder_fast.model.sim import stats_dict
+
+    run = _core.simulate_load_table(
         vehicle.core, s["t_tab"], s["u_tab"], t_out, s["changes"], **default_tolerances()
     )
-    return {"t": t_out, "x": np.asarray(x), "y": np.asarray(y), "events": events, "stats": stats}
+    return {
+        "t": t_out,
+        "x": run.x,
+        "y": run.y,
+        "events": run.events,
+        "stats": stats_dict(run.stats),
+    }
 
 
 def casadi_run(vehicle: Any, s: dict[str, Any], t_end: float) -> dict[str, Any]:

@@ -45,9 +45,9 @@ def test_states_json(shared_dir, states):
             ("dy_dp", "dydp"),
             ("dxdot_dp", "dxdot_dp"),
         ):
-            err = rel_err(got[key], st[ref])
+            err = rel_err(getattr(got, key), st[ref])
             assert err <= tol, f"state {i} {key}: rel err {err:.2e}"
-        assert abs(got["T"] - st["T"]) <= tol * abs(st["T"])
+        assert abs(got.T - st["T"]) <= tol * abs(st["T"])
         assert abs(got["V"] - st["V"]) <= tol * abs(st["V"])
 
 

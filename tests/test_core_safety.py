@@ -187,7 +187,7 @@ def test_output_times_of_every_simulation(vehicle, t_out, words):
     load = np.tile([-3.0e4, 1.0e5, 2.0e5], (len(t), 1))
     u0 = sim.pose_loads(vehicle, poses[:1])[0]
     lin = _core.linearise(vehicle.core, u0)
-    x0 = np.concatenate([lin["q"], np.zeros(13)])
+    x0 = np.concatenate([lin.q, np.zeros(13)])
     calls = {
         "dynamic": lambda: sim.simulate_dynamic(vehicle, t, poses, t_out=t_out),
         "load_table": lambda: _core.simulate_load_table(vehicle.core, t, load, t_out),
@@ -276,16 +276,16 @@ def test_liftoff_batch_rows_fail_alone(vehicle):
     poses = np.array([[0.5, 0.7, 0.0], [0.5, np.nan, 0.0], [0.5, 0.7, 0.0], [2.0, 0.7, 100.0]])
     p_sets = np.tile(vehicle.nominal_p, (4, 1))
     p_sets[2, 8] = -1.0
-    status, _, length, _, failures = _core.critical_load_batch(vehicle.core, poses, p_sets)
-    failed = dict(failures)
+    batch = _core.critical_load_batch(vehicle.core, poses, p_sets)
+    status, length, failed = batch.status, batch.L_crit, dict(batch.failures)
     assert sorted(failed) == [1, 2]
     assert status[1] == status[2] == 3
     assert "not finite" in failed[1]
     assert "p[8] (kWR)" in failed[2] and "> 0" in failed[2]
     for i in (0, 3):
         one = _core.critical_load(vehicle.core, *poses[i], p=p_sets[i])
-        assert status[i] == _core.LIFTOFF_STATUS.index(one["status"])
-        assert (length[i] == one["L_crit"]) or (np.isnan(length[i]) and np.isnan(one["L_crit"]))
+        assert status[i] == _core.LIFTOFF_STATUS.index(one.status)
+        assert (length[i] == one.L_crit) or (np.isnan(length[i]) and np.isnan(one.L_crit))
 
 
 # Long calls for the Ctrl-C test: each runs for minutes unless interrupted.

@@ -42,7 +42,8 @@ def test_zero_joint_effects_reproduce_the_nominal_model(vehicle):
     poses = sweep(2.0)
     base = sim.simulate_static(vehicle, poses)
     zero = sim.simulate_static(vehicle, poses, ext=sim.Extensions(stick_stiffness=1e7))
-    q, y, c = _core.static_path(vehicle.core, sim.pose_loads(vehicle, poses))
+    path = _core.static_path(vehicle.core, sim.pose_loads(vehicle, poses))
+    q, y, c = path.q, path.y, path.contact
     for r in (base, zero):
         assert np.array_equal(r.q, q)
         assert np.array_equal(r.y, y)
@@ -88,8 +89,7 @@ def test_play_follows_its_torque_law(vehicle):
     for i in range(poses.shape[0]):
         x = np.concatenate([r.q[i], np.zeros(13)])
         st = _core.evaluate_state(vehicle.core, x, loads[i], [bool(b) for b in r.contact[i]])
-        m_diag = np.asarray(st["M"])
-        resid = m_diag @ np.asarray(st["xdot"])[13:]  # r(q, 0, u) of M qdd = r
+        resid = st.M @ st.xdot[13:]  # r(q, 0, u) of M qdd = r
         d = r.q[i, :4]
         applied = resid[:4] + kl * d
         spring = -kl * np.sign(d) * np.maximum(np.abs(d) - play, 0.0)
@@ -166,8 +166,8 @@ def test_joint_sensitivity_matches_finite_differences(vehicle):
         jp[col] += h
         jm[col] -= h
         loads = sim.pose_loads(vehicle, poses)
-        yp = _core.static_path_joints(vehicle.core, loads, None, None, jp)[1]
-        ym = _core.static_path_joints(vehicle.core, loads, None, None, jm)[1]
+        yp = _core.static_path_joints(vehicle.core, loads, None, None, jp).y
+        ym = _core.static_path_joints(vehicle.core, loads, None, None, jm).y
         fd = (yp - ym) / (2 * h)
         an = sens.dy_dj[:, :, col]
         assert np.abs(fd - an).max() <= 2e-3 * np.abs(an).max(), col

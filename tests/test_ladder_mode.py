@@ -130,14 +130,14 @@ def test_one_way_routes_agree(vehicle):
     t_cmd, rate = pulse(vehicle, start=0.5)
     t_out = np.linspace(0.0, 6.0, 301)
     table = simulate_ladder_mode(vehicle, POSE, t_cmd, rate, ALPHA0, t_out)
-    x, y, _, _, _, _ = _core.simulate_ladder(
+    run = _core.simulate_ladder(
         vehicle.core, POSE.theta, POSE.length, POSE.payload, t_cmd, rate, ALPHA0, t_out, "one-way"
     )
-    y = np.asarray(y)
+    x, y = run.x, run.y
     for i in (0, 8, 12):  # FO_RR, phi1, psi1
         span = np.ptp(y[:, i])
         assert np.abs(table.y[:, i] - y[:, i]).max() <= 2e-3 * span
-    np.testing.assert_allclose(table.eta, np.asarray(x)[:, 28], atol=1e-7)
+    np.testing.assert_allclose(table.eta, x[:, 28], atol=1e-7)
 
 
 def test_two_way_feeds_the_chassis_back_into_the_mode(vehicle):

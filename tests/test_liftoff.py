@@ -95,7 +95,7 @@ def test_event_agrees_with_bisection_to_1e6(vehicle, ramps, p_true):
         ev = critical_load(vehicle, theta, alpha, payload, p_true)
         bis = _core.liftoff_bisection(vehicle.core, theta, alpha, payload, p_true, None, None, 400)
         assert bis is not None and ev.status == "liftoff"
-        l_bis, m_bis = bis
+        l_bis, m_bis = bis.L_crit, bis.outrigger
         assert names.CORNERS[m_bis] == ev.outrigger
         u = sim.pose_loads(vehicle, np.array([[theta, alpha, l_bis, payload]]))[0]
         m_ref = u[1] * math.sin(theta) + u[2] * math.cos(theta)

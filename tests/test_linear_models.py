@@ -75,7 +75,7 @@ def test_a_b_c_are_the_derivatives_of_the_equations(vehicle, plain):
 
     def f(x, u):
         d = _core.evaluate_state(vehicle.core, x, u, flags, vehicle.nominal_p, None)
-        return np.asarray(d["xdot"]), np.asarray(d["y"])
+        return d.xdot, d.y
 
     a_fd, c_fd = np.zeros_like(plain.A), np.zeros_like(plain.C)
     for k in range(26):
@@ -156,9 +156,9 @@ def test_dc_gain_is_the_static_solvers_load_sensitivity(vehicle, pose):
         # central differences of the static solver, a step of 1e-3 of the load's size
         h = 1e-3 * (abs(u0[0]) if k == 0 else math.hypot(u0[1], u0[2]))
         loads = np.ascontiguousarray([u0 + h * np.eye(3)[k], u0 - h * np.eye(3)[k]])
-        _, y, contact = _core.static_path(vehicle.core, loads, vehicle.nominal_p)
-        assert np.asarray(contact).tolist() == [model.contact] * 2  # the same branch
-        y = np.asarray(y)
+        path = _core.static_path(vehicle.core, loads, vehicle.nominal_p)
+        assert path.contact.tolist() == [model.contact] * 2  # the same branch
+        y = path.y
         fd[:, k] = (y[0] - y[1]) / (2 * h)
     gain = model.dc_gain()
     err = np.abs(gain - fd).max(axis=0) / np.abs(fd).max(axis=0)

@@ -91,11 +91,11 @@ def test_free_decay_matches_the_eigenfrequency(vehicle, result, index):
     k = Q_NAMES.index(mode.dominant(1)[0])
     found = []
     for rtol, atol, h_max in ((1e-6, 1e-9, 1.0), (1e-9, 1e-12, 1e-3)):
-        x, _, c, events, _ = _core.simulate_free(
+        run = _core.simulate_free(
             vehicle.core, x0, np.ascontiguousarray(u), t, None, None, rtol, atol, h_max
         )
-        assert not events and np.all(np.asarray(c) == result.contact)
-        found.append(decay_frequency(t, np.asarray(x)[:, k], mode.freq_hz))
+        assert not run.events and np.all(run.contact == result.contact)
+        found.append(decay_frequency(t, run.x[:, k], mode.freq_hz))
     print(f"mode {index + 1}: eigen {mode.freq_hz:.5f} Hz, free decay {found}")
     for f in found:
         assert f == pytest.approx(mode.freq_hz, rel=1e-2)

@@ -12,16 +12,31 @@ from ladder_fast.errors import SimulationError as SimulationError
 from ladder_fast.errors import VehicleError as VehicleError
 
 __all__ = [
+    "BisectedLiftoff",
+    "ChassisRun",
+    "ContactEvent",
+    "CriticalLoad",
+    "CriticalLoadBatch",
     "InputError",
+    "IntegratorStats",
     "JOINT_PARAM_NAMES",
     "LIFTOFF_STATUS",
     "LadderError",
+    "LadderHistory",
+    "LadderLinearisation",
+    "Linearisation",
+    "ManeuverHistory",
+    "ManeuverRun",
     "NE",
     "NJ",
     "NX_LADDER",
     "PARAM_NAMES",
+    "PathSensitivity",
     "Q_NAMES",
     "SimulationError",
+    "StateEvaluation",
+    "StaticPath",
+    "StaticPathBatch",
     "Vehicle",
     "VehicleError",
     "Y_NAMES",
@@ -89,6 +104,265 @@ class Vehicle:
     def damping(self) -> dict[str, float]: ...
     def contact_points(self) -> npt.NDArray[np.float64]: ...
 
+# Result classes: frozen (every field read-only), arrays as numpy arrays.
+
+@final
+class ContactEvent:
+    """An outrigger (0..3 RR RL FR FL) lifting off (liftoff True) or touching down at t (s)."""
+    @property
+    def t(self) -> float: ...
+    @property
+    def outrigger(self) -> int: ...
+    @property
+    def liftoff(self) -> bool: ...
+
+@final
+class IntegratorStats:
+    """The counters of one integration."""
+    @property
+    def steps(self) -> int: ...
+    @property
+    def rejected(self) -> int: ...
+    @property
+    def rhs_evals(self) -> int: ...
+    @property
+    def jac_evals(self) -> int: ...
+    @property
+    def lu_decomps(self) -> int: ...
+    @property
+    def events(self) -> int: ...
+    @property
+    def event_steps(self) -> int: ...
+    @property
+    def joint_events(self) -> int: ...
+
+@final
+class ChassisRun:
+    """x (m, 26) (m, 30 with the drive and the ladder mode), y (m, 16), contact (m, 4) at the
+    output times, the contact events, the counters; u (m, 3) where the run computes the load."""
+    @property
+    def x(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def contact(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def events(self) -> list[ContactEvent]: ...
+    @property
+    def stats(self) -> IntegratorStats: ...
+    @property
+    def u(self) -> npt.NDArray[np.float64] | None: ...
+
+@final
+class StaticPath:
+    """q (n, 13), y (n, 16), contact (n, 4), slip (n, 4) rad, friction_torque (n, 4) N m."""
+    @property
+    def q(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def contact(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def slip(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def friction_torque(self) -> npt.NDArray[np.float64]: ...
+
+@final
+class StaticPathBatch:
+    """y (k, n, 16) (NaN where a set failed), ok (k,), messages (k, "" where ok)."""
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def ok(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def messages(self) -> list[str]: ...
+
+@final
+class PathSensitivity:
+    """y (n, 16), dy_dp (n, 16, 10), dy_de (n, 16, NE), contact (n, 4), dy_dj (n, 16, 9) or None."""
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dy_dp(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dy_de(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def contact(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def dy_dj(self) -> npt.NDArray[np.float64] | None: ...
+
+@final
+class StateEvaluation:
+    """M (13, 13), xdot (26), y (16), dy_dp (16, 10), dxdot_dp (26, 10), T and V (J)."""
+    @property
+    def M(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def xdot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dy_dp(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dxdot_dp(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def T(self) -> float: ...
+    @property
+    def V(self) -> float: ...
+
+@final
+class CriticalLoad:
+    """status, outrigger (0..3 or None), L_crit (m), M_crit (N m), q (13), steps,
+    newton_iterations, message (None unless failed)."""
+    @property
+    def status(self) -> str: ...
+    @property
+    def outrigger(self) -> int | None: ...
+    @property
+    def L_crit(self) -> float: ...
+    @property
+    def M_crit(self) -> float: ...
+    @property
+    def q(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def newton_iterations(self) -> int: ...
+    @property
+    def message(self) -> str | None: ...
+
+@final
+class CriticalLoadBatch:
+    """status (n,) int8 into LIFTOFF_STATUS, outrigger (n,) int8 (-1 none), L_crit, M_crit (n,),
+    failures [(index, message)]."""
+    @property
+    def status(self) -> npt.NDArray[np.int8]: ...
+    @property
+    def outrigger(self) -> npt.NDArray[np.int8]: ...
+    @property
+    def L_crit(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def M_crit(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def failures(self) -> list[tuple[int, str]]: ...
+
+@final
+class BisectedLiftoff:
+    """The first lift-off on the static path by bisection: L_crit (m), outrigger (0..3)."""
+    @property
+    def L_crit(self) -> float: ...
+    @property
+    def outrigger(self) -> int: ...
+
+@final
+class LadderHistory:
+    """The drive and the ladder mode at n times (alpha ... strain (n,), u (n, 3)), the mode's
+    frequency and the elevation command's changes (s)."""
+    @property
+    def alpha(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def alphadot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def alphaddot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def eta(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def etadot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def a_perp(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def strain(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def u(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def freq_hz(self) -> float: ...
+    @property
+    def changes(self) -> list[float]: ...
+
+@final
+class Linearisation:
+    """q (13), contact (4), y (16), M, K, D (13, 13), dr_du (13, 3), dy_dq, dy_dqd (16, 13)."""
+    @property
+    def q(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def contact(self) -> list[bool]: ...
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def M(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def K(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def D(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dr_du(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dy_dq(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dy_dqd(self) -> npt.NDArray[np.float64]: ...
+
+@final
+class LadderLinearisation:
+    """chassis (Linearisation), A (30, 30), B (30,), C (17, 30), freq_hz."""
+    @property
+    def chassis(self) -> Linearisation: ...
+    @property
+    def A(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def B(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def C(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def freq_hz(self) -> float: ...
+
+@final
+class ManeuverHistory:
+    """The ladder side of a maneuver at n times, the slewing moments, u (n, 3), kinks (s) and
+    the horizontal mode's frequency (Hz)."""
+    @property
+    def alpha(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def alphadot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def alphaddot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def eta(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def etadot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def theta(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def thetadot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def thetaddot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def xi(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def xidot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def xiddot(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def tangential_moment(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def mode_moment(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def centrifugal_moment(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def u(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def kinks(self) -> list[float]: ...
+    @property
+    def horizontal_freq_hz(self) -> float: ...
+
+@final
+class ManeuverRun:
+    """run (ChassisRun at t_out), history (ManeuverHistory at t_out), table_rows."""
+    @property
+    def run(self) -> ChassisRun: ...
+    @property
+    def history(self) -> ManeuverHistory: ...
+    @property
+    def table_rows(self) -> int: ...
+
 def pose_loads(vehicle: Vehicle, poses: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def static_path(
     vehicle: Vehicle,
@@ -96,7 +370,7 @@ def static_path(
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
+) -> StaticPath: ...
 def static_path_joints(
     vehicle: Vehicle,
     loads: npt.NDArray[np.float64],
@@ -104,13 +378,7 @@ def static_path_joints(
     e: npt.NDArray[np.float64] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
     e_rows: npt.NDArray[np.float64] | None = None,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.bool_],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-]: ...
+) -> StaticPath: ...
 def static_path_batch_y(
     vehicle: Vehicle,
     loads: npt.NDArray[np.float64],
@@ -118,7 +386,7 @@ def static_path_batch_y(
     e_sets: npt.NDArray[np.float64] | None = None,
     workers: int | None = None,
     j_sets: npt.NDArray[np.float64] | None = None,
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_], list[str]]: ...
+) -> StaticPathBatch: ...
 def evaluate_state(
     vehicle: Vehicle,
     x: npt.NDArray[np.float64],
@@ -126,7 +394,7 @@ def evaluate_state(
     contact: tuple[bool, bool, bool, bool] | list[bool],
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
-) -> dict[str, object]: ...
+) -> StateEvaluation: ...
 def static_path_sensitivity(
     vehicle: Vehicle,
     loads: npt.NDArray[np.float64],
@@ -134,12 +402,7 @@ def static_path_sensitivity(
     e: npt.NDArray[np.float64] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
     e_rows: npt.NDArray[np.float64] | None = None,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.bool_],
-]: ...
+) -> PathSensitivity: ...
 def static_path_joint_sensitivity(
     vehicle: Vehicle,
     loads: npt.NDArray[np.float64],
@@ -147,13 +410,7 @@ def static_path_joint_sensitivity(
     e: npt.NDArray[np.float64] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
     e_rows: npt.NDArray[np.float64] | None = None,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.bool_],
-]: ...
+) -> PathSensitivity: ...
 def simulate_dynamic(
     vehicle: Vehicle,
     t: npt.NDArray[np.float64],
@@ -166,13 +423,7 @@ def simulate_dynamic(
     h_max: float = 1.0,
     load: npt.NDArray[np.float64] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.bool_],
-    list[tuple[float, int, bool]],
-    dict[str, int],
-]: ...
+) -> ChassisRun: ...
 def simulate_dynamic_batch(
     vehicle: Vehicle,
     t: list[npt.NDArray[np.float64]],
@@ -184,19 +435,7 @@ def simulate_dynamic_batch(
     atol: float = 3e-9,
     h_max: float = 1.0,
     workers: int | None = None,
-) -> list[
-    tuple[
-        str,
-        tuple[
-            npt.NDArray[np.float64],
-            npt.NDArray[np.float64],
-            npt.NDArray[np.bool_],
-            list[tuple[float, int, bool]],
-            dict[str, int],
-        ]
-        | None,
-    ]
-]: ...
+) -> list[ChassisRun | str]: ...
 
 # Lift-off (rust/ladder-py/src/liftoff.rs)
 LIFTOFF_STATUS: list[str]
@@ -210,7 +449,7 @@ def critical_load(
     e: npt.NDArray[np.float64] | None = None,
     length_range: tuple[float, float] | None = None,
     joints: npt.NDArray[np.float64] | None = None,
-) -> dict[str, object]: ...
+) -> CriticalLoad: ...
 def critical_load_batch(
     vehicle: Vehicle,
     poses: npt.NDArray[np.float64],
@@ -218,13 +457,7 @@ def critical_load_batch(
     e_sets: npt.NDArray[np.float64] | None = None,
     length_range: tuple[float, float] | None = None,
     workers: int | None = None,
-) -> tuple[
-    npt.NDArray[np.int8],
-    npt.NDArray[np.int8],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    list[tuple[int, str]],
-]: ...
+) -> CriticalLoadBatch: ...
 def liftoff_bisection(
     vehicle: Vehicle,
     theta: float,
@@ -235,7 +468,7 @@ def liftoff_bisection(
     length_range: tuple[float, float] | None = None,
     n_grid: int = 200,
     tol: float = 1e-11,
-) -> tuple[float, int] | None: ...
+) -> BisectedLiftoff | None: ...
 
 # Dynamic excitation: ladder mode, tabulated loads, linearisation (ladder-py/src/dynamics.rs)
 NX_LADDER: int
@@ -259,7 +492,7 @@ def maneuver_history(
     t: npt.NDArray[np.float64],
     with_modes: bool = True,
     t0: float | None = None,
-) -> dict[str, object]: ...
+) -> ManeuverHistory: ...
 def simulate_maneuver(
     vehicle: Vehicle,
     theta0: float,
@@ -281,14 +514,7 @@ def simulate_maneuver(
     table_dt: float = 0.002,
     with_modes: bool = True,
     joints: npt.NDArray[np.float64] | None = None,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.bool_],
-    list[tuple[float, int, bool]],
-    dict[str, object],
-    dict[str, object],
-]: ...
+) -> ManeuverRun: ...
 def ladder_history(
     vehicle: Vehicle,
     theta: float,
@@ -301,7 +527,7 @@ def ladder_history(
     with_mode: bool = True,
     t0: float | None = None,
     freq_hz: float | None = None,
-) -> dict[str, object]: ...
+) -> LadderHistory: ...
 def simulate_load_table(
     vehicle: Vehicle,
     t: npt.NDArray[np.float64],
@@ -314,13 +540,7 @@ def simulate_load_table(
     atol: float = 1e-9,
     h_max: float = 1.0,
     joints: npt.NDArray[np.float64] | None = None,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.bool_],
-    list[tuple[float, int, bool]],
-    dict[str, int],
-]: ...
+) -> ChassisRun: ...
 def simulate_ladder(
     vehicle: Vehicle,
     theta: float,
@@ -339,20 +559,13 @@ def simulate_ladder(
     h_max: float = 1.0,
     freq_hz: float | None = None,
     joints: npt.NDArray[np.float64] | None = None,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.bool_],
-    npt.NDArray[np.float64],
-    list[tuple[float, int, bool]],
-    dict[str, int],
-]: ...
+) -> ChassisRun: ...
 def linearise(
     vehicle: Vehicle,
     u: npt.NDArray[np.float64],
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
-) -> dict[str, object]: ...
+) -> Linearisation: ...
 def linearise_ladder(
     vehicle: Vehicle,
     theta: float,
@@ -363,7 +576,7 @@ def linearise_ladder(
     p: npt.NDArray[np.float64] | None = None,
     e: npt.NDArray[np.float64] | None = None,
     freq_hz: float | None = None,
-) -> dict[str, object]: ...
+) -> LadderLinearisation: ...
 def simulate_free(
     vehicle: Vehicle,
     x0: npt.NDArray[np.float64],
@@ -374,10 +587,4 @@ def simulate_free(
     rtol: float = 1e-6,
     atol: float = 1e-9,
     h_max: float = 1.0,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.bool_],
-    list[tuple[float, int, bool]],
-    dict[str, int],
-]: ...
+) -> ChassisRun: ...

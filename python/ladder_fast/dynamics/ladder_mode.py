@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,10 +16,11 @@ from ..model.sim import (
     Vehicle,
     check_poses,
     e_vector,
+    event_dicts,
     j_vector,
     p_vector,
+    stats_dict,
 )
-from ..names import CORNERS
 
 __all__ = [
     "COUPLINGS",
@@ -141,7 +141,7 @@ def ladder_history(
     and u is the static load at the driven alpha(t). `freq_hz` replaces the vehicle file's mode
     frequency (Hz)."""
     t = _c(t)
-    d: dict[str, Any] = _core.ladder_history(
+    h = _core.ladder_history(
         vehicle.core,
         pose.theta,
         pose.length,
@@ -156,16 +156,16 @@ def ladder_history(
     )
     return LadderHistory(
         t=t,
-        alpha=np.asarray(d["alpha"]),
-        alphadot=np.asarray(d["alphadot"]),
-        alphaddot=np.asarray(d["alphaddot"]),
-        eta=np.asarray(d["eta"]),
-        etadot=np.asarray(d["etadot"]),
-        a_perp=np.asarray(d["a_perp"]),
-        strain=np.asarray(d["strain"]),
-        u=np.asarray(d["u"]),
-        freq_hz=float(d["freq_hz"]),
-        changes=np.asarray(d["changes"], dtype=np.float64),
+        alpha=h.alpha,
+        alphadot=h.alphadot,
+        alphaddot=h.alphaddot,
+        eta=h.eta,
+        etadot=h.etadot,
+        a_perp=h.a_perp,
+        strain=h.strain,
+        u=h.u,
+        freq_hz=h.freq_hz,
+        changes=np.asarray(h.changes, dtype=np.float64),
     )
 
 
@@ -194,13 +194,6 @@ class LadderRun:
     @property
     def q(self) -> np.ndarray:
         return self.x[:, :13]
-
-
-def _events(raw: Sequence[tuple[float, int, bool]]) -> list[dict[str, Any]]:
-    return [
-        {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
-        for te, m, lift in raw
-    ]
 
 
 def _table_grid(t0: float, t_end: float, changes: np.ndarray, dt: float) -> np.ndarray:
@@ -264,7 +257,7 @@ def simulate_ladder_mode(
                 f"two-way: fixed-base ladder frequency {fixed_base_hz:.4f} Hz, calibrated so the "
                 f"coupled ladder mode at the start pose is the vehicle file's {f_file:.4f} Hz"
             )
-        x, y, c, u, raw, stats = _core.simulate_ladder(
+        run = _core.simulate_ladder(
             vehicle.core,
             pose.theta,
             pose.length,
@@ -283,19 +276,20 @@ def simulate_ladder_mode(
             float(fixed_base_hz),
             joints=j_vector(ext),
         )
-        x = np.asarray(x)
+        x = run.x
+        assert run.u is not None  # the two-way run computes its load
         strain_per_m = vehicle.sensors["strain_per_deflection"]
         return LadderRun(
             t=t_out,
             x=x[:, :26],
-            y=np.asarray(y),
-            contact=np.asarray(c),
-            u=np.asarray(u),
+            y=run.y,
+            contact=run.contact,
+            u=run.u,
             alpha=x[:, 26].copy(),
             eta=x[:, 28].copy(),
             strain=strain_per_m * x[:, 28],
-            events=_events(raw),
-            stats=dict(stats),
+            events=event_dicts(run.events),
+            stats=stats_dict(run.stats),
             with_mode=True,
             coupling="two-way",
             freq_hz=float(fixed_base_hz),
@@ -307,7 +301,7 @@ def simulate_ladder_mode(
     changes = command_changes(t_cmd, rate_cmd)
     grid = _table_grid(t0, max(t_end, t0), changes, table_dt)
     table = ladder_history(vehicle, pose, t_cmd, rate_cmd, alpha0, grid, with_mode=with_mode, t0=t0)
-    x, y, c, raw, stats = _core.simulate_load_table(
+    run = _core.simulate_load_table(
         vehicle.core,
         grid,
         _c(table.u),
@@ -325,15 +319,15 @@ def simulate_ladder_mode(
     )
     return LadderRun(
         t=t_out,
-        x=np.asarray(x),
-        y=np.asarray(y),
-        contact=np.asarray(c),
+        x=run.x,
+        y=run.y,
+        contact=run.contact,
         u=at_out.u,
         alpha=at_out.alpha,
         eta=at_out.eta,
         strain=at_out.strain,
-        events=_events(raw),
-        stats=dict(stats),
+        events=event_dicts(run.events),
+        stats=stats_dict(run.stats),
         with_mode=with_mode,
         coupling="one-way" if with_mode else "none",
         freq_hz=f_file,

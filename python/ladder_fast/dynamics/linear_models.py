@@ -403,27 +403,18 @@ def state_matrix_modes(a: np.ndarray, states: list[str]) -> tuple[list[Mode], li
 
 
 def _grazing_notes(
-    vehicle: Vehicle, lin: dict[str, Any], u: np.ndarray, p: np.ndarray, ext: ExtensionsArg
+    vehicle: Vehicle, lin: _core.Linearisation, u: np.ndarray, p: np.ndarray, ext: ExtensionsArg
 ) -> list[str]:
     """A note per outrigger whose force at the equilibrium (lifted: the ground spring's force
     if the flag were on, -kG dz_O) is within GRAZING_N of zero."""
-    x = np.concatenate([lin["q"], np.zeros(len(Q_NAMES))])
-    closed = _core.evaluate_state(vehicle.core, x, u, [True] * 4, p, e_vector(ext))
-    y_closed = np.asarray(closed["y"])
+    x = np.concatenate([lin.q, np.zeros(len(Q_NAMES))])
+    y_closed = _core.evaluate_state(vehicle.core, x, u, [True] * 4, p, e_vector(ext)).y
     notes = []
     for m, name in enumerate(CORNERS):
-        force = float(lin["y"][m]) if lin["contact"][m] else float(y_closed[m])
+        force = float(lin.y[m]) if lin.contact[m] else float(y_closed[m])
         if abs(force) <= GRAZING_N:
             notes.append(f"grazing contact at {name}: the linear model holds on one side only")
     return notes
-
-
-def _arrays(d: dict[str, Any]) -> dict[str, Any]:
-    """The core's linearisation dict: matrices and vectors as arrays, contact as a list."""
-    return {
-        k: (list(v) if k == "contact" else float(v) if k == "freq_hz" else np.asarray(v))
-        for k, v in d.items()
-    }
 
 
 def linearize(
@@ -456,20 +447,20 @@ def linearize(
     notes: list[str] = []
     freq: float | None = None
     if not with_mode:
-        lin = _arrays(_core.linearise(vehicle.core, u, pv, ev))
+        lin = _core.linearise(vehicle.core, u, pv, ev)
         n = len(Q_NAMES)
-        M, K, Dm = lin["M"], lin["K"], lin["D"]
+        M, K, Dm = lin.M, lin.K, lin.D
         a = np.block(
             [[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), -np.linalg.solve(M, Dm)]]
         )
-        b = np.vstack([np.zeros((n, 3)), np.linalg.solve(M, lin["dr_du"])])
-        c = np.hstack([lin["dy_dq"], lin["dy_dqd"]])
+        b = np.vstack([np.zeros((n, 3)), np.linalg.solve(M, lin.dr_du)])
+        c = np.hstack([lin.dy_dq, lin.dy_dqd])
         states, inputs, outputs = state_names(False), list(LOAD_INPUTS), list(Y_NAMES)
         # the modes exactly as `ladder-fast modes` computes them
         modes, overdamped = state_space_modes(M, K, Dm, list(Q_NAMES))
-        x0 = np.concatenate([lin["q"], np.zeros(n)])
+        x0 = np.concatenate([lin.q, np.zeros(n)])
         u0 = u.copy()
-        y0 = lin["y"]
+        y0 = lin.y
     else:
         if coupling not in ("one-way", "two-way"):
             raise InputError(f"coupling {coupling!r}: expected 'one-way' or 'two-way'")
@@ -479,19 +470,18 @@ def linearize(
                 f"two-way: fixed-base ladder frequency {ladder_hz:.4f} Hz, calibrated so the "
                 "coupled ladder mode has the vehicle file's frequency"
             )
-        lin = _arrays(
-            _core.linearise_ladder(
-                vehicle.core, theta, length, payload, alpha, coupling, pv, ev, ladder_hz
-            )
+        ladder = _core.linearise_ladder(
+            vehicle.core, theta, length, payload, alpha, coupling, pv, ev, ladder_hz
         )
-        freq = float(lin["freq_hz"])
-        a, b, c = lin["A"], np.asarray(lin["B"]).reshape(-1, 1), lin["C"]
+        lin = ladder.chassis
+        freq = ladder.freq_hz
+        a, b, c = ladder.A, ladder.B.reshape(-1, 1), ladder.C
         states, inputs = state_names(True), list(MODE_INPUT)
         outputs = list(Y_NAMES) + MODE_OUTPUT
         modes, overdamped = state_matrix_modes(a, states)
-        x0 = np.concatenate([lin["q"], np.zeros(len(Q_NAMES)), [alpha, 0.0, 0.0, 0.0]])
+        x0 = np.concatenate([lin.q, np.zeros(len(Q_NAMES)), [alpha, 0.0, 0.0, 0.0]])
         u0 = np.zeros(1)
-        y0 = np.concatenate([lin["y"], [0.0]])
+        y0 = np.concatenate([lin.y, [0.0]])
     notes += _grazing_notes(vehicle, lin, u, pv, ext)
     return LinearModel(
         A=np.ascontiguousarray(a),
@@ -501,7 +491,7 @@ def linearize(
         states=states,
         inputs=inputs,
         outputs=outputs,
-        contact=[bool(v) for v in lin["contact"]],
+        contact=list(lin.contact),
         modes=modes,
         pose=pose,
         x0=x0,

@@ -101,10 +101,20 @@ def linearise(
     D} with K = -dr/dq, D = -dr/dqd on the equilibrium's contact branch (SI units per
     coordinate: kg and kg m^2, N/m and N m/rad, N s/m and N m s/rad)."""
     u = pose_loads(vehicle, np.asarray([pose], dtype=np.float64))[0]
-    d: dict[str, Any] = _core.linearise(
+    lin = _core.linearise(
         vehicle.core, np.ascontiguousarray(u), p_vector(vehicle, p), e_vector(ext)
     )
-    return {k: (np.asarray(v) if k != "contact" else list(v)) for k, v in d.items()}
+    return {
+        "q": lin.q,
+        "contact": lin.contact,
+        "y": lin.y,
+        "M": lin.M,
+        "K": lin.K,
+        "D": lin.D,
+        "dr_du": lin.dr_du,
+        "dy_dq": lin.dy_dq,
+        "dy_dqd": lin.dy_dqd,
+    }
 
 
 def state_space_modes(

@@ -11,8 +11,17 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import _core
-from ..model.sim import ExtensionsArg, Stiffness, Vehicle, check_poses, e_vector, j_vector, p_vector
-from ..names import CORNERS
+from ..model.sim import (
+    ExtensionsArg,
+    Stiffness,
+    Vehicle,
+    check_poses,
+    e_vector,
+    event_dicts,
+    j_vector,
+    p_vector,
+    stats_dict,
+)
 from .ladder_mode import TABLE_DT, LadderPose
 
 __all__ = [
@@ -26,13 +35,6 @@ __all__ = [
 
 def _c(a: npt.ArrayLike) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
-
-
-def _events(raw: list[tuple[float, int, bool]]) -> list[dict[str, Any]]:
-    return [
-        {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
-        for te, m, lift in raw
-    ]
 
 
 def horizontal_mode_frequency_hz(vehicle: Vehicle, length: float) -> float:
@@ -68,25 +70,25 @@ class ManeuverHistory:
     horizontal_freq_hz: float
 
     @classmethod
-    def from_core(cls, t: np.ndarray, d: dict[str, Any]) -> ManeuverHistory:
-        a = {k: np.asarray(d[k], dtype=np.float64) for k in d if k != "horizontal_freq_hz"}
+    def from_core(cls, t: np.ndarray, h: _core.ManeuverHistory) -> ManeuverHistory:
+        """The core's history at the times t."""
         return cls(
             t=t,
-            alpha=a["alpha"],
-            alphadot=a["alphadot"],
-            eta=a["eta"],
-            theta=a["theta"],
-            thetadot=a["thetadot"],
-            thetaddot=a["thetaddot"],
-            xi=a["xi"],
-            xidot=a["xidot"],
-            xiddot=a["xiddot"],
-            tangential_moment=a["tangential_moment"],
-            mode_moment=a["mode_moment"],
-            centrifugal_moment=a["centrifugal_moment"],
-            u=a["u"],
-            kinks=a["kinks"],
-            horizontal_freq_hz=float(d["horizontal_freq_hz"]),
+            alpha=h.alpha,
+            alphadot=h.alphadot,
+            eta=h.eta,
+            theta=h.theta,
+            thetadot=h.thetadot,
+            thetaddot=h.thetaddot,
+            xi=h.xi,
+            xidot=h.xidot,
+            xiddot=h.xiddot,
+            tangential_moment=h.tangential_moment,
+            mode_moment=h.mode_moment,
+            centrifugal_moment=h.centrifugal_moment,
+            u=h.u,
+            kinks=np.asarray(h.kinks, dtype=np.float64),
+            horizontal_freq_hz=h.horizontal_freq_hz,
         )
 
 
@@ -117,11 +119,11 @@ def maneuver_history(
     accel[i]). with_modes=False: both bending modes left out (the rigid set)."""
     t = _c(t)
     tc, rc, st, sr, sa = _commands(elevation, slew)
-    d = _core.maneuver_history(
+    h = _core.maneuver_history(
         vehicle.core, pose.theta, pose.length, pose.payload, tc, rc, st, sr, sa,
         float(alpha0), t, with_modes, t0,
     )  # fmt: skip
-    return ManeuverHistory.from_core(t, d)
+    return ManeuverHistory.from_core(t, h)
 
 
 @dataclass
@@ -169,17 +171,17 @@ def simulate_maneuver(
         raise ValueError(f"t_out must be a non-empty 1-d array, got shape {t_out.shape}")
     check_poses(vehicle, [[pose.theta, alpha0, pose.length, pose.payload]], where="maneuver")
     tc, rc, st, sr, sa = _commands(elevation, slew)
-    x, y, c, raw, stats, hist = _core.simulate_maneuver(
+    m = _core.simulate_maneuver(
         vehicle.core, pose.theta, pose.length, pose.payload, tc, rc, st, sr, sa, float(alpha0),
         t_out, t0, p_vector(vehicle, p), e_vector(ext), rtol, atol, h_max, table_dt, with_modes,
         j_vector(ext),
     )  # fmt: skip
     return SlewRun(
         t=t_out,
-        x=np.asarray(x),
-        y=np.asarray(y),
-        contact=np.asarray(c),
-        events=_events(raw),
-        stats=dict(stats),
-        history=ManeuverHistory.from_core(t_out, hist),
+        x=m.run.x,
+        y=m.run.y,
+        contact=m.run.contact,
+        events=event_dicts(m.run.events),
+        stats={**stats_dict(m.run.stats), "table_rows": m.table_rows},
+        history=ManeuverHistory.from_core(t_out, m.history),
     )

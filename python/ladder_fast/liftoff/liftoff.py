@@ -124,7 +124,7 @@ def critical_load(
     rng = ladder_length_range(vehicle, length_range)
     # the package's one pose check (radians, the vehicle's ranges), at the search's first length
     sim.check_poses(vehicle, [[theta, alpha, rng[0], payload]], where="critical_load")
-    r: dict[str, Any] = _core.critical_load(
+    r = _core.critical_load(
         vehicle.core,
         float(theta),
         float(alpha),
@@ -134,17 +134,16 @@ def critical_load(
         rng,
         joints=sim.j_vector(ext),
     )
-    m = r["outrigger"]
     return CriticalLoad(
-        status=r["status"],
-        outrigger=None if m is None else CORNERS[m],
-        L_crit=float(r["L_crit"]),
-        M_crit=float(r["M_crit"]),
+        status=r.status,
+        outrigger=None if r.outrigger is None else CORNERS[r.outrigger],
+        L_crit=r.L_crit,
+        M_crit=r.M_crit,
         length_range=rng,
-        q=np.asarray(r["q"]),
-        steps=int(r["steps"]),
-        newton_iterations=int(r["newton_iterations"]),
-        message=r["message"],
+        q=r.q,
+        steps=r.steps,
+        newton_iterations=r.newton_iterations,
+        message=r.message,
     )
 
 
@@ -179,17 +178,8 @@ def critical_load_batch(
     # no pose check that raises here: a bad sample is a status of its row (the core's contract)
     poses = np.ascontiguousarray(poses, dtype=np.float64)
     rng = ladder_length_range(vehicle, length_range)
-    status, outrigger, length, moment, failures = _core.critical_load_batch(
-        vehicle.core,
-        poses,
-        c(p_sets),
-        c(e_sets),
-        rng,
-        workers,
-    )
-    return CriticalLoadBatch(
-        np.asarray(status), np.asarray(outrigger), np.asarray(length), np.asarray(moment), failures
-    )
+    b = _core.critical_load_batch(vehicle.core, poses, c(p_sets), c(e_sets), rng, workers)
+    return CriticalLoadBatch(b.status, b.outrigger, b.L_crit, b.M_crit, b.failures)
 
 
 # ---------------------------------------------------------------------------------------------

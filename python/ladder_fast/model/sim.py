@@ -308,7 +308,7 @@ def simulate_static(
     are checked by `check_poses` (PoseError for degrees or values outside the vehicle's
     ranges)."""
     loads = pose_loads(vehicle, poses)
-    q, y, c, z, t = _core.static_path_joints(
+    path = _core.static_path_joints(
         vehicle.core,
         loads,
         p_vector(vehicle, p),
@@ -316,7 +316,7 @@ def simulate_static(
         j_vector(ext),
         e_rows=_e_rows(ext_rows, len(loads)),
     )
-    return StaticResult(np.asarray(q), np.asarray(y), np.asarray(c), np.asarray(z), np.asarray(t))
+    return StaticResult(path.q, path.y, path.contact, path.slip, path.friction_torque)
 
 
 def static_outputs_batch(
@@ -339,10 +339,8 @@ def static_outputs_batch(
         e_sets = np.ascontiguousarray(e_sets, dtype=np.float64)
     if j_sets is not None:
         j_sets = np.ascontiguousarray(j_sets, dtype=np.float64)
-    y, ok, msgs = _core.static_path_batch_y(
-        vehicle.core, loads, p_sets, e_sets, workers, j_sets=j_sets
-    )
-    return np.asarray(y), np.asarray(ok), list(msgs)
+    batch = _core.static_path_batch_y(vehicle.core, loads, p_sets, e_sets, workers, j_sets=j_sets)
+    return batch.y, batch.ok, batch.messages
 
 
 @dataclass
@@ -378,16 +376,45 @@ def static_sensitivity(
     rows = _e_rows(ext_rows, len(loads))
     j = j_vector(ext)
     if j is None and not joint_derivatives:
-        y, dp, de, c = _core.static_path_sensitivity(
+        s = _core.static_path_sensitivity(
             vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), e_rows=rows
         )
-        return StaticSensitivity(np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c))
-    y, dp, de, dj, c = _core.static_path_joint_sensitivity(
-        vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), j, e_rows=rows
-    )
-    return StaticSensitivity(
-        np.asarray(y), np.asarray(dp), np.asarray(de), np.asarray(c), np.asarray(dj)
-    )
+    else:
+        s = _core.static_path_joint_sensitivity(
+            vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), j, e_rows=rows
+        )
+    return StaticSensitivity(s.y, s.dy_dp, s.dy_de, s.contact, s.dy_dj)
+
+
+def event_dicts(events: Sequence[_core.ContactEvent]) -> list[dict[str, Any]]:
+    """The core's contact events as {"t" (s), "outrigger" (RR RL FR FL), "kind" ("liftoff" or
+    "touchdown")}, the form every result of the package carries."""
+    return [
+        {
+            "t": e.t,
+            "outrigger": CORNERS[e.outrigger],
+            "kind": "liftoff" if e.liftoff else "touchdown",
+        }
+        for e in events
+    ]
+
+
+#: The integrator's counters in the order of a result's `stats` dict.
+STATS_FIELDS = (
+    "steps",
+    "rejected",
+    "rhs_evals",
+    "jac_evals",
+    "lu_decomps",
+    "events",
+    "event_steps",
+    "joint_events",
+)
+
+
+def stats_dict(stats: _core.IntegratorStats) -> dict[str, Any]:
+    """The core's counters as the `stats` dict of a result ({name: count}, STATS_FIELDS)."""
+    return {name: getattr(stats, name) for name in STATS_FIELDS}
 
 
 @dataclass
@@ -437,7 +464,7 @@ def simulate_dynamic(
     t_out = t.copy() if t_out is None else np.ascontiguousarray(t_out, dtype=np.float64)
     if load is not None:
         load = np.ascontiguousarray(load, dtype=np.float64)
-    x, y, c, events, stats = _core.simulate_dynamic(
+    run = _core.simulate_dynamic(
         vehicle.core,
         t,
         poses,
@@ -450,11 +477,14 @@ def simulate_dynamic(
         load,
         joints=j_vector(ext),
     )
-    ev = [
-        {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
-        for te, m, lift in events
-    ]
-    return DynamicResult(t_out, np.asarray(x), np.asarray(y), np.asarray(c), ev, dict(stats))
+    return dynamic_result(t_out, run)
+
+
+def dynamic_result(t_out: np.ndarray, run: _core.ChassisRun) -> DynamicResult:
+    """The DynamicResult of a chassis run of the core at the output times t_out."""
+    return DynamicResult(
+        t_out, run.x, run.y, run.contact, event_dicts(run.events), stats_dict(run.stats)
+    )
 
 
 def simulate_dynamic_batch(
@@ -534,15 +564,9 @@ def simulate_dynamic_batch(
         if isinstance(r, str):
             out.append((r, None))
             continue
-        status, arrays = next(done)
-        if arrays is None:
-            out.append((status, None))
-            continue
-        x, y, c, events, stats = arrays
-        ev = [
-            {"t": float(te), "outrigger": CORNERS[m], "kind": "liftoff" if lift else "touchdown"}
-            for te, m, lift in events
-        ]
-        res = DynamicResult(r[2], np.asarray(x), np.asarray(y), np.asarray(c), ev, dict(stats))
-        out.append(("ok", res))
+        item = next(done)
+        if isinstance(item, str):
+            out.append((item, None))
+        else:
+            out.append(("ok", dynamic_result(r[2], item)))
     return out

@@ -1,5 +1,6 @@
 //! Bindings of the dynamic-excitation features: ladder mode, tabulated-load runs, linearisation.
 
+use crate::results::{array2, ChassisRun, IntegratorStats};
 use crate::{fixed, input_err, joints, model_of, rows, run_core, PyVehicle};
 use ladder_core::integrator::Stats;
 use ladder_core::ladder_mode::{
@@ -10,13 +11,13 @@ use ladder_core::ladder_mode::{
 use ladder_core::modal::{
     free_response, linearise as core_linearise, linearise_ladder as core_linearise_ladder,
 };
-use ladder_core::model::VecX;
-use ladder_core::simulate::{ContactEvent, DynamicOptions, LoadSource};
-use ladder_eom::{NQ, NY};
+use ladder_core::model::{Model, VecX};
+use ladder_core::simulate::{DynamicOptions, LoadSource};
 use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
 pub(crate) fn options(rtol: f64, atol: f64, h_max: f64) -> PyResult<DynamicOptions> {
     if !(rtol > 0.0 && atol > 0.0 && h_max > 0.0) {
@@ -32,29 +33,43 @@ pub(crate) fn options(rtol: f64, atol: f64, h_max: f64) -> PyResult<DynamicOptio
     })
 }
 
-pub(crate) fn stats_dict<'py>(py: Python<'py>, s: &Stats) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("steps", s.steps)?;
-    d.set_item("rejected", s.rejected)?;
-    d.set_item("rhs_evals", s.rhs_evals)?;
-    d.set_item("jac_evals", s.jac_evals)?;
-    d.set_item("lu_decomps", s.lu_decomps)?;
-    d.set_item("events", s.events)?;
-    d.set_item("event_steps", s.event_steps)?;
-    Ok(d)
+/// The model of a dynamic run (stiffness, extensions, joint effects) and its integrator
+/// options: the conversion every chassis run shares.
+pub(crate) fn chassis_of(
+    vehicle: &PyVehicle,
+    p: Option<PyReadonlyArray1<'_, f64>>,
+    e: Option<PyReadonlyArray1<'_, f64>>,
+    joints: Option<PyReadonlyArray1<'_, f64>>,
+    (rtol, atol, h_max): (f64, f64, f64),
+) -> PyResult<(Model, DynamicOptions)> {
+    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
+    Ok((model, options(rtol, atol, h_max)?))
 }
 
-/// The counters with the number of joint stick / slip / play events added.
-pub(crate) fn with_joint_events(d: Bound<'_, PyDict>, n: usize) -> PyResult<Bound<'_, PyDict>> {
-    d.set_item("joint_events", n)?;
-    Ok(d)
+/// The ladder mode at the pose (theta, L, payload; `freq_hz` replaces the file's frequency)
+/// and the elevation command (t_cmd, rate_cmd): the drive every ladder-side binding takes.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn drive_of(
+    py: Python<'_>,
+    vehicle: &PyVehicle,
+    theta: f64,
+    length: f64,
+    payload: f64,
+    freq_hz: Option<f64>,
+    t_cmd: PyReadonlyArray1<'_, f64>,
+    rate_cmd: PyReadonlyArray1<'_, f64>,
+) -> PyResult<(LadderMode, ElevationCommand)> {
+    let mode = ladder_of(py, vehicle, theta, length, payload, freq_hz)?;
+    Ok((mode, command_of(py, t_cmd, rate_cmd)?))
 }
 
-pub(crate) fn events_list(events: &[ContactEvent]) -> Vec<(f64, usize, bool)> {
-    events
-        .iter()
-        .map(|e| (e.t, e.outrigger, e.liftoff))
-        .collect()
+/// Times of a history, at least one: `what` names the function in the error.
+pub(crate) fn times_of(t: PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<Vec<f64>> {
+    let t = t.as_slice()?.to_vec();
+    if t.is_empty() {
+        return Err(input_err(format!("{what} needs at least one time")));
+    }
+    Ok(t)
 }
 
 pub(crate) fn ladder_of(
@@ -83,15 +98,137 @@ pub(crate) fn command_of(
     run_core(py, || ElevationCommand::new(t_cmd, rate))
 }
 
-fn matrix<'py>(py: Python<'py>, m: &ladder_core::model::MatQ) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_fn((NQ, NQ), |(r, c)| m[(r, c)]).into_pyarray(py)
+fn matrix(py: Python<'_>, m: &ladder_core::model::MatQ) -> Py<PyArray2<f64>> {
+    dense(py, m)
 }
 
-fn dense<'py, const R: usize, const C: usize>(
-    py: Python<'py>,
+fn dense<const R: usize, const C: usize>(
+    py: Python<'_>,
     m: &nalgebra::SMatrix<f64, R, C>,
-) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_fn((R, C), |(r, c)| m[(r, c)]).into_pyarray(py)
+) -> Py<PyArray2<f64>> {
+    Array2::from_shape_fn((R, C), |(r, c)| m[(r, c)])
+        .into_pyarray(py)
+        .unbind()
+}
+
+fn vector(py: Python<'_>, v: &[f64]) -> Py<PyArray1<f64>> {
+    v.to_vec().into_pyarray(py).unbind()
+}
+
+/// The drive and the ladder mode at n times: alpha, alphadot, alphaddot (rad, rad/s, rad/s^2),
+/// eta, etadot (m, m/s), a_perp (m/s^2, the tip's acceleration perpendicular to the ladder),
+/// strain (um/m), u (n, 3) the load, freq_hz the mode's frequency, changes (s) the times the
+/// elevation command changes.
+#[pyclass(frozen, module = "ladder_fast._core")]
+pub(crate) struct LadderHistory {
+    #[pyo3(get)]
+    alpha: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    alphadot: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    alphaddot: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    eta: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    etadot: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    a_perp: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    strain: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    u: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    freq_hz: f64,
+    #[pyo3(get)]
+    changes: Vec<f64>,
+}
+
+#[pymethods]
+impl LadderHistory {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!(
+            "LadderHistory({} times, freq_hz={}, {} command changes)",
+            self.alpha.bind(py).shape()[0],
+            self.freq_hz,
+            self.changes.len()
+        )
+    }
+}
+
+/// The chassis linearised at a static equilibrium: q (13), contact (4 bools), y (16), M,
+/// K = -dr/dq, D = -dr/dqd (13 x 13 each), dr_du (13 x 3), dy_dq, dy_dqd (16 x 13).
+#[pyclass(frozen, module = "ladder_fast._core")]
+pub(crate) struct Linearisation {
+    #[pyo3(get)]
+    q: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    contact: Vec<bool>,
+    #[pyo3(get)]
+    y: Py<PyArray1<f64>>,
+    #[pyo3(get, name = "M")]
+    mass: Py<PyArray2<f64>>,
+    #[pyo3(get, name = "K")]
+    stiffness: Py<PyArray2<f64>>,
+    #[pyo3(get, name = "D")]
+    damping: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    dr_du: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    dy_dq: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    dy_dqd: Py<PyArray2<f64>>,
+}
+
+impl Linearisation {
+    fn new(py: Python<'_>, lin: &ladder_core::modal::Linearisation) -> Self {
+        Linearisation {
+            q: vector(py, lin.q.as_slice()),
+            contact: lin.contact.to_vec(),
+            y: vector(py, lin.y.as_slice()),
+            mass: matrix(py, &lin.mass),
+            stiffness: matrix(py, &lin.stiffness),
+            damping: matrix(py, &lin.damping),
+            dr_du: dense(py, &lin.input),
+            dy_dq: dense(py, &lin.output_q),
+            dy_dqd: dense(py, &lin.output_qd),
+        }
+    }
+}
+
+#[pymethods]
+impl Linearisation {
+    fn __repr__(&self) -> String {
+        format!("Linearisation(contact={:?})", self.contact)
+    }
+}
+
+/// The chassis with the elevation drive and the ladder mode linearised: `chassis` the
+/// chassis' Linearisation, A (30 x 30), B (30,) for the elevation-rate command, C (17 x 30:
+/// the 16 outputs and the strain gauge, um/m) over q, qd, alpha, alphadot, eta, etadot, and
+/// freq_hz the mode's frequency.
+#[pyclass(frozen, module = "ladder_fast._core")]
+pub(crate) struct LadderLinearisation {
+    #[pyo3(get)]
+    chassis: Py<Linearisation>,
+    #[pyo3(get, name = "A")]
+    a: Py<PyArray2<f64>>,
+    #[pyo3(get, name = "B")]
+    b: Py<PyArray1<f64>>,
+    #[pyo3(get, name = "C")]
+    c: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    freq_hz: f64,
+}
+
+#[pymethods]
+impl LadderLinearisation {
+    fn __repr__(&self) -> String {
+        format!(
+            "LadderLinearisation(freq_hz={}, contact={:?})",
+            self.freq_hz,
+            self.chassis.get().contact
+        )
+    }
 }
 
 /// First vertical bending frequency (Hz) of the vehicle's ladder set at length L (m).
@@ -125,8 +262,8 @@ fn ladder_coupling_row<'py>(
 
 /// Exact drive-and-mode history at the times t (sorted, >= t0; t0 defaults to t[0]) for the
 /// elevation command (t_cmd, rate_cmd: each rate held from its time to the next), starting at
-/// rest at alpha0. Returns a dict of arrays: alpha, alphadot, alphaddot, eta, etadot, a_perp,
-/// strain (um/m), u (n, 3) (static load at alpha plus the mode's increments when with_mode).
+/// rest at alpha0. Returns a LadderHistory (u (n, 3): the static load at alpha plus the mode's
+/// increments when with_mode).
 /// `freq_hz` replaces the vehicle file's mode frequency at this length.
 #[pyfunction]
 #[pyo3(signature = (vehicle, theta, length, payload, t_cmd, rate_cmd, alpha0, t, with_mode=true, t0=None, freq_hz=None))]
@@ -144,62 +281,41 @@ fn ladder_history<'py>(
     with_mode: bool,
     t0: Option<f64>,
     freq_hz: Option<f64>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let mode = ladder_of(py, vehicle, theta, length, payload, freq_hz)?;
-    let cmd = command_of(py, t_cmd, rate_cmd)?;
-    let t = t.as_slice()?.to_vec();
-    if t.is_empty() {
-        return Err(input_err("ladder_history needs at least one time"));
-    }
+) -> PyResult<LadderHistory> {
+    let (mode, cmd) = drive_of(
+        py, vehicle, theta, length, payload, freq_hz, t_cmd, rate_cmd,
+    )?;
+    let t = times_of(t, "ladder_history")?;
     let t0 = t0.unwrap_or(t[0]);
     let states = run_core(py, || core_history(&mode, &cmd, alpha0, t0, &t, with_mode))?;
     let u = tabulated_load(&mode, &states, with_mode);
-    let n = t.len();
     let col = |k: usize| Array1::from_iter(states.iter().map(|z| z[k]));
-    let alphaddot = Array1::from_iter(
-        states
-            .iter()
-            .zip(&t)
-            .map(|(z, &ti)| elevation_acceleration(&mode, z[1], cmd.rate_at(ti))),
-    );
-    let a_perp = Array1::from_iter(
-        states
-            .iter()
-            .map(|z| mode.perpendicular_acceleration(z[2], z[3])),
-    );
-    let strain = Array1::from_iter(states.iter().map(|z| mode.strain(z[2])));
-    let mut ua = Array2::<f64>::zeros((n, 3));
-    for (i, ui) in u.iter().enumerate() {
-        for k in 0..3 {
-            ua[[i, k]] = ui[k];
-        }
-    }
-    let d = PyDict::new(py);
-    d.set_item("alpha", col(0).into_pyarray(py))?;
-    d.set_item("alphadot", col(1).into_pyarray(py))?;
-    d.set_item("alphaddot", alphaddot.into_pyarray(py))?;
-    d.set_item("eta", col(2).into_pyarray(py))?;
-    d.set_item("etadot", col(3).into_pyarray(py))?;
-    d.set_item("a_perp", a_perp.into_pyarray(py))?;
-    d.set_item("strain", strain.into_pyarray(py))?;
-    d.set_item("u", ua.into_pyarray(py))?;
-    d.set_item("freq_hz", mode.frequency_hz())?;
-    d.set_item("changes", cmd.changes())?;
-    Ok(d)
+    let alphaddot = states
+        .iter()
+        .zip(&t)
+        .map(|(z, &ti)| elevation_acceleration(&mode, z[1], cmd.rate_at(ti)));
+    let a_perp = states
+        .iter()
+        .map(|z| mode.perpendicular_acceleration(z[2], z[3]));
+    let strain = states.iter().map(|z| mode.strain(z[2]));
+    let array = |a: Array1<f64>| a.into_pyarray(py).unbind();
+    Ok(LadderHistory {
+        alpha: array(col(0)),
+        alphadot: array(col(1)),
+        alphaddot: array(Array1::from_iter(alphaddot)),
+        eta: array(col(2)),
+        etadot: array(col(3)),
+        a_perp: array(Array1::from_iter(a_perp)),
+        strain: array(Array1::from_iter(strain)),
+        u: array2(py, 3, u.iter().map(|r| &r[..])),
+        freq_hz: mode.frequency_hz(),
+        changes: cmd.changes(),
+    })
 }
-
-type TableArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<bool>>,
-    Vec<(f64, usize, bool)>,
-    Bound<'py, PyDict>,
-);
 
 /// The chassis driven by a tabulated load (t (n,), load (n, 3), linear between rows) from the
 /// static equilibrium at rest for load[0]; the integrator stops exactly at every time of
-/// `tstops` (kinks of du/dt, e.g. elevation command changes). Returns x (m, 26), y (m, 16),
-/// contact (m, 4) at t_out, events (t, outrigger, is_liftoff) and integrator statistics.
+/// `tstops` (kinks of du/dt, e.g. elevation command changes). Returns the ChassisRun at t_out.
 /// `t`: finite, strictly increasing, 2 to 1,000,000 rows over at most 10,000 s; `t_out`:
 /// sorted, from t[0], as bounded (`ladder_core::time_axis`).
 #[pyfunction]
@@ -218,7 +334,7 @@ fn simulate_load_table<'py>(
     atol: f64,
     h_max: f64,
     joints: Option<PyReadonlyArray1<'py, f64>>,
-) -> PyResult<TableArrays<'py>> {
+) -> PyResult<ChassisRun> {
     let t = t.as_slice()?.to_vec();
     let u = rows::<3>(&load, "load")?;
     if u.len() != t.len() {
@@ -236,39 +352,23 @@ fn simulate_load_table<'py>(
         Some(s) => s.as_slice()?.to_vec(),
         None => Vec::new(),
     };
-    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
-    let opts = options(rtol, atol, h_max)?;
+    let (model, opts) = chassis_of(vehicle, p, e, joints, (rtol, atol, h_max))?;
     let t0 = t[0];
     let source = LoadSource::Table { t, u };
     let (res, stats) = run_core(py, || {
         core_table(&model, &source, t0, &t_out, &stops, &opts)
     })?;
-    let m = res.t.len();
-    let x = Array2::from_shape_fn((m, 26), |(i, k)| res.x[i][k]);
-    let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);
-    let c = Array2::from_shape_fn((m, 4), |(i, k)| res.contact[i][k]);
-    Ok((
-        x.into_pyarray(py),
-        y.into_pyarray(py),
-        c.into_pyarray(py),
-        events_list(&res.events),
-        with_joint_events(stats_dict(py, &stats)?, res.joint_events.len())?,
-    ))
+    ChassisRun::of(
+        py,
+        &res,
+        IntegratorStats::new(&stats, res.joint_events.len()),
+    )
 }
-
-type LadderArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<bool>>,
-    Bound<'py, PyArray2<f64>>,
-    Vec<(f64, usize, bool)>,
-    Bound<'py, PyDict>,
-);
 
 /// The chassis with the elevation drive and the ladder mode as extra states (30: q, qd, alpha,
 /// alphadot, eta, etadot), from the static equilibrium at rest at (t0, alpha0); coupling
-/// "none" (static load at the driven alpha), "one-way" or "two-way". Returns x (m, 30),
-/// y (m, 16), contact (m, 4), u (m, 3) at t_out, events and integrator statistics.
+/// "none" (static load at the driven alpha), "one-way" or "two-way". Returns the ChassisRun at
+/// t_out with x (m, 30) and the load u (m, 3).
 /// `freq_hz` replaces the vehicle file's mode frequency at this length. `t_cmd` strictly
 /// increasing, `t_out` sorted from t0; each finite, at most 1,000,000 times over at most
 /// 10,000 s (`ladder_core::time_axis`).
@@ -294,37 +394,30 @@ fn simulate_ladder<'py>(
     h_max: f64,
     freq_hz: Option<f64>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
-) -> PyResult<LadderArrays<'py>> {
-    let mode = ladder_of(py, vehicle, theta, length, payload, freq_hz)?;
-    let cmd = command_of(py, t_cmd, rate_cmd)?;
+) -> PyResult<ChassisRun> {
+    let (mode, cmd) = drive_of(
+        py, vehicle, theta, length, payload, freq_hz, t_cmd, rate_cmd,
+    )?;
     let coupling = run_core(py, || Coupling::parse(coupling))?;
     let t_out = t_out.as_slice()?.to_vec();
     run_core(py, || {
         ladder_core::time_axis::check("t_out", &t_out, 1, ladder_core::time_axis::Order::Sorted)
     })?;
     let t0 = t0.unwrap_or(t_out[0]);
-    let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
-    let opts = options(rtol, atol, h_max)?;
+    let (model, opts) = chassis_of(vehicle, p, e, joints, (rtol, atol, h_max))?;
     let res = run_core(py, || {
         core_simulate_ladder(&model, &mode, &cmd, alpha0, t0, &t_out, coupling, &opts)
     })?;
-    let m = res.t.len();
-    let x = Array2::from_shape_fn((m, NX_LADDER), |(i, k)| res.x[i][k]);
-    let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);
-    let c = Array2::from_shape_fn((m, 4), |(i, k)| res.contact[i][k]);
-    let u = Array2::from_shape_fn((m, 3), |(i, k)| res.u[i][k]);
-    Ok((
-        x.into_pyarray(py),
-        y.into_pyarray(py),
-        c.into_pyarray(py),
-        u.into_pyarray(py),
-        events_list(&res.events),
-        with_joint_events(stats_dict(py, &res.stats)?, res.joint_events.len())?,
-    ))
+    let x = res.x.iter().map(|x| x.as_slice()).collect();
+    let stats = IntegratorStats::new(&res.stats, res.joint_events.len());
+    Ok(
+        ChassisRun::new(py, (NX_LADDER, x), &res.y, &res.contact, &res.events, stats)?
+            .with_load(py, &res.u),
+    )
 }
 
-/// The chassis linearised at the static equilibrium of the load u = [Fz, Mx, My]: dict with
-/// q (13), contact (4 bools), y (16), M, K = -dr/dq, D = -dr/dqd (13 x 13 each).
+/// The chassis linearised at the static equilibrium of the load u = [Fz, Mx, My]: a
+/// Linearisation.
 #[pyfunction]
 #[pyo3(signature = (vehicle, u, p=None, e=None))]
 fn linearise<'py>(
@@ -333,28 +426,15 @@ fn linearise<'py>(
     u: PyReadonlyArray1<'py, f64>,
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<Linearisation> {
     let u = fixed::<3>(u.as_slice()?, "u")?;
     let model = model_of(vehicle, p, e)?;
     let lin = run_core(py, || core_linearise(&model, &u))?;
-    let d = PyDict::new(py);
-    d.set_item("q", lin.q.as_slice().to_vec().into_pyarray(py))?;
-    d.set_item("contact", lin.contact.to_vec())?;
-    d.set_item("y", lin.y.as_slice().to_vec().into_pyarray(py))?;
-    d.set_item("M", matrix(py, &lin.mass))?;
-    d.set_item("K", matrix(py, &lin.stiffness))?;
-    d.set_item("D", matrix(py, &lin.damping))?;
-    d.set_item("dr_du", dense(py, &lin.input))?;
-    d.set_item("dy_dq", dense(py, &lin.output_q))?;
-    d.set_item("dy_dqd", dense(py, &lin.output_qd))?;
-    Ok(d)
+    Ok(Linearisation::new(py, &lin))
 }
 
 /// The chassis with the elevation drive and the ladder mode linearised at the static
-/// equilibrium of elevation alpha0 (rad) at rest: dict with the chassis linearisation's keys
-/// (q, contact, y, M, K, D, dr_du, dy_dq, dy_dqd) and A (30 x 30), B (30,) for the
-/// elevation-rate command, C (17 x 30: the 16 outputs and the strain gauge, um/m), over the
-/// states q, qd, alpha, alphadot, eta, etadot. coupling "one-way" | "two-way"; `freq_hz`
+/// equilibrium of elevation alpha0 (rad) at rest: a LadderLinearisation. coupling "one-way" | "two-way"; `freq_hz`
 /// replaces the vehicle file's mode frequency at this length.
 #[pyfunction]
 #[pyo3(signature = (vehicle, theta, length, payload, alpha0, coupling="one-way", p=None, e=None, freq_hz=None))]
@@ -370,7 +450,7 @@ fn linearise_ladder<'py>(
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
     freq_hz: Option<f64>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<LadderLinearisation> {
     let coupling = run_core(py, || Coupling::parse(coupling))?;
     if coupling == Coupling::NoMode {
         return Err(input_err(
@@ -382,28 +462,19 @@ fn linearise_ladder<'py>(
     let lin = run_core(py, || {
         core_linearise_ladder(&model, &mode, alpha0, coupling)
     })?;
-    let c = &lin.chassis;
-    let d = PyDict::new(py);
-    d.set_item("q", c.q.as_slice().to_vec().into_pyarray(py))?;
-    d.set_item("contact", c.contact.to_vec())?;
-    d.set_item("y", c.y.as_slice().to_vec().into_pyarray(py))?;
-    d.set_item("M", matrix(py, &c.mass))?;
-    d.set_item("K", matrix(py, &c.stiffness))?;
-    d.set_item("D", matrix(py, &c.damping))?;
-    d.set_item("dr_du", dense(py, &c.input))?;
-    d.set_item("dy_dq", dense(py, &c.output_q))?;
-    d.set_item("dy_dqd", dense(py, &c.output_qd))?;
-    d.set_item("A", dense(py, &lin.a))?;
-    d.set_item("B", lin.b.as_slice().to_vec().into_pyarray(py))?;
-    d.set_item("C", dense(py, &lin.c))?;
-    d.set_item("freq_hz", mode.frequency_hz())?;
-    Ok(d)
+    Ok(LadderLinearisation {
+        chassis: Py::new(py, Linearisation::new(py, &lin.chassis))?,
+        a: dense(py, &lin.a),
+        b: vector(py, lin.b.as_slice()),
+        c: dense(py, &lin.c),
+        freq_hz: mode.frequency_hz(),
+    })
 }
 
 /// Free response of the chassis from the state x0 (26: q, qd) under the constant load u
 /// (e.g. an equilibrium displaced along a mode shape), with contact events; the starting flags
-/// follow x0's plate gaps. Returns x (m, 26), y (m, 16), contact (m, 4) at t_out (t_out[0] is
-/// the start), events and integrator statistics.
+/// follow x0's plate gaps. Returns the ChassisRun at t_out (t_out[0] is the start; of the
+/// counters only steps and rejected are kept).
 #[pyfunction]
 #[pyo3(signature = (vehicle, x0, u, t_out, p=None, e=None, rtol=1e-6, atol=1e-9, h_max=1.0))]
 #[allow(clippy::too_many_arguments)]
@@ -418,34 +489,27 @@ fn simulate_free<'py>(
     rtol: f64,
     atol: f64,
     h_max: f64,
-) -> PyResult<TableArrays<'py>> {
+) -> PyResult<ChassisRun> {
     let x0 = VecX::from_column_slice(&fixed::<26>(x0.as_slice()?, "x0")?);
     let u = fixed::<3>(u.as_slice()?, "u")?;
     let t_out = t_out.as_slice()?.to_vec();
     let model = model_of(vehicle, p, e)?;
     let opts = options(rtol, atol, h_max)?;
     let res = run_core(py, || free_response(&model, &x0, &u, &t_out, &opts))?;
-    let m = res.t.len();
-    let x = Array2::from_shape_fn((m, 26), |(i, k)| res.x[i][k]);
-    let y = Array2::from_shape_fn((m, NY), |(i, k)| res.y[i][k]);
-    let c = Array2::from_shape_fn((m, 4), |(i, k)| res.contact[i][k]);
     let stats = Stats {
         steps: res.steps,
         rejected: res.rejected,
         ..Stats::default()
     };
-    Ok((
-        x.into_pyarray(py),
-        y.into_pyarray(py),
-        c.into_pyarray(py),
-        events_list(&res.events),
-        stats_dict(py, &stats)?,
-    ))
+    ChassisRun::of(py, &res, IntegratorStats::new(&stats, 0))
 }
 
 /// Adds this module's functions to `ladder_fast._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NX_LADDER", NX_LADDER)?;
+    m.add_class::<LadderHistory>()?;
+    m.add_class::<Linearisation>()?;
+    m.add_class::<LadderLinearisation>()?;
     m.add_function(wrap_pyfunction!(ladder_mode_frequency, m)?)?;
     m.add_function(wrap_pyfunction!(ladder_coupling_row, m)?)?;
     m.add_function(wrap_pyfunction!(ladder_history, m)?)?;

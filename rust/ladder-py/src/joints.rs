@@ -5,13 +5,13 @@
 //! Joint array layout (9,): [friction_torque RR RL FR FL (N m), stick_stiffness (N m/rad),
 //! play RR RL FR FL (rad)]; a batch takes one row per set (k, 9).
 
+use crate::results::{PathSensitivity, StaticPath};
 use crate::{fixed, input_err, model_of, raw_rows, rows, run_core, stack_matrices, PyVehicle};
 use ladder_core::joints::{path_sensitivity_rows, JointEffects, JOINT_PARAM_NAMES, NJ};
 use ladder_core::model::Model;
 use ladder_core::statics::{static_path_rows, StaticOptions};
-use ladder_eom::{NE, NQ, NY};
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use ladder_eom::NE;
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 fn checked(a: &[f64; NJ], what: &str) -> PyResult<JointEffects> {
@@ -57,16 +57,8 @@ pub(crate) fn with_joints(model: Model, j: Option<PyReadonlyArray1<'_, f64>>) ->
     })
 }
 
-type JointPathArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<bool>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-);
-
-/// Static equilibria along a path of loads (n, 3) with joint effects (9,): returns q (n, 13),
-/// y (n, 16), contact (n, 4), slip (n, 4) (rad, the friction elements' history after each
+/// Static equilibria along a path of loads (n, 3) with joint effects (9,): a StaticPath of
+/// q (n, 13), y (n, 16), contact (n, 4), slip (n, 4) (rad, the friction elements' history after each
 /// load) and friction_torque (n, 4) (N m, the torque T each friction element carries,
 /// |T| <= Tf; it acts as -T on dbeta). `e_rows` (n, NE): the extensions of each load instead
 /// of `e` (a set-up that changes during the test).
@@ -80,51 +72,18 @@ fn static_path_joints<'py>(
     e: Option<PyReadonlyArray1<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
     e_rows: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<JointPathArrays<'py>> {
+) -> PyResult<StaticPath> {
     let loads = rows::<3>(&loads, "loads")?;
     let e_rows = e_rows_of(e_rows, loads.len())?;
     let model = with_joints(model_of(vehicle, p, e)?, joints)?;
     let path = run_core(py, || {
         static_path_rows(&model, &loads, e_rows.as_deref(), &StaticOptions::default())
     })?;
-    let n = path.len();
-    let mut q = Array2::<f64>::zeros((n, NQ));
-    let mut y = Array2::<f64>::zeros((n, NY));
-    let mut c = Array2::<bool>::from_elem((n, 4), false);
-    let mut z = Array2::<f64>::zeros((n, 4));
-    let mut t = Array2::<f64>::zeros((n, 4));
-    for (i, eq) in path.iter().enumerate() {
-        for k in 0..NQ {
-            q[[i, k]] = eq.q[k];
-        }
-        for k in 0..NY {
-            y[[i, k]] = eq.y[k];
-        }
-        let torque = model.joints.friction_torques(&eq.q, &eq.slip);
-        for k in 0..4 {
-            c[[i, k]] = eq.contact[k];
-            z[[i, k]] = eq.slip[k];
-            t[[i, k]] = torque[k];
-        }
-    }
-    Ok((
-        q.into_pyarray(py),
-        y.into_pyarray(py),
-        c.into_pyarray(py),
-        z.into_pyarray(py),
-        t.into_pyarray(py),
-    ))
+    Ok(StaticPath::new(py, &model, &path))
 }
 
-type JointSensitivityArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray2<bool>>,
-);
-
-/// Static path (n, 3) with total output derivatives through the slip history: y (n, 16),
+/// Static path (n, 3) with total output derivatives through the slip history, a
+/// PathSensitivity: y (n, 16),
 /// dy/dp (n, 16, 10), dy/de (n, 16, NE), dy/dj (n, 16, 9) (j as the joint array), contact
 /// (n, 4). Flags held. At zero friction or play dy/dj is the one-sided derivative. `e_rows` as
 /// in `static_path_joints`.
@@ -138,26 +97,17 @@ fn static_path_joint_sensitivity<'py>(
     e: Option<PyReadonlyArray1<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
     e_rows: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<JointSensitivityArrays<'py>> {
+) -> PyResult<PathSensitivity> {
     let loads = rows::<3>(&loads, "loads")?;
     let e_rows = e_rows_of(e_rows, loads.len())?;
     let model = with_joints(model_of(vehicle, p, e)?, joints)?;
     let (path, sens) = run_core(py, || {
         path_sensitivity_rows(&model, &loads, e_rows.as_deref(), &StaticOptions::default())
     })?;
-    let n = path.len();
-    let y = Array2::from_shape_fn((n, NY), |(i, r)| path[i].y[r]);
     let dp = stack_matrices(sens.iter().map(|s| &s.dy_dp));
     let de = stack_matrices(sens.iter().map(|s| &s.dy_de));
     let dj = stack_matrices(sens.iter().map(|s| &s.dy_dj));
-    let c = Array2::from_shape_fn((n, 4), |(i, k)| path[i].contact[k]);
-    Ok((
-        y.into_pyarray(py),
-        dp.into_pyarray(py),
-        de.into_pyarray(py),
-        dj.into_pyarray(py),
-        c.into_pyarray(py),
-    ))
+    Ok(PathSensitivity::new(py, &path, dp, de, Some(dj)))
 }
 
 /// Per-load extension vectors (n, NE), one per load, every value finite.

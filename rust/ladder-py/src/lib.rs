@@ -2,9 +2,11 @@
 //! convert outputs. No model logic lives here.
 //!
 //! Files: `error` (core errors as the classes of `ladder_fast.errors`), `call` (the one path
-//! into the core), `convert` (shared argument conversion), `vehicle` (the Vehicle class), and one
-//! file per feature, each registering its functions: `statics`, `simulate`, `model`,
-//! `dynamics`, `joints`, `liftoff`, `slewing`.
+//! into the core), `convert` (shared argument conversion), `vehicle` (the Vehicle class),
+//! `results` (the result classes several features share: ChassisRun, ContactEvent,
+//! IntegratorStats, StaticPath, PathSensitivity), and one file per feature, each registering
+//! its functions and its own result classes: `statics`, `simulate`, `model`, `dynamics`,
+//! `joints`, `liftoff`, `slewing`. Every result is a frozen class, never a tuple or a dict.
 
 mod call;
 mod convert;
@@ -13,6 +15,7 @@ mod error;
 mod joints;
 mod liftoff;
 mod model;
+mod results;
 mod simulate;
 mod slewing;
 mod statics;
@@ -38,6 +41,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Y_NAMES", ladder_core::model::Y_NAMES.to_vec())?;
     m.add("NE", NE)?;
     m.add_class::<PyVehicle>()?;
+    results::register(m)?;
     statics::register(m)?;
     simulate::register(m)?;
     model::register(m)?;

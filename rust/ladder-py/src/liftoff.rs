@@ -10,9 +10,8 @@ use ladder_core::load::LadderLoad;
 use ladder_core::model::nominal_extensions;
 use ladder_eom::{NE, NP};
 use numpy::ndarray::Array1;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
 /// [length_min, length_max] of the vehicle, or the given range.
 fn range_of(vehicle: &PyVehicle, range: Option<(f64, f64)>) -> PyResult<[f64; 2]> {
@@ -58,23 +57,89 @@ fn flat_rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<
         .collect())
 }
 
-fn result_dict<'py>(py: Python<'py>, r: &Liftoff) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("status", r.status.name())?;
-    d.set_item("outrigger", r.outrigger)?;
-    d.set_item("L_crit", r.length)?;
-    d.set_item("M_crit", r.moment)?;
-    d.set_item("q", r.q.as_slice().to_vec().into_pyarray(py))?;
-    d.set_item("steps", r.steps)?;
-    d.set_item("newton_iterations", r.newton_iterations)?;
-    d.set_item("message", r.failure.clone())?;
-    Ok(d)
+/// The critical load of one pose: status ("liftoff", "no_liftoff", "unloaded_at_start",
+/// "failed"), outrigger (0..3 RR RL FR FL or None), L_crit (m), M_crit (N m), q (13) at the
+/// event, steps, newton_iterations, message (why it failed, else None).
+#[pyclass(frozen, module = "ladder_fast._core")]
+pub(crate) struct CriticalLoad {
+    #[pyo3(get)]
+    status: &'static str,
+    #[pyo3(get)]
+    outrigger: Option<usize>,
+    #[pyo3(get, name = "L_crit")]
+    length: f64,
+    #[pyo3(get, name = "M_crit")]
+    moment: f64,
+    #[pyo3(get)]
+    q: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    steps: usize,
+    #[pyo3(get)]
+    newton_iterations: usize,
+    #[pyo3(get)]
+    message: Option<String>,
+}
+
+#[pymethods]
+impl CriticalLoad {
+    fn __repr__(&self) -> String {
+        format!(
+            "CriticalLoad({}, outrigger={:?}, L_crit={}, M_crit={})",
+            self.status, self.outrigger, self.length, self.moment
+        )
+    }
+}
+
+/// Critical loads of n samples: status (n,) int8 (0 liftoff, 1 no_liftoff, 2
+/// unloaded_at_start, 3 failed), outrigger (n,) int8 (-1 none), L_crit (n,) m, M_crit (n,)
+/// N m (NaN where none), failures [(index, message)] of the failed samples.
+#[pyclass(frozen, module = "ladder_fast._core")]
+pub(crate) struct CriticalLoadBatch {
+    #[pyo3(get)]
+    status: Py<PyArray1<i8>>,
+    #[pyo3(get)]
+    outrigger: Py<PyArray1<i8>>,
+    #[pyo3(get, name = "L_crit")]
+    length: Py<PyArray1<f64>>,
+    #[pyo3(get, name = "M_crit")]
+    moment: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    failures: Vec<(usize, String)>,
+}
+
+#[pymethods]
+impl CriticalLoadBatch {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!(
+            "CriticalLoadBatch({} samples, {} failed)",
+            self.status.bind(py).shape()[0],
+            self.failures.len()
+        )
+    }
+}
+
+/// The first lift-off on the static path found by bisection: L_crit (m) and the outrigger
+/// (0..3 RR RL FR FL).
+#[pyclass(frozen, module = "ladder_fast._core")]
+pub(crate) struct BisectedLiftoff {
+    #[pyo3(get, name = "L_crit")]
+    length: f64,
+    #[pyo3(get)]
+    outrigger: usize,
+}
+
+#[pymethods]
+impl BisectedLiftoff {
+    fn __repr__(&self) -> String {
+        format!(
+            "BisectedLiftoff(L_crit={}, outrigger={})",
+            self.length, self.outrigger
+        )
+    }
 }
 
 /// Critical load of one pose (theta, alpha in rad, payload in kg) over `length_range` (m,
-/// default the vehicle's [length_min, length_max]): a dict with status ("liftoff",
-/// "no_liftoff", "unloaded_at_start", "failed"), outrigger (0..3 RR RL FR FL or None), L_crit
-/// (m), M_crit (N m), q (13) at the event, steps, newton_iterations, message.
+/// default the vehicle's [length_min, length_max]): a CriticalLoad.
 #[pyfunction]
 #[pyo3(signature = (vehicle, theta, alpha, payload, p=None, e=None, length_range=None, joints=None))]
 #[allow(clippy::too_many_arguments)]
@@ -88,7 +153,7 @@ fn critical_load<'py>(
     e: Option<PyReadonlyArray1<'py, f64>>,
     length_range: Option<(f64, f64)>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<CriticalLoad> {
     let pose = fixed::<3>(&[theta, alpha, payload], "pose (theta, alpha, payload)")?;
     // joint friction and play: the path with its slip (`liftoff::critical_load_with_joints`)
     let model = crate::joints::with_joints(model_of(vehicle, p, e)?, joints)?;
@@ -102,22 +167,21 @@ fn critical_load<'py>(
     let r = run_core_ok(py, || {
         core_critical_load(&model, &ladder, &pose, range, &LiftoffOptions::default())
     })?;
-    result_dict(py, &r)
+    Ok(CriticalLoad {
+        status: r.status.name(),
+        outrigger: r.outrigger,
+        length: r.length,
+        moment: r.moment,
+        q: r.q.as_slice().to_vec().into_pyarray(py).unbind(),
+        steps: r.steps,
+        newton_iterations: r.newton_iterations,
+        message: r.failure,
+    })
 }
-
-type BatchArrays<'py> = (
-    Bound<'py, PyArray1<i8>>,
-    Bound<'py, PyArray1<i8>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Vec<(usize, String)>,
-);
 
 /// Critical loads of n samples in parallel on `workers` cores (default all), the GIL released:
 /// poses (n, 3) = theta, alpha (rad), payload (kg); p_sets (n, 10) (default: nominal for all);
-/// e_sets (n, 20) (default: nominal). Returns status (n,) int8 (0 liftoff, 1 no_liftoff,
-/// 2 unloaded_at_start, 3 failed), outrigger (n,) int8 (-1 none), L_crit (n,) m, M_crit (n,)
-/// N m (NaN where none), and [(index, message)] of the failed samples. Every sample is checked
+/// e_sets (n, 20) (default: nominal). Returns a CriticalLoadBatch. Every sample is checked
 /// as `critical_load` checks its arguments (finite pose, stiffness finite and > 0, extensions
 /// finite): a bad one is a failed sample with its reason, the others are computed.
 #[pyfunction]
@@ -130,7 +194,7 @@ fn critical_load_batch<'py>(
     e_sets: Option<PyReadonlyArray2<'py, f64>>,
     length_range: Option<(f64, f64)>,
     workers: Option<usize>,
-) -> PyResult<BatchArrays<'py>> {
+) -> PyResult<CriticalLoadBatch> {
     let poses = flat_rows::<3>(&poses, "poses")?;
     let n = poses.len();
     let base = model_of(vehicle, None, None)?;
@@ -190,17 +254,17 @@ fn critical_load_batch<'py>(
         .enumerate()
         .filter_map(|(i, r)| r.failure.clone().map(|m| (i, m)))
         .collect();
-    Ok((
-        status.into_pyarray(py),
-        outrigger.into_pyarray(py),
-        length.into_pyarray(py),
-        moment.into_pyarray(py),
+    Ok(CriticalLoadBatch {
+        status: status.into_pyarray(py).unbind(),
+        outrigger: outrigger.into_pyarray(py).unbind(),
+        length: length.into_pyarray(py).unbind(),
+        moment: moment.into_pyarray(py).unbind(),
         failures,
-    ))
+    })
 }
 
 /// Reference for tests: the first lift-off on the static path by bisection of the contact flag
-/// (grid of `n_grid` lengths, then bisection to `tol` m). Returns (L, outrigger) or None.
+/// (grid of `n_grid` lengths, then bisection to `tol` m). Returns a BisectedLiftoff or None.
 #[pyfunction]
 #[pyo3(signature = (vehicle, theta, alpha, payload, p=None, e=None, length_range=None, n_grid=200, tol=1e-11))]
 #[allow(clippy::too_many_arguments)]
@@ -215,7 +279,7 @@ fn liftoff_bisection<'py>(
     length_range: Option<(f64, f64)>,
     n_grid: usize,
     tol: f64,
-) -> PyResult<Option<(f64, usize)>> {
+) -> PyResult<Option<BisectedLiftoff>> {
     let pose = fixed::<3>(&[theta, alpha, payload], "pose (theta, alpha, payload)")?;
     if n_grid == 0 || tol.is_nan() || tol <= 0.0 {
         return Err(input_err(format!(
@@ -230,7 +294,7 @@ fn liftoff_bisection<'py>(
         alpha: pose[1],
         payload: pose[2],
     };
-    run_core_ok(py, || {
+    let found = run_core_ok(py, || {
         liftoff_by_bisection(
             &model,
             &ladder,
@@ -240,11 +304,15 @@ fn liftoff_bisection<'py>(
             tol,
             &ladder_core::statics::StaticOptions::default(),
         )
-    })
+    })?;
+    Ok(found.map(|(length, outrigger)| BisectedLiftoff { length, outrigger }))
 }
 
 /// Add this module's functions to `ladder_fast._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<CriticalLoad>()?;
+    m.add_class::<CriticalLoadBatch>()?;
+    m.add_class::<BisectedLiftoff>()?;
     m.add_function(wrap_pyfunction!(critical_load, m)?)?;
     m.add_function(wrap_pyfunction!(critical_load_batch, m)?)?;
     m.add_function(wrap_pyfunction!(liftoff_bisection, m)?)?;

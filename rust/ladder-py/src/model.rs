@@ -6,11 +6,38 @@ use ladder_core::model::{VecQ, VecX};
 use ladder_core::LadderError;
 use ladder_eom::{NP, NQ, NY};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
-/// Everything the model gives at one state: M, xdot, y, dy/dp, dxdot/dp, T, V (conformance).
+/// The model at one state x (26) under the load u with the contact flags: the mass matrix M
+/// (13, 13), xdot (26), the outputs y (16), dy_dp (16, 10), dxdot_dp (26, 10), the kinetic
+/// energy T and the potential energy V (J).
+#[pyclass(frozen, module = "ladder_fast._core")]
+pub(crate) struct StateEvaluation {
+    #[pyo3(get, name = "M")]
+    mass: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    xdot: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    y: Py<PyArray1<f64>>,
+    #[pyo3(get)]
+    dy_dp: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    dxdot_dp: Py<PyArray2<f64>>,
+    #[pyo3(get, name = "T")]
+    kinetic: f64,
+    #[pyo3(get, name = "V")]
+    potential: f64,
+}
+
+#[pymethods]
+impl StateEvaluation {
+    fn __repr__(&self) -> String {
+        format!("StateEvaluation(T={}, V={})", self.kinetic, self.potential)
+    }
+}
+
+/// Everything the model gives at one state, a StateEvaluation (conformance).
 #[pyfunction]
 #[pyo3(signature = (vehicle, x, u, contact, p=None, e=None))]
 fn evaluate_state<'py>(
@@ -21,7 +48,7 @@ fn evaluate_state<'py>(
     contact: [bool; 4],
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<StateEvaluation> {
     let x = fixed::<26>(x.as_slice()?, "x")?;
     let u = fixed::<3>(u.as_slice()?, "u")?;
     let model = model_of(vehicle, p, e)?;
@@ -43,32 +70,32 @@ fn evaluate_state<'py>(
             model.outputs_jacobian_p(&q, &qd, &contact),
         ))
     })?;
-    let d = PyDict::new(py);
     let to2 = |rows: usize, cols: usize, f: &dyn Fn(usize, usize) -> f64| {
         Array2::from_shape_fn((rows, cols), |(r, c)| f(r, c))
+            .into_pyarray(py)
+            .unbind()
     };
-    d.set_item("M", to2(NQ, NQ, &|r, c| m[(r, c)]).into_pyarray(py))?;
-    d.set_item("xdot", xdot.as_slice().to_vec().into_pyarray(py))?;
-    d.set_item("y", y.as_slice().to_vec().into_pyarray(py))?;
-    d.set_item("dy_dp", to2(NY, NP, &|r, c| dy_dp[(r, c)]).into_pyarray(py))?;
-    d.set_item(
-        "dxdot_dp",
-        to2(26, NP, &|r, c| {
+    Ok(StateEvaluation {
+        mass: to2(NQ, NQ, &|r, c| m[(r, c)]),
+        xdot: xdot.as_slice().to_vec().into_pyarray(py).unbind(),
+        y: y.as_slice().to_vec().into_pyarray(py).unbind(),
+        dy_dp: to2(NY, NP, &|r, c| dy_dp[(r, c)]),
+        // the coordinates' rows of xdot (qd) do not depend on p
+        dxdot_dp: to2(26, NP, &|r, c| {
             if r < NQ {
                 0.0
             } else {
                 dqdd_dp[(r - NQ, c)]
             }
-        })
-        .into_pyarray(py),
-    )?;
-    d.set_item("T", t)?;
-    d.set_item("V", v)?;
-    Ok(d)
+        }),
+        kinetic: t,
+        potential: v,
+    })
 }
 
 /// Adds this module's functions to `ladder_fast._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<StateEvaluation>()?;
     m.add_function(wrap_pyfunction!(evaluate_state, m)?)?;
     Ok(())
 }

@@ -1,30 +1,23 @@
 //! Binding of the dynamic simulation of a logged pose history (or a tabulated load at its times),
 //! one run or a batch of runs on all cores.
 
-use crate::dynamics::{stats_dict, with_joint_events};
+use crate::dynamics::options;
+use crate::results::{ChassisRun, IntegratorStats};
 use crate::{input_err, joints, model_of, raw_rows, rows, run_core, run_core_ok, PyVehicle};
 use ladder_core::batch::{simulate_batch, DynamicRun};
 use ladder_core::load::{LadderLoad, Pose, PoseHistory};
-use ladder_core::simulate::{simulate, DynamicOptions, DynamicResult, LoadSource};
+use ladder_core::simulate::LoadSource;
+use ladder_core::simulate::{simulate, DynamicResult};
 use ladder_core::time_axis;
-use ladder_eom::{NE, NP, NY};
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use ladder_eom::{NE, NP};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
-
-type DynamicArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<bool>>,
-    Vec<(f64, usize, bool)>,
-    Bound<'py, PyDict>,
-);
+use pyo3::IntoPyObjectExt;
 
 /// Dynamic simulation of a logged pose history (times t (n,), poses (n, 4)) from the static
-/// equilibrium at t[0]: returns x (m, 26), y (m, 16), contact (m, 4) at t_out, the events
-/// (t, outrigger index, is_liftoff) and integrator statistics (with `joint_events`, the number
-/// of stick, slip and play events; `joints`: the joint array, friction and play). `t`: finite, strictly
+/// equilibrium at t[0]: a ChassisRun at t_out (x (m, 26), y (m, 16), contact (m, 4), the
+/// contact events, the counters with `joint_events`, the number of stick, slip and play events;
+/// `joints`: the joint array, friction and play). `t`: finite, strictly
 /// increasing, 2 to 1,000,000 samples (`time_axis::MAX_SAMPLES`) over at most 10,000 s
 /// (`time_axis::MAX_DURATION`); `t_out`: sorted, from t[0], at most as many and as long.
 #[pyfunction]
@@ -43,7 +36,7 @@ fn simulate_dynamic<'py>(
     h_max: f64,
     load: Option<PyReadonlyArray2<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
-) -> PyResult<DynamicArrays<'py>> {
+) -> PyResult<ChassisRun> {
     let t = t.as_slice()?.to_vec();
     let t_out = t_out.as_slice()?.to_vec();
     run_core(py, || {
@@ -78,51 +71,16 @@ fn simulate_dynamic<'py>(
             }
         }
     };
-    if !(rtol > 0.0 && atol > 0.0 && h_max > 0.0) {
-        return Err(input_err(format!(
-            "rtol, atol and h_max must be > 0 (got {rtol}, {atol}, {h_max})"
-        )));
-    }
-    let opts = DynamicOptions {
-        rtol,
-        atol,
-        h_max,
-        dense_error_control: false,
-    };
+    let opts = options(rtol, atol, h_max)?;
     let t0 = t[0];
     let res = run_core(py, || simulate(&model, &source, t0, &t_out, &opts))?;
-    arrays_of(py, &res)
+    run_of(py, &res)
 }
 
-/// The arrays of one dynamic result (see `simulate_dynamic`).
-fn arrays_of<'py>(py: Python<'py>, res: &DynamicResult) -> PyResult<DynamicArrays<'py>> {
-    let m = res.t.len();
-    let mut x = Array2::<f64>::zeros((m, 26));
-    let mut y = Array2::<f64>::zeros((m, NY));
-    let mut c = Array2::<bool>::from_elem((m, 4), false);
-    for i in 0..m {
-        for k in 0..26 {
-            x[[i, k]] = res.x[i][k];
-        }
-        for k in 0..NY {
-            y[[i, k]] = res.y[i][k];
-        }
-        for k in 0..4 {
-            c[[i, k]] = res.contact[i][k];
-        }
-    }
-    let events = res
-        .events
-        .iter()
-        .map(|ev| (ev.t, ev.outrigger, ev.liftoff))
-        .collect();
-    Ok((
-        x.into_pyarray(py),
-        y.into_pyarray(py),
-        c.into_pyarray(py),
-        events,
-        with_joint_events(stats_dict(py, &res.stats)?, res.joint_events.len())?,
-    ))
+/// The ChassisRun of one dynamic result (see `simulate_dynamic`).
+fn run_of(py: Python<'_>, res: &DynamicResult) -> PyResult<ChassisRun> {
+    let stats = IntegratorStats::new(&res.stats, res.joint_events.len());
+    ChassisRun::of(py, res, stats)
 }
 
 /// The arguments of one batch run, converted; a bad shape is that run's error.
@@ -157,14 +115,12 @@ fn raw_fixed<const N: usize>(a: &[f64], what: &str) -> PyResult<[f64; N]> {
         .map_err(|_| input_err(format!("{what} must have {N} entries, got {}", a.len())))
 }
 
-type BatchItem<'py> = (String, Option<DynamicArrays<'py>>);
-
 /// Many dynamic simulations at once on `workers` threads (None: all cores), the GIL released:
 /// run i has times `t[i]`, poses `poses[i]` (n, 4), output times `t_out[i]`, stiffness set
 /// `p[i]` (None: the vehicle's nominal one) and extensions `e[i]`; the lists have one entry per
-/// run. Returns one `(status, arrays)` per run, in order: `("ok", (x, y, contact, events,
-/// stats))` as `simulate_dynamic` returns them, or `(message, None)` for a run that failed
-/// (bad arguments, no start equilibrium, integrator failure); the other runs are unaffected.
+/// run. Returns one entry per run, in order: its ChassisRun as `simulate_dynamic` returns it,
+/// or the error message (str) of a run that failed (bad arguments, no start equilibrium,
+/// integrator failure); the other runs are unaffected.
 #[pyfunction]
 #[pyo3(signature = (vehicle, t, poses, t_out, p, e, rtol=1e-5, atol=3e-9, h_max=1.0, workers=None))]
 #[allow(clippy::too_many_arguments)]
@@ -180,7 +136,7 @@ fn simulate_dynamic_batch<'py>(
     atol: f64,
     h_max: f64,
     workers: Option<usize>,
-) -> PyResult<Vec<BatchItem<'py>>> {
+) -> PyResult<Vec<Py<PyAny>>> {
     let k = t.len();
     if [poses.len(), t_out.len(), p.len(), e.len()] != [k; 4] {
         return Err(input_err(format!(
@@ -192,17 +148,7 @@ fn simulate_dynamic_batch<'py>(
             e.len()
         )));
     }
-    if !(rtol > 0.0 && atol > 0.0 && h_max > 0.0) {
-        return Err(input_err(format!(
-            "rtol, atol and h_max must be > 0 (got {rtol}, {atol}, {h_max})"
-        )));
-    }
-    let opts = DynamicOptions {
-        rtol,
-        atol,
-        h_max,
-        dense_error_control: false,
-    };
+    let opts = options(rtol, atol, h_max)?;
     // Conversion errors (a wrong shape) fail their run only.
     let converted: Vec<Result<DynamicRun, String>> = (0..k)
         .map(|i| {
@@ -224,14 +170,15 @@ fn simulate_dynamic_batch<'py>(
         run_core_ok(py, || simulate_batch(&base, &ladder, &runs, &opts, workers))?.into_iter();
     let mut out = Vec::with_capacity(k);
     for c in converted {
-        match c {
-            Err(msg) => out.push((msg, None)),
+        let item = match c {
+            Err(msg) => msg.into_py_any(py)?,
             Ok(_) => match results.next() {
-                Some(Ok(res)) => out.push(("ok".to_string(), Some(arrays_of(py, &res)?))),
-                Some(Err(err)) => out.push((err.to_string(), None)),
-                None => out.push(("internal error: a run without a result".to_string(), None)),
+                Some(Ok(res)) => run_of(py, &res)?.into_py_any(py)?,
+                Some(Err(err)) => err.to_string().into_py_any(py)?,
+                None => "internal error: a run without a result".into_py_any(py)?,
             },
-        }
+        };
+        out.push(item);
     }
     Ok(out)
 }

@@ -1,6 +1,7 @@
 //! Bindings of the statics: the load model of poses, static paths (one, a batch of stiffness
 //! sets, with output sensitivities).
 
+use crate::results::{shape_of, PathSensitivity, StaticPath};
 use crate::{
     input_err, joints, model_of, raw_rows, rows, run_core, run_core_ok, stack_matrices, PyVehicle,
 };
@@ -9,7 +10,7 @@ use ladder_core::load::{LadderLoad, Pose};
 use ladder_core::statics::{
     output_sensitivity, row_model, static_path as core_static_path, static_path_rows, StaticOptions,
 };
-use ladder_eom::{NE, NP, NQ, NY};
+use ladder_eom::{NE, NP, NY};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -32,14 +33,9 @@ fn pose_loads<'py>(
     Ok(Array2::from_shape_fn((loads.len(), 3), |(i, k)| loads[i][k]).into_pyarray(py))
 }
 
-type StaticArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<bool>>,
-);
-
-/// Static equilibria along a path of loads (n, 3), warm-started: returns q (n, 13), y (n, 16),
-/// contact (n, 4). `joints` (9,): joint friction and play (see `joints.rs`).
+/// Static equilibria along a path of loads (n, 3), warm-started: a StaticPath (q (n, 13),
+/// y (n, 16), contact (n, 4), slip, friction_torque). `joints` (9,): joint friction and play
+/// (see `joints.rs`).
 #[pyfunction]
 #[pyo3(signature = (vehicle, loads, p=None, e=None, joints=None))]
 fn static_path<'py>(
@@ -49,38 +45,40 @@ fn static_path<'py>(
     p: Option<PyReadonlyArray1<'py, f64>>,
     e: Option<PyReadonlyArray1<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
-) -> PyResult<StaticArrays<'py>> {
+) -> PyResult<StaticPath> {
     let loads = rows::<3>(&loads, "loads")?;
     let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let path = run_core(py, || {
         core_static_path(&model, &loads, &StaticOptions::default())
     })?;
-    let n = path.len();
-    let mut q = Array2::<f64>::zeros((n, NQ));
-    let mut y = Array2::<f64>::zeros((n, NY));
-    let mut c = Array2::<bool>::from_elem((n, 4), false);
-    for (i, eq) in path.iter().enumerate() {
-        for k in 0..NQ {
-            q[[i, k]] = eq.q[k];
-        }
-        for k in 0..NY {
-            y[[i, k]] = eq.y[k];
-        }
-        for k in 0..4 {
-            c[[i, k]] = eq.contact[k];
-        }
-    }
-    Ok((q.into_pyarray(py), y.into_pyarray(py), c.into_pyarray(py)))
+    Ok(StaticPath::new(py, &model, &path))
 }
 
-type BatchArrays<'py> = (
-    Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray1<bool>>,
-    Vec<String>,
-);
+/// Static paths of one load history for k stiffness sets: y (k, n, 16) (NaN where a set
+/// failed), ok (k,), messages (k, "" where ok).
+#[pyclass(frozen, module = "ladder_fast._core")]
+pub(crate) struct StaticPathBatch {
+    #[pyo3(get)]
+    y: Py<PyArray3<f64>>,
+    #[pyo3(get)]
+    ok: Py<PyArray1<bool>>,
+    #[pyo3(get)]
+    messages: Vec<String>,
+}
+
+#[pymethods]
+impl StaticPathBatch {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let failed = self.messages.iter().filter(|m| !m.is_empty()).count();
+        format!(
+            "StaticPathBatch(y {}, {failed} failed)",
+            shape_of(py, &self.y)
+        )
+    }
+}
 
 /// Static paths of one load history (n, 3) for k stiffness sets (k, 10), in parallel:
-/// returns y (k, n, 16) (NaN where a set failed), ok (k,), messages (k, "" where ok).
+/// a StaticPathBatch: y (k, n, 16) (NaN where a set failed), ok (k,), messages (k, "" where ok).
 /// `j_sets` (k, 9): joint friction and play per set. Each set is checked as the single call
 /// checks its arguments (stiffness finite and > 0, extensions finite, joint effects valid): a
 /// bad set fails alone with its reason, the others are computed.
@@ -94,7 +92,7 @@ fn static_path_batch_y<'py>(
     e_sets: Option<PyReadonlyArray2<'py, f64>>,
     workers: Option<usize>,
     j_sets: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<BatchArrays<'py>> {
+) -> PyResult<StaticPathBatch> {
     let loads = rows::<3>(&loads, "loads")?;
     // Rows are checked one by one in the core: a bad row fails alone, with its reason.
     let p_sets = raw_rows::<NP>(&p_sets, "p_sets")?;
@@ -144,18 +142,15 @@ fn static_path_batch_y<'py>(
             Err(f) => msgs.push(f.to_string()),
         }
     }
-    Ok((y.into_pyarray(py), ok.into_pyarray(py), msgs))
+    Ok(StaticPathBatch {
+        y: y.into_pyarray(py).unbind(),
+        ok: ok.into_pyarray(py).unbind(),
+        messages: msgs,
+    })
 }
 
-type SensitivityArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray3<f64>>,
-    Bound<'py, PyArray2<bool>>,
-);
-
-/// Static path with output sensitivities: y (n, 16), dy/dp (n, 16, 10), dy/de (n, 16, NE),
-/// contact (n, 4). Derivatives are total (through the equilibrium), flags held. With `joints`
+/// Static path with output sensitivities, a PathSensitivity: y (n, 16), dy/dp (n, 16, 10),
+/// dy/de (n, 16, NE), contact (n, 4), dy_dj None. Derivatives are total (through the equilibrium), flags held. With `joints`
 /// (9,) through the slip history too (dy/dj: `static_path_joint_sensitivity`). `e_rows`
 /// (n, NE): the extensions of each load instead of `e`.
 #[pyfunction]
@@ -168,7 +163,7 @@ fn static_path_sensitivity<'py>(
     e: Option<PyReadonlyArray1<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
     e_rows: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<SensitivityArrays<'py>> {
+) -> PyResult<PathSensitivity> {
     let loads = rows::<3>(&loads, "loads")?;
     let e_rows = joints::e_rows_of(e_rows, loads.len())?;
     let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
@@ -200,21 +195,14 @@ fn static_path_sensitivity<'py>(
         Ok((path, sens))
     })?;
     let (path, sens) = result;
-    let n = path.len();
-    let y = Array2::from_shape_fn((n, NY), |(i, r)| path[i].y[r]);
     let dp = stack_matrices(sens.iter().map(|s| &s.dy_dp));
     let de = stack_matrices(sens.iter().map(|s| &s.dy_de));
-    let c = Array2::from_shape_fn((n, 4), |(i, k)| path[i].contact[k]);
-    Ok((
-        y.into_pyarray(py),
-        dp.into_pyarray(py),
-        de.into_pyarray(py),
-        c.into_pyarray(py),
-    ))
+    Ok(PathSensitivity::new(py, &path, dp, de, None))
 }
 
 /// Adds this module's functions to `ladder_fast._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<StaticPathBatch>()?;
     m.add_function(wrap_pyfunction!(pose_loads, m)?)?;
     m.add_function(wrap_pyfunction!(static_path, m)?)?;
     m.add_function(wrap_pyfunction!(static_path_batch_y, m)?)?;
