@@ -48,7 +48,7 @@ def test_states_json(shared_dir, states):
             err = rel_err(getattr(got, key), st[ref])
             assert err <= tol, f"state {i} {key}: rel err {err:.2e}"
         assert abs(got.T - st["T"]) <= tol * abs(st["T"])
-        assert abs(got["V"] - st["V"]) <= tol * abs(st["V"])
+        assert abs(got.V - st["V"]) <= tol * abs(st["V"])
 
 
 def test_static_equilibria_json(shared_dir, equilibria):

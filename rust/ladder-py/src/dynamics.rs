@@ -119,27 +119,17 @@ fn vector(py: Python<'_>, v: &[f64]) -> Py<PyArray1<f64>> {
 /// eta, etadot (m, m/s), a_perp (m/s^2, the tip's acceleration perpendicular to the ladder),
 /// strain (um/m), u (n, 3) the load, freq_hz the mode's frequency, changes (s) the times the
 /// elevation command changes.
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct LadderHistory {
-    #[pyo3(get)]
     alpha: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     alphadot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     alphaddot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     eta: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     etadot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     a_perp: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     strain: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     u: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     freq_hz: f64,
-    #[pyo3(get)]
     changes: Vec<f64>,
 }
 
@@ -157,25 +147,19 @@ impl LadderHistory {
 
 /// The chassis linearised at a static equilibrium: q (13), contact (4 bools), y (16), M,
 /// K = -dr/dq, D = -dr/dqd (13 x 13 each), dr_du (13 x 3), dy_dq, dy_dqd (16 x 13).
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct Linearisation {
-    #[pyo3(get)]
     q: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     contact: Vec<bool>,
-    #[pyo3(get)]
     y: Py<PyArray1<f64>>,
-    #[pyo3(get, name = "M")]
+    #[pyo3(name = "M")]
     mass: Py<PyArray2<f64>>,
-    #[pyo3(get, name = "K")]
+    #[pyo3(name = "K")]
     stiffness: Py<PyArray2<f64>>,
-    #[pyo3(get, name = "D")]
+    #[pyo3(name = "D")]
     damping: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     dr_du: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     dy_dq: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     dy_dqd: Py<PyArray2<f64>>,
 }
 
@@ -206,17 +190,15 @@ impl Linearisation {
 /// chassis' Linearisation, A (30 x 30), B (30,) for the elevation-rate command, C (17 x 30:
 /// the 16 outputs and the strain gauge, um/m) over q, qd, alpha, alphadot, eta, etadot, and
 /// freq_hz the mode's frequency.
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct LadderLinearisation {
-    #[pyo3(get)]
     chassis: Py<Linearisation>,
-    #[pyo3(get, name = "A")]
+    #[pyo3(name = "A")]
     a: Py<PyArray2<f64>>,
-    #[pyo3(get, name = "B")]
+    #[pyo3(name = "B")]
     b: Py<PyArray1<f64>>,
-    #[pyo3(get, name = "C")]
+    #[pyo3(name = "C")]
     c: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     freq_hz: f64,
 }
 

@@ -60,23 +60,17 @@ fn flat_rows<const N: usize>(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<
 /// The critical load of one pose: status ("liftoff", "no_liftoff", "unloaded_at_start",
 /// "failed"), outrigger (0..3 RR RL FR FL or None), L_crit (m), M_crit (N m), q (13) at the
 /// event, steps, newton_iterations, message (why it failed, else None).
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct CriticalLoad {
-    #[pyo3(get)]
     status: &'static str,
-    #[pyo3(get)]
     outrigger: Option<usize>,
-    #[pyo3(get, name = "L_crit")]
+    #[pyo3(name = "L_crit")]
     length: f64,
-    #[pyo3(get, name = "M_crit")]
+    #[pyo3(name = "M_crit")]
     moment: f64,
-    #[pyo3(get)]
     q: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     steps: usize,
-    #[pyo3(get)]
     newton_iterations: usize,
-    #[pyo3(get)]
     message: Option<String>,
 }
 
@@ -93,17 +87,14 @@ impl CriticalLoad {
 /// Critical loads of n samples: status (n,) int8 (0 liftoff, 1 no_liftoff, 2
 /// unloaded_at_start, 3 failed), outrigger (n,) int8 (-1 none), L_crit (n,) m, M_crit (n,)
 /// N m (NaN where none), failures [(index, message)] of the failed samples.
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct CriticalLoadBatch {
-    #[pyo3(get)]
     status: Py<PyArray1<i8>>,
-    #[pyo3(get)]
     outrigger: Py<PyArray1<i8>>,
-    #[pyo3(get, name = "L_crit")]
+    #[pyo3(name = "L_crit")]
     length: Py<PyArray1<f64>>,
-    #[pyo3(get, name = "M_crit")]
+    #[pyo3(name = "M_crit")]
     moment: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     failures: Vec<(usize, String)>,
 }
 
@@ -120,11 +111,10 @@ impl CriticalLoadBatch {
 
 /// The first lift-off on the static path found by bisection: L_crit (m) and the outrigger
 /// (0..3 RR RL FR FL).
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct BisectedLiftoff {
-    #[pyo3(get, name = "L_crit")]
+    #[pyo3(name = "L_crit")]
     length: f64,
-    #[pyo3(get)]
     outrigger: usize,
 }
 

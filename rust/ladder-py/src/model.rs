@@ -12,21 +12,17 @@ use pyo3::prelude::*;
 /// The model at one state x (26) under the load u with the contact flags: the mass matrix M
 /// (13, 13), xdot (26), the outputs y (16), dy_dp (16, 10), dxdot_dp (26, 10), the kinetic
 /// energy T and the potential energy V (J).
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct StateEvaluation {
-    #[pyo3(get, name = "M")]
+    #[pyo3(name = "M")]
     mass: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     xdot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     y: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     dy_dp: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     dxdot_dp: Py<PyArray2<f64>>,
-    #[pyo3(get, name = "T")]
+    #[pyo3(name = "T")]
     kinetic: f64,
-    #[pyo3(get, name = "V")]
+    #[pyo3(name = "V")]
     potential: f64,
 }
 

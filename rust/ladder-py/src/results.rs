@@ -41,13 +41,10 @@ pub(crate) fn shape_of<T: numpy::Element, D: numpy::ndarray::Dimension>(
 
 /// An outrigger lifting off or touching down: time t (s), outrigger 0..3 (RR RL FR FL), liftoff
 /// (true: contact lost, false: touch-down).
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct ContactEvent {
-    #[pyo3(get)]
     t: f64,
-    #[pyo3(get)]
     outrigger: usize,
-    #[pyo3(get)]
     liftoff: bool,
 }
 
@@ -82,23 +79,15 @@ pub(crate) fn events_of(py: Python<'_>, events: &[CoreEvent]) -> PyResult<Vec<Py
 /// The counters of one integration: accepted and rejected steps, right-hand-side and Jacobian
 /// evaluations, LU decompositions, located contact events and the steps spent locating them,
 /// and the joint stick / slip / play events.
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct IntegratorStats {
-    #[pyo3(get)]
     steps: usize,
-    #[pyo3(get)]
     rejected: usize,
-    #[pyo3(get)]
     rhs_evals: usize,
-    #[pyo3(get)]
     jac_evals: usize,
-    #[pyo3(get)]
     lu_decomps: usize,
-    #[pyo3(get)]
     events: usize,
-    #[pyo3(get)]
     event_steps: usize,
-    #[pyo3(get)]
     joint_events: usize,
 }
 
@@ -139,19 +128,13 @@ impl IntegratorStats {
 /// drive and the ladder mode: alpha, alphadot, eta, etadot), y (m, 16), contact (m, 4), the
 /// contact events, the integrator's counters, and u (m, 3) the load where the run computes it
 /// (the two-way ladder run), else None.
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct ChassisRun {
-    #[pyo3(get)]
     x: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     y: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     contact: Py<PyArray2<bool>>,
-    #[pyo3(get)]
     events: Vec<Py<ContactEvent>>,
-    #[pyo3(get)]
     stats: Py<IntegratorStats>,
-    #[pyo3(get)]
     u: Option<Py<PyArray2<f64>>>,
 }
 
@@ -204,17 +187,12 @@ impl ChassisRun {
 /// Static equilibria along a path of n loads: q (n, 13), y (n, 16), contact (n, 4), slip (n, 4)
 /// (rad, the friction elements' history after each load; 0 without joint effects) and
 /// friction_torque (n, 4) (N m, the torque T each friction element carries, |T| <= Tf).
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct StaticPath {
-    #[pyo3(get)]
     pub(crate) q: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     pub(crate) y: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     pub(crate) contact: Py<PyArray2<bool>>,
-    #[pyo3(get)]
     pub(crate) slip: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     pub(crate) friction_torque: Py<PyArray2<f64>>,
 }
 
@@ -245,17 +223,12 @@ impl StaticPath {
 /// A static path (n loads) with total output derivatives: y (n, 16), dy_dp (n, 16, 10), dy_de
 /// (n, 16, NE), contact (n, 4); dy_dj (n, 16, 9) w.r.t. the joint array through the slip
 /// history where it was asked for (`static_path_joint_sensitivity`), else None.
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct PathSensitivity {
-    #[pyo3(get)]
     pub(crate) y: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     pub(crate) dy_dp: Py<PyArray3<f64>>,
-    #[pyo3(get)]
     pub(crate) dy_de: Py<PyArray3<f64>>,
-    #[pyo3(get)]
     pub(crate) contact: Py<PyArray2<bool>>,
-    #[pyo3(get)]
     pub(crate) dy_dj: Option<Py<PyArray3<f64>>>,
 }
 

@@ -72,41 +72,24 @@ impl Maneuver {
 /// deflection xi (m) and its rates, the slewing moments (N m: tangential_moment,
 /// mode_moment, centrifugal_moment), u (n, 3) the whole load, kinks (s, where the slew
 /// drive's acceleration jumps) and the horizontal mode's frequency (Hz).
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct ManeuverHistory {
-    #[pyo3(get)]
     alpha: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     alphadot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     alphaddot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     eta: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     etadot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     theta: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     thetadot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     thetaddot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     xi: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     xidot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     xiddot: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     tangential_moment: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     mode_moment: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     centrifugal_moment: Py<PyArray1<f64>>,
-    #[pyo3(get)]
     u: Py<PyArray2<f64>>,
-    #[pyo3(get)]
     kinks: Vec<f64>,
-    #[pyo3(get)]
     horizontal_freq_hz: f64,
 }
 
@@ -175,13 +158,10 @@ impl ManeuverHistory {
 
 /// A chassis run under a maneuver: `run` the ChassisRun at t_out, `history` the ladder side
 /// at t_out (ManeuverHistory), `table_rows` the rows of the tabulated load.
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct ManeuverRun {
-    #[pyo3(get)]
     run: Py<ChassisRun>,
-    #[pyo3(get)]
     history: Py<ManeuverHistory>,
-    #[pyo3(get)]
     table_rows: usize,
 }
 

@@ -56,13 +56,10 @@ fn static_path<'py>(
 
 /// Static paths of one load history for k stiffness sets: y (k, n, 16) (NaN where a set
 /// failed), ok (k,), messages (k, "" where ok).
-#[pyclass(frozen, module = "ladder_fast._core")]
+#[pyclass(frozen, get_all, module = "ladder_fast._core")]
 pub(crate) struct StaticPathBatch {
-    #[pyo3(get)]
     y: Py<PyArray3<f64>>,
-    #[pyo3(get)]
     ok: Py<PyArray1<bool>>,
-    #[pyo3(get)]
     messages: Vec<String>,
 }
 
