@@ -1,6 +1,6 @@
 //! Bindings of the dynamic-excitation features: ladder mode, tabulated-load runs, linearisation.
 
-use crate::results::{array2, ChassisRun, IntegratorStats};
+use crate::results::{array2, dense, vector, ChassisRun, IntegratorStats};
 use crate::{fixed, input_err, joints, model_of, rows, run_core, PyVehicle};
 use ladder_core::integrator::Stats;
 use ladder_core::ladder_mode::{
@@ -13,12 +13,13 @@ use ladder_core::modal::{
 };
 use ladder_core::model::{Model, VecX};
 use ladder_core::simulate::{DynamicOptions, LoadSource};
-use numpy::ndarray::{Array1, Array2};
+use numpy::ndarray::Array1;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 
+/// The integrator options of a dynamic run, each tolerance and the step bound > 0.
 pub(crate) fn options(rtol: f64, atol: f64, h_max: f64) -> PyResult<DynamicOptions> {
     if !(rtol > 0.0 && atol > 0.0 && h_max > 0.0) {
         return Err(input_err(format!(
@@ -72,7 +73,7 @@ pub(crate) fn times_of(t: PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<Vec
     Ok(t)
 }
 
-pub(crate) fn ladder_of(
+fn ladder_of(
     py: Python<'_>,
     vehicle: &PyVehicle,
     theta: f64,
@@ -89,30 +90,13 @@ pub(crate) fn ladder_of(
     })
 }
 
-pub(crate) fn command_of(
+fn command_of(
     py: Python<'_>,
     t_cmd: PyReadonlyArray1<'_, f64>,
     rate: PyReadonlyArray1<'_, f64>,
 ) -> PyResult<ElevationCommand> {
     let (t_cmd, rate) = (t_cmd.as_slice()?.to_vec(), rate.as_slice()?.to_vec());
     run_core(py, || ElevationCommand::new(t_cmd, rate))
-}
-
-fn matrix(py: Python<'_>, m: &ladder_core::model::MatQ) -> Py<PyArray2<f64>> {
-    dense(py, m)
-}
-
-fn dense<const R: usize, const C: usize>(
-    py: Python<'_>,
-    m: &nalgebra::SMatrix<f64, R, C>,
-) -> Py<PyArray2<f64>> {
-    Array2::from_shape_fn((R, C), |(r, c)| m[(r, c)])
-        .into_pyarray(py)
-        .unbind()
-}
-
-fn vector(py: Python<'_>, v: &[f64]) -> Py<PyArray1<f64>> {
-    v.to_vec().into_pyarray(py).unbind()
 }
 
 /// The drive and the ladder mode at n times: alpha, alphadot, alphaddot (rad, rad/s, rad/s^2),
@@ -169,9 +153,9 @@ impl Linearisation {
             q: vector(py, lin.q.as_slice()),
             contact: lin.contact.to_vec(),
             y: vector(py, lin.y.as_slice()),
-            mass: matrix(py, &lin.mass),
-            stiffness: matrix(py, &lin.stiffness),
-            damping: matrix(py, &lin.damping),
+            mass: dense(py, &lin.mass),
+            stiffness: dense(py, &lin.stiffness),
+            damping: dense(py, &lin.damping),
             dr_du: dense(py, &lin.input),
             dy_dq: dense(py, &lin.output_q),
             dy_dqd: dense(py, &lin.output_qd),

@@ -1,10 +1,11 @@
 //! Binding of the model at one state (mass matrix, right-hand side, outputs, energies and their
 //! parameter derivatives), for the conformance vectors.
 
+use crate::results::{dense, vector};
 use crate::{fixed, model_of, run_core, PyVehicle};
 use ladder_core::model::{VecQ, VecX};
 use ladder_core::LadderError;
-use ladder_eom::{NP, NQ, NY};
+use ladder_eom::{NP, NQ};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -66,24 +67,23 @@ fn evaluate_state<'py>(
             model.outputs_jacobian_p(&q, &qd, &contact),
         ))
     })?;
-    let to2 = |rows: usize, cols: usize, f: &dyn Fn(usize, usize) -> f64| {
-        Array2::from_shape_fn((rows, cols), |(r, c)| f(r, c))
-            .into_pyarray(py)
-            .unbind()
-    };
-    Ok(StateEvaluation {
-        mass: to2(NQ, NQ, &|r, c| m[(r, c)]),
-        xdot: xdot.as_slice().to_vec().into_pyarray(py).unbind(),
-        y: y.as_slice().to_vec().into_pyarray(py).unbind(),
-        dy_dp: to2(NY, NP, &|r, c| dy_dp[(r, c)]),
-        // the coordinates' rows of xdot (qd) do not depend on p
-        dxdot_dp: to2(26, NP, &|r, c| {
+    // the coordinates' rows of xdot (qd) do not depend on p
+    let dxdot_dp = Array2::from_shape_fn(
+        (26, NP),
+        |(r, c)| {
             if r < NQ {
                 0.0
             } else {
                 dqdd_dp[(r - NQ, c)]
             }
-        }),
+        },
+    );
+    Ok(StateEvaluation {
+        mass: dense(py, &m),
+        xdot: vector(py, xdot.as_slice()),
+        y: vector(py, y.as_slice()),
+        dy_dp: dense(py, &dy_dp),
+        dxdot_dp: dxdot_dp.into_pyarray(py).unbind(),
         kinetic: t,
         potential: v,
     })

@@ -8,7 +8,7 @@ use ladder_core::simulate::{ContactEvent as CoreEvent, DynamicResult};
 use ladder_core::statics::Equilibrium;
 use ladder_eom::{NQ, NY};
 use numpy::ndarray::{Array2, Array3};
-use numpy::{IntoPyArray, PyArray2, PyArray3, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 /// Rows of `cols` values each (a state, an output vector, contact flags per sample) as an
@@ -28,6 +28,21 @@ pub(crate) fn array2<'a, T: numpy::Element + Copy + 'a>(
         .expect("n * cols values")
         .into_pyarray(py)
         .unbind()
+}
+
+/// A matrix as an (R, C) numpy array.
+pub(crate) fn dense<const R: usize, const C: usize>(
+    py: Python<'_>,
+    m: &nalgebra::SMatrix<f64, R, C>,
+) -> Py<PyArray2<f64>> {
+    Array2::from_shape_fn((R, C), |(r, c)| m[(r, c)])
+        .into_pyarray(py)
+        .unbind()
+}
+
+/// A vector as a numpy array.
+pub(crate) fn vector(py: Python<'_>, v: &[f64]) -> Py<PyArray1<f64>> {
+    v.to_vec().into_pyarray(py).unbind()
 }
 
 /// "(n, m)" of an array, for a `__repr__`.
