@@ -220,22 +220,10 @@ def _as_vehicle(
 
 
 def _p_vector(vehicle: sim.Vehicle, params: Any) -> np.ndarray:
-    p = vehicle.nominal_p.copy()
-    if params is None:
-        return p
+    """The stiffness to start from: `sim.p_vector` of `params` or of its "p" entry."""
     if isinstance(params, dict):
-        values = params.get("p", params)
-        if isinstance(values, dict):
-            for k, v in values.items():
-                if k not in PARAM_NAMES:
-                    raise ValueError(f"params: unknown parameter {k!r}")
-                p[PARAM_NAMES.index(k)] = float(v)
-            return p
-        params = values
-    arr = np.asarray(params, dtype=np.float64)
-    if arr.shape != (10,):
-        raise ValueError(f"params must give 10 values, got shape {arr.shape}")
-    return arr.copy()
+        params = params.get("p", params)
+    return sim.p_vector(vehicle, params).copy()
 
 
 def identifiable_subset(

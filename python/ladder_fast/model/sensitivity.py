@@ -121,17 +121,6 @@ class SensitivityResult:
         }
 
 
-def _p_vector(vehicle: sim.Vehicle, p: np.ndarray | dict[str, Any] | None) -> np.ndarray:
-    out = np.array(vehicle.nominal_p, dtype=np.float64)
-    if p is None:
-        return out
-    if isinstance(p, dict):
-        for name, value in p.items():
-            out[PARAM_NAMES.index(name)] = float(value)
-        return out
-    return np.asarray(p, dtype=np.float64).reshape(len(PARAM_NAMES)).copy()
-
-
 def scaled_sensitivity(
     vehicle: sim.Vehicle,
     poses: np.ndarray,
@@ -156,7 +145,7 @@ def scaled_sensitivity(
     bad = [c for c in channels if c not in SENSOR_CHANNELS]
     if bad or not channels:
         raise ValueError(f"unknown channel(s) {bad} (expected names from {SENSOR_CHANNELS})")
-    p_vec = _p_vector(vehicle, p)
+    p_vec = sim.p_vector(vehicle, p).copy()
     sens = sim.static_sensitivity(vehicle, poses[:, :4], p_vec)
     ci = np.array([SENSOR_CHANNELS.index(c) for c in channels])
     pi = np.array([PARAM_NAMES.index(n) for n in params])
