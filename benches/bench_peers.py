@@ -10,10 +10,14 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
+import multiprocessing as mp
 import os
+import resource
 import subprocess
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +42,9 @@ CASADI_TOLERANCES = {
 }
 #: Radau at 1e-5 / 1e-7 had not finished after 30 min CPU (Dec 17): left out.
 RADAU_TOLERANCES = ((1e-6, 1e-8),)
+#: CPU budget (s) of each CasADi and scipy run (`--budget`): a run that exceeds it is stopped
+#: and reported as not finished (with the simulated time it reached, where the peer tells).
+BUDGET_CPU_S = 1200.0
 
 #: The Rust peers' binary (benches/peers_rs) and how to build it.
 PEERS_RS = cm.BENCH_DIR / "peers_rs" / "target" / "release" / "peers_rs"
@@ -112,6 +119,14 @@ def rust(vehicle: Any, t_end: float, tol: dict[str, float], repeats: int) -> dic
     }
 
 
+class OutOfBudget(Exception):
+    """A peer used up its CPU budget at simulated time `t` (s)."""
+
+    def __init__(self, t: float) -> None:
+        super().__init__(f"out of CPU budget at t = {t:g} s")
+        self.t = t
+
+
 def casadi_sx(
     vehicle: Any, t_end: float, rtol: float, atol: float, plugin: str = "cvodes"
 ) -> dict[str, Any]:
@@ -141,8 +156,11 @@ def casadi_sx(
     }
 
 
-def scipy_radau(vehicle: Any, t_end: float, rtol: float, atol: float) -> dict[str, Any]:
-    """scipy solve_ivp Radau with the SX right-hand side and its exact Jacobian."""
+def scipy_radau(
+    vehicle: Any, t_end: float, rtol: float, atol: float, budget_s: float = np.inf
+) -> dict[str, Any]:
+    """scipy solve_ivp Radau with the SX right-hand side and its exact Jacobian; stopped by
+    OutOfBudget (the simulated time reached) after `budget_s` of CPU."""
     import scipy_baseline as sb
     from scipy.integrate import solve_ivp
 
@@ -152,8 +170,14 @@ def scipy_radau(vehicle: Any, t_end: float, rtol: float, atol: float) -> dict[st
     x0 = cb.initial_state(vehicle)
     grid = cm.output_times(t_end)
     t0, c0 = time.perf_counter(), time.process_time()
+
+    def fun(t: float, x: np.ndarray) -> np.ndarray:
+        if time.process_time() - c0 > budget_s:
+            raise OutOfBudget(t)
+        return np.asarray(f(t, x)).ravel()
+
     sol = solve_ivp(
-        lambda t, x: np.asarray(f(t, x)).ravel(),
+        fun,
         (0.0, t_end),
         x0,
         method="Radau",
@@ -174,6 +198,45 @@ def scipy_radau(vehicle: Any, t_end: float, rtol: float, atol: float) -> dict[st
         "rhs": int(sol.nfev),
         "y": np.asarray(y_fn.map(sol.y.shape[1])(sol.y)).T,
     }
+
+
+def _child(kind: str, t_end: float, rtol: float, atol: float, budget_s: float) -> dict[str, Any]:
+    """One CasADi or scipy run in a fresh process whose CPU limit (RLIMIT_CPU, the process's
+    own CPU so far + the budget + 10 s) stops a peer that cannot be stopped from Python."""
+    from ladder_fast.model import sim
+
+    os.environ["RAYON_NUM_THREADS"] = "1"
+    used = resource.getrusage(resource.RUSAGE_SELF)
+    limit = int(used.ru_utime + used.ru_stime + budget_s + 10.0)
+    resource.setrlimit(resource.RLIMIT_CPU, (limit, resource.getrlimit(resource.RLIMIT_CPU)[1]))
+    vehicle = sim.load_vehicle(cm.VEHICLE_PATH)
+    try:
+        if kind == "radau":
+            return scipy_radau(vehicle, t_end, rtol, atol, budget_s)
+        return casadi_sx(vehicle, t_end, rtol, atol, kind)
+    except OutOfBudget as e:
+        return {"finished": False, "cpu_s": budget_s, "t_reached_s": e.t}
+
+
+def budgeted(kind: str, t_end: float, rtol: float, atol: float, budget_s: float) -> dict[str, Any]:
+    """`_child` in a spawned process: its result, or a not-finished row (finished False,
+    cpu_s the budget, t_reached_s when the peer told) when it ran out of CPU."""
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        try:
+            r = pool.submit(_child, kind, t_end, rtol, atol, budget_s).result()
+        except BrokenProcessPool:  # killed by SIGXCPU at the CPU limit
+            r = {"finished": False, "cpu_s": budget_s, "t_reached_s": None}
+    r.setdefault("finished", True)
+    r["loadavg_1min"] = os.getloadavg()[0]
+    if not r["finished"]:
+        reached = r["t_reached_s"]
+        at = f", stopped at t = {reached:.1f} of {t_end:g} s" if reached is not None else ""
+        print(f"  did not finish within {budget_s:g} s CPU{at}", flush=True)
+        r.update(wall_s=None, steps=-1, lu=-1, jac=-1, rhs=-1)
+    else:
+        print(f"  {cm.fmt_s(r['cpu_s'])} CPU, load {r['loadavg_1min']:.2f}", flush=True)
+    return r
 
 
 def rust_peers(
@@ -274,10 +337,73 @@ def search(t_end: float, ref: dict[str, Any], sig: np.ndarray, peers: list[str])
     return 0
 
 
+def ahead(
+    rows: list[dict[str, Any]], cheapest: dict[str, dict[str, Any]], base: float, core: float
+) -> dict[str, Any]:
+    """Is the core ahead of every peer at the same accuracy (each peer's cheapest accurate run;
+    a peer with none counts as behind only when a run of it did not finish within the budget),
+    at its defaults (`base` CPU s) and at its cheapest accurate setting (`core`); and issue
+    13's targets: the sweep at most 40 ms, CasADi CVODES-SX at least 1000x the core's time."""
+    peers = [n for n in dict.fromkeys(r["integrator"] for r in rows) if "Rodas5P" not in n]
+    out: dict[str, Any] = {"core_defaults_cpu_s": base, "core_cheapest_cpu_s": core, "peers": {}}
+    lines = ["", "the core against each peer at the same accuracy (peer CPU / core CPU):"]
+    for name in peers:
+        c = cheapest.get(name)
+        dnf = [r for r in rows if r["integrator"] == name and not r["finished"]]
+        if c:
+            v = {"vs_defaults": c["cpu_s"] / base, "vs_cheapest": c["cpu_s"] / core}
+            text = f"{v['vs_defaults']:8.1f}x {v['vs_cheapest']:8.1f}x"
+        elif dnf:
+            b = min(r["budget_cpu_s"] for r in dnf)
+            v = {"vs_defaults_at_least": b / base, "vs_cheapest_at_least": b / core}
+            text = f"> {b / base:6.0f}x > {b / core:6.0f}x (did not finish within {b:g} s CPU)"
+        else:
+            v = {}
+            text = "no accurate run: no comparison at the same accuracy"
+        out["peers"][name] = v
+        lines.append(f"  {name:34s} {text}")
+    for key, label in (("defaults", "its defaults"), ("cheapest", "its cheapest accurate")):
+        ratios = [
+            r for v in out["peers"].values() for k, r in v.items() if k.startswith(f"vs_{key}")
+        ]
+        ok = len(ratios) == len(peers) and all(r > 1.0 for r in ratios)
+        out[f"ahead_at_{key}"] = ok
+        lines.append(
+            f"core at {label}: {'AHEAD of every peer' if ok else 'NOT ahead of every peer'}"
+            + (f" (smallest ratio {min(ratios):.2f}x)" if ratios else "")
+        )
+    cv = out["peers"].get("CasADi CVODES (SX)", {})
+    cv_ratio = cv.get("vs_defaults", cv.get("vs_defaults_at_least"))
+    out["target_sweep_40ms_met"] = base <= 0.040
+    out["target_cvodes_1000x_met"] = cv_ratio is not None and cv_ratio >= 1000.0
+    lines.append(
+        f"issue 13 targets: sweep {cm.fmt_s(base).strip()} CPU at the defaults "
+        f"({cm.fmt_s(core).strip()} at the cheapest accurate setting), target <= 40 ms: "
+        f"{'met' if out['target_sweep_40ms_met'] else 'NOT met'}; CasADi CVODES-SX "
+        + (
+            f"{cv_ratio:.0f}x the core at its defaults ({cv.get('vs_cheapest', 0):.0f}x its "
+            f"cheapest), target >= 1000x: {'met' if out['target_cvodes_1000x_met'] else 'NOT met'}"
+            if cv_ratio is not None
+            else "not compared"
+        )
+    )
+    out["lines"] = lines
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument(
-        "--portion", type=float, default=60.0, help="simulated seconds of the sweep (default 60)"
+        "--portion",
+        type=float,
+        default=cm.T_END,
+        help="simulated seconds of the sweep (default 360)",
+    )
+    ap.add_argument(
+        "--budget",
+        type=float,
+        default=BUDGET_CPU_S,
+        help=f"CPU seconds allowed to each CasADi and scipy run (default {BUDGET_CPU_S:g})",
     )
     ap.add_argument("--repeats", type=int, default=5, help="repetitions of the Rust runs")
     ap.add_argument("--no-radau", action="store_true", help="skip scipy Radau")
@@ -308,44 +434,48 @@ def main(argv: list[str] | None = None) -> int:
         return search(t_end, ref, sig, args.search or list(RS_PEERS))
 
     runs: list[tuple[str, str, dict[str, Any]]] = []
-    runs.append(
-        (
-            "Rust Rodas5P (ladder_fast)",
-            f"rtol {default['rtol']:g}, atol {default['atol']:g} (defaults), events located",
-            rust(vehicle, t_end, default, args.repeats),
-        )
-    )
+    cheap = {"rtol": RS_PEERS["ladder"][0], "atol": RS_PEERS["ladder"][1]}
+    for tol, what in ((default, " (defaults)"), (cheap, "")):
+        print(f"the core from Python at rtol {tol['rtol']:g}, atol {tol['atol']:g} ...", flush=True)
+        r = rust(vehicle, t_end, tol, args.repeats)
+        r["loadavg_1min"] = os.getloadavg()[0]
+        how = f"rtol {tol['rtol']:g}, atol {tol['atol']:g}{what}, events located"
+        runs.append(("Rust Rodas5P (ladder_fast)", how, r))
     specs = [f"ladder:{default['rtol']:g}:{default['atol']:g}"]
     specs += [f"{p}:{r:g}:{a:g}" for p, (r, a) in RS_PEERS.items()]
     print(f"Rust peers: {' '.join(specs)} (best of {args.repeats}) ...", flush=True)
-    for spec, r in zip(specs, rust_peers(t_end, args.repeats, specs) or [], strict=False):
+
+    def rs_done(r: dict[str, Any]) -> None:
+        r["loadavg_1min"] = os.getloadavg()[0]
+
+    for spec, r in zip(specs, rust_peers(t_end, args.repeats, specs, rs_done) or [], strict=False):
         peer = spec.split(":")[0]
         if not r["ok"]:
             print(f"{RS_NAMES[peer]} failed: {r['error']}")
             continue
         how = f"rtol {r['rtol']:g}, atol {r['atol']:g}, {RS_HOW[peer]}"
         runs.append((RS_NAMES[peer], how, r))
+    py_runs: list[tuple[str, str, str, float, float]] = []
     if not args.no_casadi:
         for plugin, tols in CASADI_TOLERANCES.items():
             for rtol, atol in tols:
-                print(f"CasADi {plugin} SX at rtol {rtol:g}, atol {atol:g} ...", flush=True)
-                runs.append(
-                    (
-                        f"CasADi {plugin.upper()} (SX)",
-                        f"rtol {rtol:g}, atol {atol:g}, if_else switch",
-                        casadi_sx(vehicle, t_end, rtol, atol, plugin),
-                    )
-                )
+                name = f"CasADi {plugin.upper()} (SX)"
+                py_runs.append((plugin, name, "if_else switch", rtol, atol))
     if not args.no_radau:
         for rtol, atol in RADAU_TOLERANCES:
-            print(f"scipy Radau at rtol {rtol:g}, atol {atol:g} ...", flush=True)
-            runs.append(
-                (
-                    "scipy Radau",
-                    f"rtol {rtol:g}, atol {atol:g}, SX f and J",
-                    scipy_radau(vehicle, t_end, rtol, atol),
-                )
+            py_runs.append(("radau", "scipy Radau", "SX f and J", rtol, atol))
+    for kind, name, what, rtol, atol in py_runs:
+        print(
+            f"{name} at rtol {rtol:g}, atol {atol:g} (budget {args.budget:g} s CPU) ...",
+            flush=True,
+        )
+        runs.append(
+            (
+                name,
+                f"rtol {rtol:g}, atol {atol:g}, {what}",
+                budgeted(kind, t_end, rtol, atol, args.budget),
             )
+        )
     base = runs[0][2]["cpu_s"]
     rows = []
     print(
@@ -353,25 +483,31 @@ def main(argv: list[str] | None = None) -> int:
         f"{'LU':>6s} {'jac':>6s} {'dev/sigma':>9s} {'events':>7s} ok"
     )
     for name, how, r in runs:
-        acc = accuracy(r, ref, sig)
-        ev = acc["event_check"]
-        evs = "n/a" if not ev["located"] else ("same" if ev["same"] else "DIFFER")
         ratio = r["cpu_s"] / base
-        print(
-            f"{name:34s} {how:52s} {cm.fmt_s(r['cpu_s'])} {ratio:6.1f}x {r['steps']:7d} "
-            f"{r['lu']:6d} {r['jac']:6d} {acc['dev_sigma']:9.3f} {evs:>7s} "
-            f"{'yes' if acc['accurate'] else 'NO'}"
-        )
-        keep = ("cpu_s", "wall_s", "steps", "lu", "jac", "rhs", "events", "stats")
-        rows.append(
-            {
-                "integrator": name,
-                "settings": how,
-                **acc,
-                "ratio_cpu": ratio,
-                **{k: r[k] for k in keep if k in r},
-            }
-        )
+        keep = ("cpu_s", "wall_s", "steps", "lu", "jac", "rhs", "events", "stats", "loadavg_1min")
+        row = {"integrator": name, "settings": how, "finished": r.get("finished", True)}
+        if not row["finished"]:
+            reached = r["t_reached_s"]
+            at = f", at t = {reached:.1f} s" if reached is not None else ""
+            print(
+                f"{name:34s} {how:52s} {cm.fmt_s(r['cpu_s'])} >{ratio:5.0f}x "
+                f"did not finish within {r['cpu_s']:g} s CPU{at}"
+            )
+            row.update(accurate=False, t_reached_s=reached, budget_cpu_s=r["cpu_s"])
+        else:
+            acc = accuracy(r, ref, sig)
+            ev = acc["event_check"]
+            evs = "n/a" if not ev["located"] else ("same" if ev["same"] else "DIFFER")
+            print(
+                f"{name:34s} {how:52s} {cm.fmt_s(r['cpu_s'])} {ratio:6.1f}x {r['steps']:7d} "
+                f"{r['lu']:6d} {r['jac']:6d} {acc['dev_sigma']:9.3f} {evs:>7s} "
+                f"{'yes' if acc['accurate'] else 'NO'}"
+            )
+            row.update(acc)
+        row.update(ratio_cpu=ratio, **{k: r[k] for k in keep if k in r})
+        rows.append(row)
+    loads = [info["loadavg_1min"], *(r["loadavg_1min"] for r in rows if "loadavg_1min" in r)]
+    loads.append(os.getloadavg()[0])
     print("\ncheapest accurate run of each integrator:")
     cheapest: dict[str, dict[str, Any]] = {}
     for row in rows:
@@ -396,15 +532,24 @@ def main(argv: list[str] | None = None) -> int:
                 f"{c['ratio_cpu_vs_core_cheapest']:7.1f}x"
                 if c
                 else "none accurate"
+                + "".join(
+                    f" ({r['settings'].split(',')[0]}...: did not finish within "
+                    f"{r['budget_cpu_s']:g} s CPU)"
+                    for r in rows
+                    if r["integrator"] == name and not r["finished"]
+                )
             )
         )
+    verdict = ahead(rows, cheapest, base, core)
+    for line in verdict["lines"]:
+        print(line)
     print(
         f"\nCPU time on one core (best of {args.repeats} for the Rust core and the Rust peers, "
         f"one run for CasADi and scipy); dev: largest output deviation from the reference in "
         f"sensor sigma (ok <= {MAX_SIGMA}); events: the same contact events in the same order as "
         f"the reference ({ref['events']}; n/a: the switch is inside the right-hand side, no "
         f"events located); ratio: CPU time over the Rust core's. load avg (1 min) at the end "
-        f"{os.getloadavg()[0]:.2f}"
+        f"{os.getloadavg()[0]:.2f} (during the run {min(loads):.2f}-{max(loads):.2f})"
     )
     out = {
         "machine": info,
@@ -412,6 +557,9 @@ def main(argv: list[str] | None = None) -> int:
         "max_sigma": MAX_SIGMA,
         "reference_events": ref["event_list"],
         "loadavg_end": os.getloadavg()[0],
+        "loadavg_range": [min(loads), max(loads)],
+        "budget_cpu_s": args.budget,
+        "verdict": {k: v for k, v in verdict.items() if k != "lines"},
         "rows": rows,
         "cheapest_accurate": {
             k: {

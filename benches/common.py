@@ -114,11 +114,15 @@ def generator_model() -> Any:
 
 def model_constants(path: Path = VEHICLE_PATH) -> dict[str, np.ndarray]:
     """Numeric g (vehicle constants), nominal p and neutral extensions e of a vehicle file."""
+    from ladder_fast.model.sim import Extensions
+
     mdl = generator_model()
     veh = load_toml(path)
-    e = np.zeros(mdl.NE)
-    e[8:12] = 1.0  # ground stiffness factors (CONTRACT.md): nominal 1
-    e[20:28] = 1.0  # hinge and tyre stiffness factors: nominal 1
+    # the package's neutral vector (every factor 1, e.g. the damping factors e[28:40] too): a
+    # hand-written copy here once left the CasADi model without damping when NE grew
+    e = Extensions().vector()
+    if e.shape != (mdl.NE,):
+        raise RuntimeError(f"model.py has NE = {mdl.NE}, the package {e.shape[0]}")
     return {
         "g": np.asarray(mdl.geometry_vector(veh)),
         "p": np.asarray(mdl.nominal_p(veh)),
