@@ -66,6 +66,7 @@ RS_PEERS: dict[str, tuple[float, float]] = {
 }
 RS_NAMES = {
     "ladder": "Rust Rodas5P (core from Rust)",
+    "ladder_portable": "Rust Rodas5P (core, no AVX2)",
     "cvode": "SUNDIALS CVODE (C, sundials-sys)",
     "cvode_q2": "SUNDIALS CVODE, max order 2",
     "bdf": "diffsol BDF",
@@ -74,6 +75,7 @@ RS_NAMES = {
 }
 RS_HOW = {
     "ladder": "events located, no Python",
+    "ladder_portable": "portable compilation, no Python",
     "cvode": "BDF, dense LU, analytic J, CVodeRootInit",
     "cvode_q2": "CVodeSetMaxOrd 2, otherwise as cvode",
     "bdf": "nalgebra dense LU, analytic J, roots",
@@ -441,7 +443,8 @@ def main(argv: list[str] | None = None) -> int:
         r["loadavg_1min"] = os.getloadavg()[0]
         how = f"rtol {tol['rtol']:g}, atol {tol['atol']:g}{what}, events located"
         runs.append(("Rust Rodas5P (ladder_fast)", how, r))
-    specs = [f"ladder:{default['rtol']:g}:{default['atol']:g}"]
+    # the core from Rust at its defaults with and without the AVX2 compilation, then the peers
+    specs = [f"{c}:{default['rtol']:g}:{default['atol']:g}" for c in ("ladder", "ladder_portable")]
     specs += [f"{p}:{r:g}:{a:g}" for p, (r, a) in RS_PEERS.items()]
     print(f"Rust peers: {' '.join(specs)} (best of {args.repeats}) ...", flush=True)
 

@@ -5,7 +5,8 @@
 //! switches; one JSON line per run (CPU time best of N, work counters, events, outputs y).
 //!
 //! Usage: peers_rs VEHICLE.toml T_END REPEATS RUN... with RUN = peer:rtol:atol, peer one of
-//! `ladder` (the project's Rodas5P, `simulate::simulate`), `cvode` (`cvode_q2`: BDF order <= 2,
+//! `ladder` (the project's Rodas5P, `simulate::simulate`; `ladder_portable`: the same without
+//! the AVX2 compilation), `cvode` (`cvode_q2`: BDF order <= 2,
 //! `cvode_stald`: stability limit detection), `bdf`, `tr_bdf2`, `esdirk34`. atol is the positions' (m, rad); velocities get 1000 atol, as in the project.
 
 mod cvode;
@@ -151,6 +152,14 @@ fn run_ladder(sw: &Sweep, rtol: f64, atol: f64) -> Result<Run, String> {
 fn run_one(sw: &Sweep, peer: &str, rtol: f64, atol: f64) -> Result<Run, String> {
     match peer {
         "ladder" => run_ladder(sw, rtol, atol),
+        // the same core on the portable compilation of the generated functions and the
+        // fixed-size linear algebra (no AVX2): bit-identical results, the speed-up on record
+        "ladder_portable" => {
+            ladder_eom::use_portable_code(true);
+            let r = run_ladder(sw, rtol, atol);
+            ladder_eom::use_portable_code(false);
+            r
+        }
         "cvode" | "cvode_q2" | "cvode_stald" => cvode::run(sw, peer, rtol, atol),
         "bdf" | "tr_bdf2" | "esdirk34" => diffsol_peer::run(sw, peer, rtol, atol),
         _ => Err(format!("unknown peer {peer:?}")),
