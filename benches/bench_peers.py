@@ -55,14 +55,16 @@ BUILD_HINT = (
 
 #: The Rust peers' tolerances (rtol, atol of positions; velocities 1000 atol as in the core):
 #: each the cheapest (CPU) of the `--search` grid that meets the criterion on the whole sweep
-#: (benches/results/bench_peers_search.json).
+#: (benches/results/bench_peers_search.json, searched again Dec 18 00:17 on the current core:
+#: the SDIRK methods' points moved since Dec 17, their pass or fail near 0.15 sigma is not
+#: monotone in the tolerances).
 RS_PEERS: dict[str, tuple[float, float]] = {
     "ladder": (1e-3, 1e-7),
     "cvode": (1e-4, 1e-10),
     "cvode_q2": (1e-4, 1e-10),
     "bdf": (1e-6, 1e-10),
-    "tr_bdf2": (1e-3, 1e-10),
-    "esdirk34": (1e-4, 1e-10),
+    "tr_bdf2": (1e-4, 1e-10),
+    "esdirk34": (1e-3, 1e-10),
 }
 RS_NAMES = {
     "ladder": "Rust Rodas5P (core from Rust)",
