@@ -35,13 +35,15 @@ from ladder_fast.names import CORNERS  # noqa: E402
 MAX_SIGMA = 0.15
 
 #: The CasADi and scipy peers' tolerances (rtol, atol on all 26 states, as a CasADi user sets
-#: them): their usual setting 1e-6 / 1e-8 and looser ones, the cheapest accurate one counts.
+#: them): their usual setting 1e-6 / 1e-8 and looser ones down to a failing one where it fails,
+#: the cheapest accurate one counts.
 CASADI_TOLERANCES = {
     "cvodes": ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8)),
-    "idas": ((1e-5, 1e-7), (1e-6, 1e-8)),
+    "idas": ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8)),
 }
-#: Radau at 1e-5 / 1e-7 had not finished after 30 min CPU (Dec 17): left out.
-RADAU_TOLERANCES = ((1e-6, 1e-8),)
+#: (Radau at 1e-5 / 1e-7 had not finished after 30 min CPU on Dec 17: on the undamped CasADi
+#: model, see benches/README.md; the budget bounds every run now.)
+RADAU_TOLERANCES = ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8))
 #: CPU budget (s) of each CasADi and scipy run (`--budget`): a run that exceeds it is stopped
 #: and reported as not finished (with the simulated time it reached, where the peer tells).
 BUDGET_CPU_S = 1200.0
