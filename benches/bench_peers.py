@@ -43,7 +43,7 @@ CASADI_TOLERANCES = {
 }
 #: (Radau at 1e-5 / 1e-7 had not finished after 30 min CPU on Dec 17: on the undamped CasADi
 #: model, see benches/README.md; the budget bounds every run now.)
-RADAU_TOLERANCES = ((1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8))
+RADAU_TOLERANCES = ((1e-3, 1e-5), (1e-4, 1e-6), (1e-5, 1e-7), (1e-6, 1e-8))
 #: CPU budget (s) of each CasADi and scipy run (`--budget`): a run that exceeds it is stopped
 #: and reported as not finished (with the simulated time it reached, where the peer tells).
 BUDGET_CPU_S = 1200.0
@@ -87,7 +87,7 @@ RS_HOW = {
     "esdirk34": "nalgebra dense LU, analytic J, roots",
 }
 #: The grid of `--search` (rtol x positions' atol).
-SEARCH_RTOL = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+SEARCH_RTOL = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 SEARCH_ATOL = (1e-7, 3e-8, 1e-8, 3e-9, 1e-9, 3e-10, 1e-10)
 
 
