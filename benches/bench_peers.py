@@ -221,7 +221,7 @@ def _child(kind: str, t_end: float, rtol: float, atol: float, budget_s: float) -
             return scipy_radau(vehicle, t_end, rtol, atol, budget_s)
         return casadi_sx(vehicle, t_end, rtol, atol, kind)
     except OutOfBudget as e:
-        return {"finished": False, "cpu_s": budget_s, "t_reached_s": e.t}
+        return {"finished": False, "cpu_s": budget_s, "t_reached_s": e.t, "stopped_by": "budget"}
 
 
 def budgeted(kind: str, t_end: float, rtol: float, atol: float, budget_s: float) -> dict[str, Any]:
@@ -233,12 +233,15 @@ def budgeted(kind: str, t_end: float, rtol: float, atol: float, budget_s: float)
             r = pool.submit(_child, kind, t_end, rtol, atol, budget_s).result()
         except BrokenProcessPool:  # killed by SIGXCPU at the CPU limit
             r = {"finished": False, "cpu_s": budget_s, "t_reached_s": None}
+            r["stopped_by"] = (
+                f"RLIMIT_CPU: the process's CPU before the build + {budget_s:g} + 10 s"
+            )
     r.setdefault("finished", True)
     r["loadavg_1min"] = os.getloadavg()[0]
     if not r["finished"]:
         reached = r["t_reached_s"]
         at = f", stopped at t = {reached:.1f} of {t_end:g} s" if reached is not None else ""
-        print(f"  did not finish within {budget_s:g} s CPU{at}", flush=True)
+        print(f"  did not finish within {budget_s:g} s CPU{at} ({r['stopped_by']})", flush=True)
         r.update(wall_s=None, steps=-1, lu=-1, jac=-1, rhs=-1)
     else:
         print(f"  {cm.fmt_s(r['cpu_s'])} CPU, load {r['loadavg_1min']:.2f}", flush=True)
@@ -500,7 +503,12 @@ def main(argv: list[str] | None = None) -> int:
                 f"{name:34s} {how:52s} {cm.fmt_s(r['cpu_s'])} >{ratio:5.0f}x "
                 f"did not finish within {r['cpu_s']:g} s CPU{at}"
             )
-            row.update(accurate=False, t_reached_s=reached, budget_cpu_s=r["cpu_s"])
+            row.update(
+                accurate=False,
+                t_reached_s=reached,
+                budget_cpu_s=r["cpu_s"],
+                stopped_by=r["stopped_by"],
+            )
         else:
             acc = accuracy(r, ref, sig)
             ev = acc["event_check"]
