@@ -336,3 +336,27 @@ def test_simulate_dynamic_round_trip(shared_dir, vehicle):
         for te, k, lift in got
     ]
     assert np.array_equal(res.x, run.x) and np.array_equal(res.contact, run.contact)
+
+
+def test_static_paths_take_poses_and_compute_their_loads_in_the_core(vehicle):
+    """The static bindings take the poses themselves (the core computes their loads: no round
+    trip of the loads through Python) and give exactly the path of those loads; any other
+    column count is an InputError naming both shapes."""
+    loads = _core.pose_loads(vehicle.core, POSE)
+    for name, call in (
+        ("static_path", lambda a: _core.static_path(vehicle.core, a).y),
+        (
+            "static_path_joints",
+            lambda a: _core.static_path_joints(vehicle.core, a, joints=JOINTS).y,
+        ),
+        ("static_path_sensitivity", lambda a: _core.static_path_sensitivity(vehicle.core, a).dy_dp),
+        (
+            "static_path_batch_y",
+            lambda a: (
+                _core.static_path_batch_y(vehicle.core, a, np.tile(vehicle.nominal_p, (2, 1))).y
+            ),
+        ),
+    ):
+        assert np.array_equal(call(POSE), call(loads)), name
+        with pytest.raises(_core.InputError, match=r"shape \(n, 3\) or poses \(n, 4\)"):
+            call(np.zeros((2, 5)))

@@ -307,14 +307,15 @@ def simulate_static(
     ext's (a set-up that changes during the test; ext still gives the joint effects). Poses
     are checked by `check_poses` (PoseError for degrees or values outside the vehicle's
     ranges)."""
-    loads = pose_loads(vehicle, poses)
+    # The core computes the poses' loads itself (no round trip of the loads).
+    poses = check_poses(vehicle, poses)
     path = _core.static_path_joints(
         vehicle.core,
-        loads,
+        poses,
         p_vector(vehicle, p),
         e_vector(ext),
         j_vector(ext),
-        e_rows=_e_rows(ext_rows, len(loads)),
+        e_rows=_e_rows(ext_rows, len(poses)),
     )
     return StaticResult(path.q, path.y, path.contact, path.slip, path.friction_torque)
 
@@ -333,13 +334,14 @@ def static_outputs_batch(
     extensions per set (Extensions.vector order: m, factor, N m/rad^3, N/m^3); j_sets (k, 9):
     joint friction (N m), stick stiffness (N m/rad) and play (rad) per set (rows of
     Extensions.joint_vector()). Returns y (NaN where a set failed), ok (k,), messages (k,)."""
-    loads = pose_loads(vehicle, poses)
+    # The core computes the poses' loads itself (no round trip of the loads).
+    poses = check_poses(vehicle, poses)
     p_sets = np.ascontiguousarray(p_sets, dtype=np.float64)
     if e_sets is not None:
         e_sets = np.ascontiguousarray(e_sets, dtype=np.float64)
     if j_sets is not None:
         j_sets = np.ascontiguousarray(j_sets, dtype=np.float64)
-    batch = _core.static_path_batch_y(vehicle.core, loads, p_sets, e_sets, workers, j_sets=j_sets)
+    batch = _core.static_path_batch_y(vehicle.core, poses, p_sets, e_sets, workers, j_sets=j_sets)
     return batch.y, batch.ok, batch.messages
 
 
@@ -372,16 +374,17 @@ def static_sensitivity(
     effects in ext, or joint_derivatives=True, also dy/dj, differentiated through the slip
     history of the friction (analytic; at zero friction or play the one-sided derivative, so a
     refit can start from zero). ext_rows as in `simulate_static` (dy/de is then per pose)."""
-    loads = pose_loads(vehicle, poses)
-    rows = _e_rows(ext_rows, len(loads))
+    # The core computes the poses' loads itself (no round trip of the loads).
+    poses = check_poses(vehicle, poses)
+    rows = _e_rows(ext_rows, len(poses))
     j = j_vector(ext)
     if j is None and not joint_derivatives:
         s = _core.static_path_sensitivity(
-            vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), e_rows=rows
+            vehicle.core, poses, p_vector(vehicle, p), e_vector(ext), e_rows=rows
         )
     else:
         s = _core.static_path_joint_sensitivity(
-            vehicle.core, loads, p_vector(vehicle, p), e_vector(ext), j, e_rows=rows
+            vehicle.core, poses, p_vector(vehicle, p), e_vector(ext), j, e_rows=rows
         )
     return StaticSensitivity(s.y, s.dy_dp, s.dy_de, s.contact, s.dy_dj)
 

@@ -3,6 +3,7 @@
 
 use crate::error::{input_err, to_py};
 use crate::vehicle::PyVehicle;
+use ladder_core::load::{LadderLoad, Pose};
 use ladder_core::model::Model;
 use ladder_eom::{NE, NP};
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};
@@ -68,6 +69,30 @@ pub(crate) fn raw_rows<const N: usize>(
             out
         })
         .collect())
+}
+
+/// The loads of a static path: `a` is either the loads themselves (n, 3: Fz (N), Mx, My (N m))
+/// or the poses (n, 4: theta, alpha (rad), L (m), payload (kg)) whose ladder loads the core
+/// computes here (no round trip of the loads through Python).
+pub(crate) fn path_loads(
+    vehicle: &PyVehicle,
+    a: &PyReadonlyArray2<f64>,
+) -> PyResult<Vec<[f64; 3]>> {
+    match a.as_array().ncols() {
+        4 => {
+            let ladder = LadderLoad::from_vehicle(&vehicle.inner);
+            let poses = rows::<4>(a, "poses")?;
+            Ok(poses
+                .iter()
+                .map(|p| ladder.load(&Pose::from_slice(p)))
+                .collect())
+        }
+        3 => rows::<3>(a, "loads"),
+        _ => Err(input_err(format!(
+            "loads must have shape (n, 3) or poses (n, 4), got {:?}",
+            a.as_array().shape()
+        ))),
+    }
 }
 
 pub(crate) fn model_of(

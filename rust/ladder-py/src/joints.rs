@@ -6,7 +6,9 @@
 //! play RR RL FR FL (rad)]; a batch takes one row per set (k, 9).
 
 use crate::results::{PathSensitivity, StaticPath};
-use crate::{fixed, input_err, model_of, raw_rows, rows, run_core, stack_matrices, PyVehicle};
+use crate::{
+    fixed, input_err, model_of, path_loads, raw_rows, rows, run_core, stack_matrices, PyVehicle,
+};
 use ladder_core::joints::{path_sensitivity_rows, JointEffects, JOINT_PARAM_NAMES, NJ};
 use ladder_core::model::Model;
 use ladder_core::statics::{static_path_rows, StaticOptions};
@@ -57,7 +59,7 @@ pub(crate) fn with_joints(model: Model, j: Option<PyReadonlyArray1<'_, f64>>) ->
     })
 }
 
-/// Static equilibria along a path of loads (n, 3) with joint effects (9,): a StaticPath of
+/// Static equilibria along a path of loads (n, 3) or poses (n, 4) with joint effects (9,): a StaticPath of
 /// q (n, 13), y (n, 16), contact (n, 4), slip (n, 4) (rad, the friction elements' history after each
 /// load) and friction_torque (n, 4) (N m, the torque T each friction element carries,
 /// |T| <= Tf; it acts as -T on dbeta). `e_rows` (n, NE): the extensions of each load instead
@@ -73,7 +75,7 @@ fn static_path_joints<'py>(
     joints: Option<PyReadonlyArray1<'py, f64>>,
     e_rows: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<StaticPath> {
-    let loads = rows::<3>(&loads, "loads")?;
+    let loads = path_loads(vehicle, &loads)?;
     let e_rows = e_rows_of(e_rows, loads.len())?;
     let model = with_joints(model_of(vehicle, p, e)?, joints)?;
     let path = run_core(py, || {
@@ -82,7 +84,7 @@ fn static_path_joints<'py>(
     Ok(StaticPath::new(py, &model, &path))
 }
 
-/// Static path (n, 3) with total output derivatives through the slip history, a
+/// Static path (loads (n, 3) or poses (n, 4)) with total output derivatives through the slip history, a
 /// PathSensitivity: y (n, 16),
 /// dy/dp (n, 16, 10), dy/de (n, 16, NE), dy/dj (n, 16, 9) (j as the joint array), contact
 /// (n, 4). Flags held. At zero friction or play dy/dj is the one-sided derivative. `e_rows` as
@@ -98,7 +100,7 @@ fn static_path_joint_sensitivity<'py>(
     joints: Option<PyReadonlyArray1<'py, f64>>,
     e_rows: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<PathSensitivity> {
-    let loads = rows::<3>(&loads, "loads")?;
+    let loads = path_loads(vehicle, &loads)?;
     let e_rows = e_rows_of(e_rows, loads.len())?;
     let model = with_joints(model_of(vehicle, p, e)?, joints)?;
     let (path, sens) = run_core(py, || {

@@ -22,7 +22,7 @@ mod statics;
 mod vehicle;
 
 pub(crate) use call::{run_core, run_core_ok};
-pub(crate) use convert::{fixed, model_of, raw_rows, rows, stack_matrices};
+pub(crate) use convert::{fixed, model_of, path_loads, raw_rows, rows, stack_matrices};
 pub(crate) use error::input_err;
 pub(crate) use vehicle::PyVehicle;
 

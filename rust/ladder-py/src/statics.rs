@@ -3,7 +3,8 @@
 
 use crate::results::{shape_of, PathSensitivity, StaticPath};
 use crate::{
-    input_err, joints, model_of, raw_rows, rows, run_core, run_core_ok, stack_matrices, PyVehicle,
+    input_err, joints, model_of, path_loads, raw_rows, rows, run_core, run_core_ok, stack_matrices,
+    PyVehicle,
 };
 use ladder_core::batch::{static_path_batch_joints, with_workers};
 use ladder_core::load::{LadderLoad, Pose};
@@ -33,7 +34,8 @@ fn pose_loads<'py>(
     Ok(Array2::from_shape_fn((loads.len(), 3), |(i, k)| loads[i][k]).into_pyarray(py))
 }
 
-/// Static equilibria along a path of loads (n, 3), warm-started: a StaticPath (q (n, 13),
+/// Static equilibria along a path of loads (n, 3), or of poses (n, 4) whose loads the core
+/// computes, warm-started: a StaticPath (q (n, 13),
 /// y (n, 16), contact (n, 4), slip, friction_torque). `joints` (9,): joint friction and play
 /// (see `joints.rs`).
 #[pyfunction]
@@ -46,7 +48,7 @@ fn static_path<'py>(
     e: Option<PyReadonlyArray1<'py, f64>>,
     joints: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<StaticPath> {
-    let loads = rows::<3>(&loads, "loads")?;
+    let loads = path_loads(vehicle, &loads)?;
     let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let path = run_core(py, || {
         core_static_path(&model, &loads, &StaticOptions::default())
@@ -74,7 +76,8 @@ impl StaticPathBatch {
     }
 }
 
-/// Static paths of one load history (n, 3) for k stiffness sets (k, 10), in parallel:
+/// Static paths of one load history (n, 3) or pose history (n, 4) for k stiffness sets (k, 10),
+/// in parallel:
 /// a StaticPathBatch: y (k, n, 16) (NaN where a set failed), ok (k,), messages (k, "" where ok).
 /// `j_sets` (k, 9): joint friction and play per set. Each set is checked as the single call
 /// checks its arguments (stiffness finite and > 0, extensions finite, joint effects valid): a
@@ -90,7 +93,7 @@ fn static_path_batch_y<'py>(
     workers: Option<usize>,
     j_sets: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<StaticPathBatch> {
-    let loads = rows::<3>(&loads, "loads")?;
+    let loads = path_loads(vehicle, &loads)?;
     // Rows are checked one by one in the core: a bad row fails alone, with its reason.
     let p_sets = raw_rows::<NP>(&p_sets, "p_sets")?;
     let e_sets = match e_sets {
@@ -161,7 +164,7 @@ fn static_path_sensitivity<'py>(
     joints: Option<PyReadonlyArray1<'py, f64>>,
     e_rows: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<PathSensitivity> {
-    let loads = rows::<3>(&loads, "loads")?;
+    let loads = path_loads(vehicle, &loads)?;
     let e_rows = joints::e_rows_of(e_rows, loads.len())?;
     let model = joints::with_joints(model_of(vehicle, p, e)?, joints)?;
     let e_rows = e_rows.as_deref();
