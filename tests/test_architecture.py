@@ -5,6 +5,7 @@ name, and the model's vocabulary is defined once."""
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import ladder_fast
@@ -190,3 +191,30 @@ def test_no_private_name_crosses_a_module():
             ):
                 offenders.append(f"{path.relative_to(PACKAGE)}: {node.value.id}.{node.attr}")
     assert not offenders, offenders
+
+
+def test_the_rust_core_has_no_module_cycle():
+    """The core's modules use each other one way (issue 12: `joints -> statics -> model ->
+    joints` was a cycle; the joint laws the model holds now sit in `joint_laws`). A module's
+    uses are its `crate::name` paths outside comments; `integrator/` counts as one module."""
+    src = Path(__file__).resolve().parents[1] / "rust" / "ladder-core" / "src"
+    uses: dict[str, set[str]] = {}
+    for path in sorted(src.rglob("*.rs")):
+        name = path.parent.name if path.parent != src else path.stem
+        if name == "lib":
+            continue
+        code = "\n".join(line.split("//")[0] for line in path.read_text().splitlines())
+        uses.setdefault(name, set()).update(set(re.findall(r"crate::([a-z_]+)", code)) - {name})
+    cycles = []
+
+    def walk(module: str, path: list[str]) -> None:
+        for used in sorted(uses.get(module, ())):
+            if used == path[0]:
+                cycles.append(" -> ".join([*path, used]))
+            elif used not in path and used in uses:
+                walk(used, [*path, used])
+
+    for module in sorted(uses):
+        walk(module, [module])
+    assert len(uses) > 15, sorted(uses)
+    assert not cycles, cycles[:5]

@@ -5,7 +5,7 @@
 //! checks its arguments and carries its own status.
 
 use crate::error::{LadderError, Result};
-use crate::joints::JointEffects;
+use crate::joint_laws::JointEffects;
 use crate::load::{LadderLoad, Pose, PoseHistory};
 use crate::model::{check_extensions, check_stiffness, Model};
 use crate::simulate::{simulate, DynamicOptions, DynamicResult, LoadSource};

@@ -30,7 +30,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::events::{Crossing, Event};
 use crate::integrator::{OdeSystem, Structure};
-use crate::joints::{FrictionBranch, JointEffects};
+use crate::joint_laws::{FrictionBranch, JointEffects};
 use crate::model::{Contact, JointForce, Model, VecQ};
 use crate::statics::Equilibrium;
 

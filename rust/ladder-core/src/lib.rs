@@ -5,6 +5,7 @@ pub mod error;
 pub mod integrator;
 pub mod interrupt;
 pub mod joint_dynamics;
+pub mod joint_laws;
 pub mod joints;
 pub mod ladder_mode;
 pub mod liftoff;

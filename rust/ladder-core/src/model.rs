@@ -2,7 +2,7 @@
 //! model extensions, in nalgebra types.
 
 use crate::error::LadderError;
-use crate::joints::JointEffects;
+use crate::joint_laws::JointEffects;
 use ladder_eom::generated::layout::e as ext;
 use ladder_eom::{NE, NG, NP, NQ, NU, NY};
 use nalgebra::{SMatrix, SVector};
