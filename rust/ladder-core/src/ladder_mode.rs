@@ -49,9 +49,6 @@ use crate::simulate::{start_equilibrium, ContactEvent, DynamicOptions};
 use crate::vehicle::{Ladder, Vehicle};
 use ladder_eom::NQ;
 
-/// The plain tabulated-load run lives beside `simulate`; this is the path the binding imports.
-pub use crate::simulate::simulate_load_table;
-
 /// Number of states of the chassis + ladder system: q, qd (26), alpha, alphadot, eta, etadot.
 pub const NX_LADDER: usize = 30;
 /// Index of alpha in the 30-state vector (then alphadot, eta, etadot).

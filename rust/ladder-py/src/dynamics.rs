@@ -5,13 +5,14 @@ use crate::{fixed, input_err, joints, model_of, rows, run_core, PyVehicle};
 use ladder_core::integrator::Stats;
 use ladder_core::ladder_mode::{
     elevation_acceleration, ladder_history as core_history, mode_frequency_hz,
-    simulate_ladder as core_simulate_ladder, simulate_load_table as core_table, tabulated_load,
-    Coupling, ElevationCommand, LadderMode, NX_LADDER,
+    simulate_ladder as core_simulate_ladder, tabulated_load, Coupling, ElevationCommand,
+    LadderMode, NX_LADDER,
 };
 use ladder_core::modal::{
     free_response, linearise as core_linearise, linearise_ladder as core_linearise_ladder,
 };
 use ladder_core::model::{Model, VecX};
+use ladder_core::simulate::simulate_load_table as core_table;
 use ladder_core::simulate::{DynamicOptions, LoadSource};
 use numpy::ndarray::Array1;
 use numpy::{
