@@ -348,7 +348,6 @@ pub fn simulate(
 /// The chassis driven by a tabulated load u(t) (linear between the rows), from the static
 /// equilibrium at rest for u(t0); the integrator lands exactly on every time of `tstops` (e.g.
 /// the elevation command's changes, where du/dt has a kink) besides the table's own kinks.
-/// The statistics are returned beside the result too (as the binding takes them).
 pub fn simulate_load_table(
     model: &Model,
     load: &LoadSource,
@@ -356,7 +355,7 @@ pub fn simulate_load_table(
     t_out: &[f64],
     tstops: &[f64],
     opts: &DynamicOptions,
-) -> Result<(DynamicResult, Stats)> {
+) -> Result<DynamicResult> {
     model.joints.validate()?;
     load.check()?;
     time_axis::check_output_times(t0, t_out)?;
@@ -368,9 +367,7 @@ pub fn simulate_load_table(
             ),
         });
     }
-    let res = run_chassis(model, load, Start::Equilibrium, t0, t_out, tstops, opts)?;
-    let stats = res.stats;
-    Ok((res, stats))
+    run_chassis(model, load, Start::Equilibrium, t0, t_out, tstops, opts)
 }
 
 /// Where a chassis run starts.

@@ -582,7 +582,7 @@ pub fn simulate_maneuver(
         .collect();
     let rows = grid.len();
     let source = LoadSource::Table { t: grid, u };
-    let (dynamic, _) = simulate_load_table(model, &source, t0, t_out, &special, opts)?;
+    let dynamic = simulate_load_table(model, &source, t0, t_out, &special, opts)?;
     let (states_out, _) = spec.history(t_out)?;
     let u_out = states_out
         .iter()

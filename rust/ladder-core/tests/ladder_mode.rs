@@ -185,7 +185,7 @@ fn one_way_ode_reproduces_the_exact_mode_and_the_tabulated_load() {
         t: t_tab.clone(),
         u: tabulated_load(&m, &states, true),
     };
-    let (tab, _) = simulate_load_table(&model, &table, 0.0, &t_out, &cmd.changes(), &opts).unwrap();
+    let tab = simulate_load_table(&model, &table, 0.0, &t_out, &cmd.changes(), &opts).unwrap();
     let mut worst = 0.0f64;
     let mut range = 0.0f64;
     for (a, b) in res.y.iter().zip(&tab.y) {

@@ -322,13 +322,13 @@ fn simulate_load_table<'py>(
     let (model, opts) = chassis_of(vehicle, p, e, joints, (rtol, atol, h_max))?;
     let t0 = t[0];
     let source = LoadSource::Table { t, u };
-    let (res, stats) = run_core(py, || {
+    let res = run_core(py, || {
         core_table(&model, &source, t0, &t_out, &stops, &opts)
     })?;
     ChassisRun::of(
         py,
         &res,
-        IntegratorStats::new(&stats, res.joint_events.len()),
+        IntegratorStats::new(&res.stats, res.joint_events.len()),
     )
 }
 
