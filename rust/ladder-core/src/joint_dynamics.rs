@@ -348,6 +348,17 @@ pub trait JointCarrier<const N: usize> {
         contact: Contact,
         f: Option<&JointForce>,
     ) -> (SVector<f64, N>, SMatrix<f64, N, N>, SVector<f64, N>);
+    /// (f, df/dt) with the joint force, without df/dx (see
+    /// [`OdeSystem::rhs_and_time_derivative`]); `None`: not offered.
+    fn rhs_and_time_derivative_forced(
+        &self,
+        _t: f64,
+        _x: &SVector<f64, N>,
+        _contact: Contact,
+        _f: Option<&JointForce>,
+    ) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+        None
+    }
     fn carrier_structure(&self) -> Structure;
 }
 
@@ -402,6 +413,17 @@ impl<S: JointCarrier<N>, const N: usize> OdeSystem<N> for WithJoints<S> {
         let f = self.joint_force(x, &mode);
         self.0
             .rhs_and_jacobian_forced(t, x, mode.contact, f.as_ref())
+    }
+
+    fn rhs_and_time_derivative(
+        &self,
+        t: f64,
+        x: &SVector<f64, N>,
+        mode: ChassisMode,
+    ) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+        let f = self.joint_force(x, &mode);
+        self.0
+            .rhs_and_time_derivative_forced(t, x, mode.contact, f.as_ref())
     }
 
     fn structure(&self) -> Structure {

@@ -294,6 +294,50 @@ impl Model {
         xd
     }
 
+    /// `(xdot, d xdot/du . du)` for a load rate `du`, without df/dx: a step start that keeps
+    /// an earlier Jacobian needs only these (`r` is linear in `u`, so `dr/du` is exact and as
+    /// cheap as `r` itself). `extra` as in `xdot_with`.
+    pub fn xdot_and_load_rate_with(
+        &self,
+        x: &VecX,
+        u: &[f64; 3],
+        du: &[f64; 3],
+        s: &Contact,
+        extra: Option<&JointForce>,
+    ) -> (VecX, VecX) {
+        let q: VecQ = x.fixed_rows::<NQ>(0).into();
+        let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
+        let m = self.mass_matrix(&q);
+        let mut qdd = VecQ::zeros();
+        let mut dr_du = SMatrix::<f64, NQ, NU>::zeros();
+        ladder_eom::rhs_du(
+            q.as_slice(),
+            qd.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            qdd.as_mut_slice(),
+            dr_du.as_mut_slice(),
+        );
+        if let Some(f) = extra {
+            for k in 0..4 {
+                qdd[k] += f.force[k];
+            }
+        }
+        let mut a_t = dr_du * SVector::<f64, NU>::from_column_slice(du);
+        let solver = MassSolver::new(&m);
+        solver.solve_columns(qdd.as_mut_slice());
+        solver.solve_columns(a_t.as_mut_slice());
+        let mut xd = VecX::zeros();
+        xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
+        xd.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
+        let mut xt = VecX::zeros();
+        xt.fixed_rows_mut::<NQ>(NQ).copy_from(&a_t);
+        (xd, xt)
+    }
+
     /// df/dx of xdot = f(x) and df/du, with the acceleration qdd (reused by callers).
     pub fn xdot_jacobian(
         &self,

@@ -166,6 +166,17 @@ impl JointCarrier<26> for ChassisOde<'_> {
         (f, jac, ft)
     }
 
+    fn rhs_and_time_derivative_forced(
+        &self,
+        t: f64,
+        x: &VecX,
+        contact: Contact,
+        jf: Option<&JointForce>,
+    ) -> Option<(VecX, VecX)> {
+        let (u, du) = self.load.load(t);
+        Some(self.model.xdot_and_load_rate_with(x, &u, &du, &contact, jf))
+    }
+
     fn carrier_structure(&self) -> Structure {
         Structure::SecondOrder
     }
@@ -190,6 +201,10 @@ impl OdeSystem<26> for ChassisOde<'_> {
         mode: Contact,
     ) -> (VecX, SMatrix<f64, 26, 26>, VecX) {
         self.rhs_and_jacobian_forced(t, x, mode, None)
+    }
+
+    fn rhs_and_time_derivative(&self, t: f64, x: &VecX, mode: Contact) -> Option<(VecX, VecX)> {
+        self.rhs_and_time_derivative_forced(t, x, mode, None)
     }
 
     fn structure(&self) -> Structure {
@@ -221,6 +236,10 @@ impl OdeSystem<26> for ChassisOde<'_> {
     }
 }
 
+/// Steps one Jacobian serves in the chassis runs (see the README's decisions: measured on
+/// the bundled recordings and the impulse against runs at rtol 1e-9).
+pub const JACOBIAN_STEPS: usize = 4;
+
 /// Tolerances of a dynamic simulation.
 ///
 /// The defaults are chosen from the sensors, not from habit (see `DynamicOptions::default`).
@@ -233,6 +252,8 @@ pub struct DynamicOptions {
     pub h_max: f64,
     /// Error control of interpolated outputs too (more steps, accurate samples between them).
     pub dense_error_control: bool,
+    /// Steps one Jacobian serves (`Options::jacobian_steps`; 1: a new one every step).
+    pub jacobian_steps: usize,
 }
 
 impl Default for DynamicOptions {
@@ -259,6 +280,7 @@ impl Default for DynamicOptions {
             atol: 5e-8,
             h_max: 5.0,
             dense_error_control: false,
+            jacobian_steps: JACOBIAN_STEPS,
         }
     }
 }
@@ -274,6 +296,7 @@ impl DynamicOptions {
         let mut o = Options::<N>::new(self.rtol, self.atol).with_atol(atol);
         o.h_max = self.h_max;
         o.dense_error_control = self.dense_error_control;
+        o.jacobian_steps = self.jacobian_steps;
         o
     }
 }

@@ -54,7 +54,7 @@ fn batch_runs_are_the_single_runs_and_bad_runs_fail_alone() {
         rtol: 1e-5,
         atol: 3e-9,
         h_max: 1.0,
-        dense_error_control: false,
+        ..DynamicOptions::default()
     };
     let soft = p0.map(|x| 0.8 * x);
     let mut bad_p = p0;

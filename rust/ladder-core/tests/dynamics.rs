@@ -194,7 +194,7 @@ fn liftoff_time_matches_bisection_to_1e6_s() {
         rtol: 1e-10,
         atol: 1e-13,
         h_max: 1.0,
-        dense_error_control: false,
+        ..DynamicOptions::default()
     };
     let res = simulate(&model, &load, 0.0, &[t_end], &opts).unwrap();
     let first = res

@@ -108,6 +108,13 @@ def contract_functions() -> list[dict[str, Any]]:
             ],
         },
         {
+            "name": "rhs_du",
+            "doc": "rhs and its derivative by u (rhs is linear in u): a step start that keeps an "
+            "earlier Jacobian needs only these for f and df/dt.",
+            "inputs": [("q", q), ("qd", qd), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],
+            "outputs": [("r_out", rhs), ("dr_du", ca.jacobian(rhs, u))],
+        },
+        {
             "name": "static_rhs",
             "doc": "rhs at qd = 0 (static equilibrium: static_rhs = 0), velocity terms dropped.",
             "inputs": [("q", q), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],

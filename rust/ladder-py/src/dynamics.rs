@@ -31,7 +31,7 @@ pub(crate) fn options(rtol: f64, atol: f64, h_max: f64) -> PyResult<DynamicOptio
         rtol,
         atol,
         h_max,
-        dense_error_control: false,
+        ..DynamicOptions::default()
     })
 }
 

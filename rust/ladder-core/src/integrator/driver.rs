@@ -157,6 +157,11 @@ where
             }
             stepper.stats.rejected += 1;
             rejected_here = true;
+            if st.jac_age > 0 {
+                // Rejected with a kept Jacobian: retry the same step with a new one first.
+                st = stepper.start(st.t, st.x, st.mode);
+                continue;
+            }
             let fac = if out.err.is_finite() {
                 (0.9 * out.err.powf(-1.0 / tab.q)).clamp(0.2, 0.9)
             } else {
@@ -238,7 +243,11 @@ where
             }
         }
         if t < t_end {
-            st = stepper.start(t, x, mode);
+            st = if landing {
+                stepper.start(t, x, mode)
+            } else {
+                stepper.next_start(st, t, x)
+            };
             if landing {
                 // A breakpoint of the input (a kink of u(t)) excites transients like a switch.
                 h = restart_step(h, &st, opts, t_end - t);

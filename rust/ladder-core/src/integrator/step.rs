@@ -17,6 +17,8 @@ pub(crate) struct StepStart<const N: usize, M> {
     f: SVector<f64, N>,
     pub(super) jac: SMatrix<f64, N, N>,
     ft: SVector<f64, N>,
+    /// Steps since `jac` was evaluated (0: at this start).
+    pub(super) jac_age: usize,
 }
 
 /// Result of one step attempt of size `h` from a [`StepStart`], with its dense output.
@@ -189,7 +191,35 @@ where
             f,
             jac,
             ft,
+            jac_age: 0,
         }
+    }
+
+    /// The start of the step after an accepted step from `prev` (same mode, no breakpoint):
+    /// `prev`'s Jacobian kept while it has served fewer than `opts.jacobian_steps` steps and
+    /// the system gives `f` and `df/dt` alone, else [`Stepper::start`].
+    pub fn next_start(
+        &mut self,
+        prev: StepStart<N, S::Mode>,
+        t: f64,
+        x: SVector<f64, N>,
+    ) -> StepStart<N, S::Mode> {
+        let mode = prev.mode;
+        if prev.jac_age + 1 < self.opts.jacobian_steps {
+            if let Some((f, ft)) = self.sys.rhs_and_time_derivative(t, &x, mode) {
+                self.stats.rhs_evals += 1;
+                return StepStart {
+                    t,
+                    x,
+                    mode,
+                    f,
+                    jac: prev.jac,
+                    ft,
+                    jac_age: prev.jac_age + 1,
+                };
+            }
+        }
+        self.start(t, x, mode)
     }
 
     /// One Rosenbrock step of size `h` from `st`: `(I/(h gamma) - J) K_i = f(t + c_i h,

@@ -65,6 +65,19 @@ pub trait OdeSystem<const N: usize> {
         (f, j, ft)
     }
 
+    /// `(f, df/dt)` at one point without `df/dx`, for a step start that keeps the Jacobian of
+    /// an earlier one ([`Options::jacobian_steps`]). `df/dt` must be the exact one of this
+    /// point (a tabulated load's slope changes at every row: an old one costs steps). The
+    /// default `None` makes the integrator evaluate a new Jacobian at every step start.
+    fn rhs_and_time_derivative(
+        &self,
+        _t: f64,
+        _x: &SVector<f64, N>,
+        _mode: Self::Mode,
+    ) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
+        None
+    }
+
     /// Structure of `df/dx` the integrator may exploit in its linear algebra. The default
     /// [`Structure::Dense`] makes no assumption.
     fn structure(&self) -> Structure {
@@ -204,6 +217,12 @@ pub struct Options<const N: usize> {
     /// step ends are then accurate to the tolerances, but in quasi-static stiff stretches the
     /// steps grow so long that the interpolated outputs can be ~100x less accurate.
     pub dense_error_control: bool,
+    /// How many consecutive steps one Jacobian serves (1: a new one at every step start).
+    /// Above 1 the integrator keeps `df/dx` of an earlier step start in the same mode (a
+    /// W-method use of the Rosenbrock tableau) where the system offers `f` and `df/dt` alone
+    /// ([`OdeSystem::rhs_and_time_derivative`]); a step rejected with a kept Jacobian is
+    /// retried with a new one, and events and breakpoints always start with a new one.
+    pub jacobian_steps: usize,
 }
 
 impl<const N: usize> Options<N> {
@@ -226,6 +245,7 @@ impl<const N: usize> Options<N> {
             chatter_max_events: 200,
             max_events: 1_000_000,
             dense_error_control: false,
+            jacobian_steps: 1,
         }
     }
 
