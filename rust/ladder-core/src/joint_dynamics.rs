@@ -359,6 +359,27 @@ pub trait JointCarrier<const N: usize> {
     ) -> Option<(SVector<f64, N>, SVector<f64, N>)> {
         None
     }
+    /// `rhs_forced` with the frozen term of the step from `x0` (see
+    /// [`OdeSystem::frozen_rhs`]); `None`: not offered.
+    fn rhs_forced_frozen(
+        &self,
+        _t: f64,
+        _x: &SVector<f64, N>,
+        _contact: Contact,
+        _f: Option<&JointForce>,
+        _x0: &SVector<f64, N>,
+    ) -> Option<SVector<f64, N>> {
+        None
+    }
+    /// [`OdeSystem::frozen_defect`] of `rhs_forced_frozen`.
+    fn frozen_defect_forced(
+        &self,
+        _x: &SVector<f64, N>,
+        _x0: &SVector<f64, N>,
+        _f_frozen: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
+        SVector::zeros()
+    }
     fn carrier_structure(&self) -> Structure;
 }
 
@@ -424,6 +445,27 @@ impl<S: JointCarrier<N>, const N: usize> OdeSystem<N> for WithJoints<S> {
         let f = self.joint_force(x, &mode);
         self.0
             .rhs_and_time_derivative_forced(t, x, mode.contact, f.as_ref())
+    }
+
+    fn frozen_rhs(
+        &self,
+        t: f64,
+        x: &SVector<f64, N>,
+        mode: ChassisMode,
+        x0: &SVector<f64, N>,
+    ) -> Option<SVector<f64, N>> {
+        let f = self.joint_force(x, &mode);
+        self.0.rhs_forced_frozen(t, x, mode.contact, f.as_ref(), x0)
+    }
+
+    fn frozen_defect(
+        &self,
+        x: &SVector<f64, N>,
+        _mode: ChassisMode,
+        x0: &SVector<f64, N>,
+        f_frozen: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
+        self.0.frozen_defect_forced(x, x0, f_frozen)
     }
 
     fn structure(&self) -> Structure {

@@ -296,7 +296,7 @@ impl Model {
 
     /// `(xdot, d xdot/du . du)` for a load rate `du`, without df/dx: a step start that keeps
     /// an earlier Jacobian needs only these (`r` is linear in `u`, so `dr/du` is exact and as
-    /// cheap as `r` itself). `extra` as in `xdot_with`.
+    /// cheap as `r` itself). `extra` as in `xdot_with`; `mass` is `step_mass` at this q.
     pub fn xdot_and_load_rate_with(
         &self,
         x: &VecX,
@@ -304,10 +304,11 @@ impl Model {
         du: &[f64; 3],
         s: &Contact,
         extra: Option<&JointForce>,
+        mass: &StepMass,
     ) -> (VecX, VecX) {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
-        let m = self.mass_matrix(&q);
+        debug_assert!(mass.q0 == q);
         let mut qdd = VecQ::zeros();
         let mut dr_du = SMatrix::<f64, NQ, NU>::zeros();
         ladder_eom::rhs_du(
@@ -327,15 +328,55 @@ impl Model {
             }
         }
         let mut a_t = dr_du * SVector::<f64, NU>::from_column_slice(du);
-        let solver = MassSolver::new(&m);
-        solver.solve_columns(qdd.as_mut_slice());
-        solver.solve_columns(a_t.as_mut_slice());
+        mass.solver.solve_columns(qdd.as_mut_slice());
+        mass.solver.solve_columns(a_t.as_mut_slice());
         let mut xd = VecX::zeros();
         xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
         xd.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
         let mut xt = VecX::zeros();
         xt.fixed_rows_mut::<NQ>(NQ).copy_from(&a_t);
         (xd, xt)
+    }
+
+    /// The mass matrix at `q0`, factored, for the stages of one integrator step
+    /// (`xdot_frozen`).
+    pub fn step_mass(&self, q0: &VecQ) -> StepMass {
+        StepMass::new(*q0, self.mass_matrix(q0))
+    }
+
+    /// xdot with the mass matrix of the step start, `[qd, M(q0)^-1 (r + f)]`: what a stage of
+    /// a step from `q0` evaluates. Over a step M(q) changes by ~1e-6 of itself (it depends on q
+    /// only through the small rotations), so the stages skip its evaluation and factorisation;
+    /// the integrator bounds the effect on each step (`frozen_mass_defect`).
+    pub fn xdot_frozen(
+        &self,
+        x: &VecX,
+        u: &[f64; 3],
+        s: &Contact,
+        extra: Option<&JointForce>,
+        mass: &StepMass,
+    ) -> VecX {
+        let q: VecQ = x.fixed_rows::<NQ>(0).into();
+        let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
+        let mut qdd = self.rhs(&q, &qd, u, s);
+        if let Some(f) = extra {
+            for k in 0..4 {
+                qdd[k] += f.force[k];
+            }
+        }
+        mass.solver.solve_columns(qdd.as_mut_slice());
+        let mut xd = VecX::zeros();
+        xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
+        xd.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
+        xd
+    }
+
+    /// How far the acceleration `qdd` from `xdot_frozen` is from the exact one at a state
+    /// whose mass matrix is `m` (to first order in the change of M): `M(q0)^-1 (m - M(q0)) qdd`.
+    pub fn frozen_mass_defect(&self, mass: &StepMass, m: &MatQ, qdd: &VecQ) -> VecQ {
+        let mut d = (m - mass.m0) * qdd;
+        mass.solver.solve_columns(d.as_mut_slice());
+        d
     }
 
     /// df/dx of xdot = f(x) and df/du, with the acceleration qdd (reused by callers).
@@ -358,9 +399,22 @@ impl Model {
         extra: Option<&JointForce>,
     ) -> (MatX, SMatrix<f64, 26, NU>, VecQ) {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
+        self.xdot_jacobian_mass(x, u, s, extra, &self.step_mass(&q))
+    }
+
+    /// `xdot_jacobian_with` with the factored mass matrix `mass` of this q (`step_mass`).
+    pub fn xdot_jacobian_mass(
+        &self,
+        x: &VecX,
+        u: &[f64; 3],
+        s: &Contact,
+        extra: Option<&JointForce>,
+        mass: &StepMass,
+    ) -> (MatX, SMatrix<f64, 26, NU>, VecQ) {
+        let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
-        let m = self.mass_matrix(&q);
-        let solver = MassSolver::new(&m);
+        debug_assert!(mass.q0 == q);
+        let solver = &mass.solver;
         let mut qdd = self.rhs(&q, &qd, u, s);
         if let Some(f) = extra {
             for k in 0..4 {
@@ -468,6 +522,24 @@ impl Model {
             &mut tv,
         );
         (tv[0], tv[1])
+    }
+}
+
+/// The factored mass matrix of one step start (`Model::step_mass`).
+pub struct StepMass {
+    pub q0: VecQ,
+    m0: MatQ,
+    solver: MassSolver,
+}
+
+impl StepMass {
+    /// `m0` = M(q0), factored.
+    pub fn new(q0: VecQ, m0: MatQ) -> StepMass {
+        StepMass {
+            q0,
+            solver: MassSolver::new(&m0),
+            m0,
+        }
     }
 }
 

@@ -9,11 +9,12 @@ use crate::events::{Crossing, Event};
 use crate::integrator::{solve, OdeSystem, Options, Solution, State, Stats, Structure};
 use crate::joint_dynamics::{ChassisMode, JointCarrier, JointEvent, JointState, WithJoints};
 use crate::load::{LadderLoad, PoseHistory};
-use crate::model::{Contact, JointForce, Model, VecQ, VecX, VecY};
+use crate::model::{Contact, JointForce, MatQ, Model, StepMass, VecQ, VecX, VecY};
 use crate::statics::{equilibrium, Equilibrium, StaticOptions};
 use crate::time_axis;
 use ladder_eom::NQ;
 use nalgebra::{SMatrix, SVector};
+use std::cell::RefCell;
 
 /// Where the load u(t) on the swing bearing comes from.
 #[derive(Debug, Clone)]
@@ -138,6 +139,41 @@ impl LoadSource {
 pub struct ChassisOde<'a> {
     pub model: &'a Model,
     pub load: &'a LoadSource,
+    /// Mass matrices the integrator's next calls need, a cache (the system's functions stay
+    /// pure functions of their arguments).
+    mass: RefCell<MassCache>,
+}
+
+/// The factored mass matrix of the latest step start (`frozen_rhs`), and M at the end of the
+/// latest step (`frozen_defect`), which the next step start factors.
+#[derive(Default)]
+struct MassCache {
+    start: Option<StepMass>,
+    end: Option<(VecQ, MatQ)>,
+}
+
+impl<'a> ChassisOde<'a> {
+    pub fn new(model: &'a Model, load: &'a LoadSource) -> Self {
+        ChassisOde {
+            model,
+            load,
+            mass: RefCell::new(MassCache::default()),
+        }
+    }
+
+    /// `f(&M(q0))` with the factored mass matrix of a step start, made once per step start.
+    fn with_step_mass<R>(&self, x0: &VecX, f: impl FnOnce(&StepMass) -> R) -> R {
+        let q0: VecQ = x0.fixed_rows::<NQ>(0).into();
+        let mut cache = self.mass.borrow_mut();
+        if cache.start.as_ref().is_none_or(|m| m.q0 != q0) {
+            let m0 = match cache.end.take() {
+                Some((q, m)) if q == q0 => m,
+                _ => self.model.mass_matrix(&q0),
+            };
+            cache.start = Some(StepMass::new(q0, m0));
+        }
+        f(cache.start.as_ref().expect("filled above"))
+    }
 }
 
 impl JointCarrier<26> for ChassisOde<'_> {
@@ -158,7 +194,8 @@ impl JointCarrier<26> for ChassisOde<'_> {
         jf: Option<&JointForce>,
     ) -> (VecX, SMatrix<f64, 26, 26>, VecX) {
         let (u, du) = self.load.load(t);
-        let (jac, ju, qdd) = self.model.xdot_jacobian_with(x, &u, &contact, jf);
+        let (jac, ju, qdd) =
+            self.with_step_mass(x, |m| self.model.xdot_jacobian_mass(x, &u, &contact, jf, m));
         let mut f = VecX::zeros();
         f.fixed_rows_mut::<NQ>(0).copy_from(&x.fixed_rows::<NQ>(NQ));
         f.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
@@ -174,7 +211,33 @@ impl JointCarrier<26> for ChassisOde<'_> {
         jf: Option<&JointForce>,
     ) -> Option<(VecX, VecX)> {
         let (u, du) = self.load.load(t);
-        Some(self.model.xdot_and_load_rate_with(x, &u, &du, &contact, jf))
+        Some(self.with_step_mass(x, |m| {
+            self.model
+                .xdot_and_load_rate_with(x, &u, &du, &contact, jf, m)
+        }))
+    }
+
+    fn rhs_forced_frozen(
+        &self,
+        t: f64,
+        x: &VecX,
+        contact: Contact,
+        f: Option<&JointForce>,
+        x0: &VecX,
+    ) -> Option<VecX> {
+        let u = self.load.value(t);
+        Some(self.with_step_mass(x0, |m| self.model.xdot_frozen(x, &u, &contact, f, m)))
+    }
+
+    fn frozen_defect_forced(&self, x1: &VecX, x0: &VecX, f_frozen: &VecX) -> VecX {
+        let q1: VecQ = x1.fixed_rows::<NQ>(0).into();
+        let qdd: VecQ = f_frozen.fixed_rows::<NQ>(NQ).into();
+        let m1 = self.model.mass_matrix(&q1);
+        let d = self.with_step_mass(x0, |m| self.model.frozen_mass_defect(m, &m1, &qdd));
+        self.mass.borrow_mut().end = Some((q1, m1));
+        let mut out = VecX::zeros();
+        out.fixed_rows_mut::<NQ>(NQ).copy_from(&d);
+        out
     }
 
     fn carrier_structure(&self) -> Structure {
@@ -205,6 +268,14 @@ impl OdeSystem<26> for ChassisOde<'_> {
 
     fn rhs_and_time_derivative(&self, t: f64, x: &VecX, mode: Contact) -> Option<(VecX, VecX)> {
         self.rhs_and_time_derivative_forced(t, x, mode, None)
+    }
+
+    fn frozen_rhs(&self, t: f64, x: &VecX, mode: Contact, x0: &VecX) -> Option<VecX> {
+        self.rhs_forced_frozen(t, x, mode, None, x0)
+    }
+
+    fn frozen_defect(&self, x: &VecX, _mode: Contact, x0: &VecX, f_frozen: &VecX) -> VecX {
+        self.frozen_defect_forced(x, x0, f_frozen)
     }
 
     fn structure(&self) -> Structure {
@@ -254,6 +325,8 @@ pub struct DynamicOptions {
     pub dense_error_control: bool,
     /// Steps one Jacobian serves (`Options::jacobian_steps`; 1: a new one every step).
     pub jacobian_steps: usize,
+    /// The stages of a step use the mass matrix of its start (`Options::frozen_stages`).
+    pub frozen_mass: bool,
 }
 
 impl Default for DynamicOptions {
@@ -281,6 +354,7 @@ impl Default for DynamicOptions {
             h_max: 5.0,
             dense_error_control: false,
             jacobian_steps: JACOBIAN_STEPS,
+            frozen_mass: true,
         }
     }
 }
@@ -297,6 +371,7 @@ impl DynamicOptions {
         o.h_max = self.h_max;
         o.dense_error_control = self.dense_error_control;
         o.jacobian_steps = self.jacobian_steps;
+        o.frozen_stages = self.frozen_mass;
         o
     }
 }
@@ -446,7 +521,7 @@ pub fn run_chassis(
     stops.sort_by(f64::total_cmp);
     stops.dedup();
     o.tstops = stops;
-    let sys = ChassisOde { model, load };
+    let sys = ChassisOde::new(model, load);
     if model.joints.is_none() {
         let start = State {
             t: t0,

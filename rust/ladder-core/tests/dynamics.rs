@@ -118,10 +118,7 @@ fn energy_is_conserved_without_damping_and_switching() {
     for k in 13..26 {
         x0[k] = 1e-4 * ((k * 7 % 5) as f64 - 2.0);
     }
-    let sys = ChassisOde {
-        model: &model,
-        load: &load,
-    };
+    let sys = ChassisOde::new(&model, &load);
     let energy = |x: &VecX, s: &Contact| {
         let q: VecQ = x.fixed_rows::<13>(0).into();
         let qd: VecQ = x.fixed_rows::<13>(13).into();
@@ -208,10 +205,7 @@ fn liftoff_time_matches_bisection_to_1e6_s() {
     let eq = equilibrium(&model, &u0, &VecQ::zeros(), &StaticOptions::default()).unwrap();
     let mut x0 = VecX::zeros();
     x0.fixed_rows_mut::<13>(0).copy_from(&eq.q);
-    let held = Held(ChassisOde {
-        model: &model,
-        load: &load,
-    });
+    let held = Held(ChassisOde::new(&model, &load));
     let ref_opts = Options::<26>::new(1e-11, 1e-14);
     // One tight integration to the start of the bracket, then short ones inside it.
     let t_a = first.t - 0.5;

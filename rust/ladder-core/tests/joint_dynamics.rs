@@ -75,7 +75,7 @@ fn free_decay(
         x: x0,
         mode: ChassisMode::start(model, &eq),
     };
-    let sys = WithJoints(ChassisOde { model, load: &load });
+    let sys = WithJoints(ChassisOde::new(model, &load));
     let mut o = Options::<26>::new(1e-10, 1e-13);
     o.chatter_max_events = 2000;
     let sol = solve(&sys, &o, start, t_end, t_out).unwrap();

@@ -75,6 +75,10 @@ struct Work<const N: usize> {
     g: f64,
 }
 
+/// The share of the tolerances that the frozen term of the stages may cost a step
+/// ([`Options::frozen_stages`]).
+pub const FROZEN_SHARE: f64 = 0.1;
+
 /// Overwrites `r` with the solution `K` of `(I/(h gamma) - J) K = r`, `work` holding the
 /// factors for this `h` and `structure`.
 #[inline]
@@ -222,22 +226,50 @@ where
         self.start(t, x, mode)
     }
 
-    /// One Rosenbrock step of size `h` from `st`: `(I/(h gamma) - J) K_i = f(t + c_i h,
-    /// x + sum_j a_ij K_j) + sum_j (c_ij / h) K_j + h d_i f_t`, `x1 = x + sum a_sj K_j + K_s`,
-    /// error estimate `K_s` (the last stage; the embedded solution is `x1 - K_s`).
+    /// One Rosenbrock step of size `h` from `st` (see [`Stepper::stages`]), its stages
+    /// with the system's frozen term where the options allow it and its error stays within
+    /// [`FROZEN_SHARE`] of the tolerances, else with `rhs`.
     pub fn attempt(&mut self, st: &StepStart<N, S::Mode>, h: f64) -> StepOut<N> {
-        let tab = self.tab;
-        let s = tab.stages;
-        let failed = |h| StepOut {
-            h,
-            x1: st.x,
-            err: f64::INFINITY,
-            dense: [SVector::zeros(); 3],
-        };
         self.stats.lu_decomps += 1;
         if !self.factor(st, h) {
-            return failed(h);
+            return StepOut {
+                h,
+                x1: st.x,
+                err: f64::INFINITY,
+                dense: [SVector::zeros(); 3],
+            };
         }
+        if self.opts.frozen_stages {
+            if let Some(out) = self.stages(st, h, true) {
+                return out;
+            }
+        }
+        self.stages(st, h, false)
+            .expect("a step with exact stages always gives a result")
+    }
+
+    /// The stages of one Rosenbrock step of size `h` from `st`, the matrix factored for it:
+    /// `(I/(h gamma) - J) K_i = f(t + c_i h,
+    /// x + sum_j a_ij K_j) + sum_j (c_ij / h) K_j + h d_i f_t`, `x1 = x + sum a_sj K_j + K_s`,
+    /// error estimate `K_s` (the last stage; the embedded solution is `x1 - K_s`).
+    ///
+    /// With `frozen`, `f` at the stages is the system's `frozen_rhs` (if it offers one): the
+    /// step is then `None` when the error this makes exceeds [`FROZEN_SHARE`] of the tolerances.
+    /// That error is estimated from the defect `d = frozen_rhs - rhs` at the step end (from the
+    /// last stage's value; the defect grows about linearly from zero at the start): `h/2 d`,
+    /// and for a second-order system `h^2/6` of the velocity rows' defect in the position rows.
+    fn stages(&mut self, st: &StepStart<N, S::Mode>, h: f64, frozen: bool) -> Option<StepOut<N>> {
+        let tab = self.tab;
+        let s = tab.stages;
+        let failed = |h| {
+            Some(StepOut {
+                h,
+                x1: st.x,
+                err: f64::INFINITY,
+                dense: [SVector::zeros(); 3],
+            })
+        };
+        let mut frozen_stage: Option<SVector<f64, N>> = None;
         let mut k = [SVector::<f64, N>::zeros(); MAXS];
         let mut u = st.x;
         for i in 0..s {
@@ -255,7 +287,15 @@ where
                 st.f
             } else {
                 self.stats.rhs_evals += 1;
-                self.sys.rhs(st.t + tab.c[i] * h, &u, st.mode)
+                let ti = st.t + tab.c[i] * h;
+                match frozen.then(|| self.sys.frozen_rhs(ti, &u, st.mode, &st.x)) {
+                    Some(Some(f)) => {
+                        frozen_stage = Some(f);
+                        f
+                    }
+                    Some(None) => return None,
+                    None => self.sys.rhs(ti, &u, st.mode),
+                }
             };
             if tab.d[i] != 0.0 {
                 rhs.axpy(h * tab.d[i], &st.ft, 1.0);
@@ -269,6 +309,21 @@ where
         let x1 = u + k[s - 1];
         if !x1.iter().all(|v| v.is_finite()) {
             return failed(h);
+        }
+        if let Some(f_last) = frozen_stage {
+            let d = self.sys.frozen_defect(&x1, st.mode, &st.x, &f_last);
+            let mut dx = d * (0.5 * h);
+            if self.structure == Structure::SecondOrder {
+                let n = N / 2;
+                for i in 0..n {
+                    dx[i] += d[n + i] * (h * h / 6.0);
+                }
+            }
+            // A NaN defect also gives up the frozen stages.
+            let share = rms_weighted(&dx, &st.x, &x1, self.opts);
+            if share.is_nan() || share > FROZEN_SHARE {
+                return None;
+            }
         }
         let mut err = rms_weighted(&k[s - 1], &st.x, &x1, self.opts);
 
@@ -288,12 +343,12 @@ where
             let ed = rms_weighted(&(dense[2] * 0.125), &st.x, &x1, self.opts);
             err = err.max(ed.powf(tab.q / 4.0));
         }
-        StepOut {
+        Some(StepOut {
             h,
             x1,
             err: if err.is_finite() { err } else { f64::INFINITY },
             dense,
-        }
+        })
     }
 
     /// Hairer's starting step (`hinit`): `h ~ (0.01 / max(|f|, |f'|))^(1/(p+1))` in the norm

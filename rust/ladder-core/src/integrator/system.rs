@@ -78,6 +78,32 @@ pub trait OdeSystem<const N: usize> {
         None
     }
 
+    /// `f` at a stage of the step from `x0`, with a costly term that changes little over a
+    /// step evaluated at `x0` instead of `x` (the chassis: its mass matrix,
+    /// [`Options::frozen_stages`]). `None` (the default): the stages evaluate [`OdeSystem::rhs`].
+    /// A system that offers it must give [`OdeSystem::frozen_defect`] too.
+    fn frozen_rhs(
+        &self,
+        _t: f64,
+        _x: &SVector<f64, N>,
+        _mode: Self::Mode,
+        _x0: &SVector<f64, N>,
+    ) -> Option<SVector<f64, N>> {
+        None
+    }
+
+    /// `frozen_rhs - rhs` at the end `x` of the step from `x0`, to first order in the frozen
+    /// term's change, from the last stage's value `f_frozen`: what the integrator bounds.
+    fn frozen_defect(
+        &self,
+        _x: &SVector<f64, N>,
+        _mode: Self::Mode,
+        _x0: &SVector<f64, N>,
+        _f_frozen: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
+        SVector::zeros()
+    }
+
     /// Structure of `df/dx` the integrator may exploit in its linear algebra. The default
     /// [`Structure::Dense`] makes no assumption.
     fn structure(&self) -> Structure {
@@ -223,6 +249,11 @@ pub struct Options<const N: usize> {
     /// ([`OdeSystem::rhs_and_time_derivative`]); a step rejected with a kept Jacobian is
     /// retried with a new one, and events and breakpoints always start with a new one.
     pub jacobian_steps: usize,
+    /// Let the stages of a step evaluate `f` with the frozen term of the system
+    /// ([`OdeSystem::frozen_rhs`]). Each step then bounds the error this makes, from
+    /// [`OdeSystem::frozen_defect`] at its last stage, to a tenth of the tolerances, or is
+    /// redone with `rhs` at every stage.
+    pub frozen_stages: bool,
 }
 
 impl<const N: usize> Options<N> {
@@ -246,6 +277,7 @@ impl<const N: usize> Options<N> {
             max_events: 1_000_000,
             dense_error_control: false,
             jacobian_steps: 1,
+            frozen_stages: false,
         }
     }
 
