@@ -22,49 +22,51 @@ NE, NJ = _core.NE, _core.NJ
 JOINTS = np.array([50.0] * 4 + [1.0e7] + [0.0] * 4)
 
 #: The events (t (s), outrigger, liftoff) and counters of simulate_dynamic on
-#: alpha_sweep_clean as the binding returned them as tuples and a dict (main at 99146c5).
+#: alpha_sweep_clean (first pinned when the binding returned tuples and a dict, main at 99146c5;
+#: re-pinned when the chassis runs began to keep Jacobians over steps and the step start's mass
+#: matrix over the stages, session 8).
 SWEEP_EVENTS = [
-    (17.76636612096038, 0, False),
-    (17.770194777659253, 0, True),
-    (17.775589815100464, 0, False),
-    (50.15998770812578, 1, False),
-    (50.16379966676902, 1, True),
-    (50.16900962131127, 1, False),
-    (59.51607511925173, 3, True),
-    (87.94388429602353, 3, False),
-    (87.94770644238228, 3, True),
-    (87.95298042652747, 3, False),
-    (92.10704808949406, 2, True),
-    (119.24324161860123, 2, False),
-    (119.24706194496888, 2, True),
-    (119.2523217738156, 2, False),
-    (129.1231564302782, 0, True),
-    (161.65124467671262, 1, True),
-    (198.35403503379933, 1, False),
-    (198.35786450289982, 1, True),
-    (198.36326395906224, 1, False),
-    (230.8800805613802, 0, False),
-    (230.88389242693032, 0, True),
-    (230.8891035447581, 0, False),
-    (240.7569975068053, 2, True),
-    (267.89545381019354, 2, False),
-    (267.89927614264604, 2, True),
-    (267.9045505639657, 2, False),
-    (272.0586216949381, 3, True),
-    (300.484267549412, 3, False),
-    (300.4880876643068, 3, True),
-    (300.49334766342326, 3, False),
-    (309.8431925686372, 1, True),
-    (342.2389461828875, 0, True),
+    (17.76638766969252, 0, False),
+    (17.77021632431744, 0, True),
+    (17.775611434198225, 0, False),
+    (50.159993905916046, 1, False),
+    (50.16380587469074, 1, True),
+    (50.16901571277996, 1, False),
+    (59.516065275927815, 3, True),
+    (87.94387686985644, 3, False),
+    (87.94769898705431, 3, True),
+    (87.95297344263666, 3, False),
+    (92.10704795367506, 2, True),
+    (119.24323111230181, 2, False),
+    (119.2470514166926, 2, True),
+    (119.25231159700449, 2, False),
+    (129.1231613264394, 0, True),
+    (161.65124797935064, 1, True),
+    (198.3540373669587, 1, False),
+    (198.3578668374746, 1, True),
+    (198.36326627555187, 1, False),
+    (230.88007775753718, 0, False),
+    (230.88388961881105, 0, True),
+    (230.88910080051372, 0, False),
+    (240.75703283094907, 2, True),
+    (267.89545378862175, 2, False),
+    (267.89927612094584, 2, True),
+    (267.90455054341516, 2, False),
+    (272.0586216934677, 3, True),
+    (300.4842608334537, 3, False),
+    (300.48808093509064, 3, True),
+    (300.49334111697704, 3, False),
+    (309.8431933041945, 1, True),
+    (342.2389468726583, 0, True),
 ]
 SWEEP_STATS = {
-    "steps": 3421,
+    "steps": 3425,
     "rejected": 0,
-    "rhs_evals": 28377,
-    "jac_evals": 3421,
-    "lu_decomps": 3565,
+    "rhs_evals": 28640,
+    "jac_evals": 1208,
+    "lu_decomps": 3564,
     "events": 32,
-    "event_steps": 144,
+    "event_steps": 139,
     "joint_events": 0,
 }
 
@@ -328,7 +330,7 @@ def test_simulate_dynamic_round_trip(shared_dir, vehicle):
     for (tg, _, _), (tw, _, _) in zip(got, SWEEP_EVENTS, strict=True):
         assert math.isclose(tg, tw, rel_tol=0.0, abs_tol=1e-9), (tg, tw)
     assert {k: getattr(run.stats, k) for k in SWEEP_STATS} == SWEEP_STATS
-    assert repr(run) == "ChassisRun(x (3601, 26), 32 events, 3421 steps)"
+    assert repr(run) == "ChassisRun(x (3601, 26), 32 events, 3425 steps)"
     res = sim.simulate_dynamic(vehicle, rec.t, rec.pose)
     assert res.stats == SWEEP_STATS
     assert res.events == [

@@ -310,6 +310,8 @@ impl OdeSystem<26> for ChassisOde<'_> {
 /// Steps one Jacobian serves in the chassis runs (see the README's decisions: measured on
 /// the bundled recordings and the impulse against runs at rtol 1e-9).
 pub const JACOBIAN_STEPS: usize = 4;
+/// ... for at most this long (s): the Jacobian follows the load of the moving ladder.
+pub const JACOBIAN_MAX_AGE: f64 = 0.25;
 
 /// Tolerances of a dynamic simulation.
 ///
@@ -323,8 +325,10 @@ pub struct DynamicOptions {
     pub h_max: f64,
     /// Error control of interpolated outputs too (more steps, accurate samples between them).
     pub dense_error_control: bool,
-    /// Steps one Jacobian serves (`Options::jacobian_steps`; 1: a new one every step).
+    /// Steps one Jacobian serves (`Options::jacobian_steps`; 1: a new one every step), and
+    /// for how long at most (s).
     pub jacobian_steps: usize,
+    pub jacobian_max_age: f64,
     /// The stages of a step use the mass matrix of its start (`Options::frozen_stages`).
     pub frozen_mass: bool,
 }
@@ -354,6 +358,7 @@ impl Default for DynamicOptions {
             h_max: 5.0,
             dense_error_control: false,
             jacobian_steps: JACOBIAN_STEPS,
+            jacobian_max_age: JACOBIAN_MAX_AGE,
             frozen_mass: true,
         }
     }
@@ -371,6 +376,7 @@ impl DynamicOptions {
         o.h_max = self.h_max;
         o.dense_error_control = self.dense_error_control;
         o.jacobian_steps = self.jacobian_steps;
+        o.jacobian_max_age = self.jacobian_max_age;
         o.frozen_stages = self.frozen_mass;
         o
     }

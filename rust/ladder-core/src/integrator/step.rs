@@ -19,6 +19,8 @@ pub(crate) struct StepStart<const N: usize, M> {
     ft: SVector<f64, N>,
     /// Steps since `jac` was evaluated (0: at this start).
     pub(super) jac_age: usize,
+    /// Time at which `jac` was evaluated.
+    jac_t: f64,
 }
 
 /// Result of one step attempt of size `h` from a [`StepStart`], with its dense output.
@@ -196,12 +198,14 @@ where
             jac,
             ft,
             jac_age: 0,
+            jac_t: t,
         }
     }
 
     /// The start of the step after an accepted step from `prev` (same mode, no breakpoint):
-    /// `prev`'s Jacobian kept while it has served fewer than `opts.jacobian_steps` steps and
-    /// the system gives `f` and `df/dt` alone, else [`Stepper::start`].
+    /// `prev`'s Jacobian kept while it has served fewer than `opts.jacobian_steps` steps, for
+    /// at most `opts.jacobian_max_age`, and the system gives `f` and `df/dt` alone, else
+    /// [`Stepper::start`].
     pub fn next_start(
         &mut self,
         prev: StepStart<N, S::Mode>,
@@ -209,7 +213,9 @@ where
         x: SVector<f64, N>,
     ) -> StepStart<N, S::Mode> {
         let mode = prev.mode;
-        if prev.jac_age + 1 < self.opts.jacobian_steps {
+        if prev.jac_age + 1 < self.opts.jacobian_steps
+            && t - prev.jac_t <= self.opts.jacobian_max_age
+        {
             if let Some((f, ft)) = self.sys.rhs_and_time_derivative(t, &x, mode) {
                 self.stats.rhs_evals += 1;
                 return StepStart {
@@ -220,6 +226,7 @@ where
                     jac: prev.jac,
                     ft,
                     jac_age: prev.jac_age + 1,
+                    jac_t: prev.jac_t,
                 };
             }
         }

@@ -249,6 +249,10 @@ pub struct Options<const N: usize> {
     /// ([`OdeSystem::rhs_and_time_derivative`]); a step rejected with a kept Jacobian is
     /// retried with a new one, and events and breakpoints always start with a new one.
     pub jacobian_steps: usize,
+    /// ... and for at most this long (s) after its evaluation: a Jacobian that depends on `t`
+    /// through the input (the chassis: the load of the moving ladder) is kept only while the
+    /// input has barely moved.
+    pub jacobian_max_age: f64,
     /// Let the stages of a step evaluate `f` with the frozen term of the system
     /// ([`OdeSystem::frozen_rhs`]). Each step then bounds the error this makes, from
     /// [`OdeSystem::frozen_defect`] at its last stage, to a tenth of the tolerances, or is
@@ -277,6 +281,7 @@ impl<const N: usize> Options<N> {
             max_events: 1_000_000,
             dense_error_control: false,
             jacobian_steps: 1,
+            jacobian_max_age: f64::INFINITY,
             frozen_stages: false,
         }
     }
