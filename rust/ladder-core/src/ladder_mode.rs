@@ -631,6 +631,7 @@ fn add_stats(a: &mut Stats, b: &Stats) {
     a.lu_decomps += b.lu_decomps;
     a.event_evals += b.event_evals;
     a.event_steps += b.event_steps;
+    a.frozen_redos += b.frozen_redos;
     a.events += b.events;
 }
 

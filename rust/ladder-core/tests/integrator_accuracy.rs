@@ -453,3 +453,217 @@ fn step_budget_per_simulated_second_stops_a_runaway() {
     assert!(msg.contains("250000"), "{msg}");
     assert!(t0.elapsed().as_secs_f64() < 30.0);
 }
+
+/// A stiff, lightly damped oscillator driven like the chassis: q'' + c q' + k(t) q = F(t),
+/// its stiffness moving (k(t) = k0 (1 + depth sin 0.3 t): the Jacobian depends on t) and its
+/// force a piecewise linear table (df/dt jumps at every row, as the logged poses' load).
+/// Offers `f` and `df/dt` alone, so the integrator may keep its Jacobian.
+struct DrivenOscillator {
+    depth: f64,
+}
+const K0: f64 = 1e4;
+impl DrivenOscillator {
+    fn stiffness(&self, t: f64) -> (f64, f64) {
+        let d = self.depth;
+        (
+            K0 * (1.0 + d * (0.3 * t).sin()),
+            K0 * 0.3 * d * (0.3 * t).cos(),
+        )
+    }
+    /// F(t) and dF/dt: rows every 0.1 s of a slowly varying level.
+    fn force(t: f64) -> (f64, f64) {
+        let row = |i: f64| 100.0 * (0.7 * i * 0.1).sin();
+        let i = (t / 0.1).floor();
+        let (a, b) = (row(i), row(i + 1.0));
+        (a + (b - a) * (t / 0.1 - i), (b - a) / 0.1)
+    }
+}
+impl OdeSystem<2> for DrivenOscillator {
+    type Mode = ();
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, _: ()) -> SVector<f64, 2> {
+        let k = self.stiffness(t).0;
+        SVector::<f64, 2>::new(x[1], Self::force(t).0 - 2.0 * x[1] - k * x[0])
+    }
+    fn jacobian(
+        &self,
+        t: f64,
+        x: &SVector<f64, 2>,
+        _: (),
+    ) -> (SMatrix<f64, 2, 2>, SVector<f64, 2>) {
+        let (k, dk) = self.stiffness(t);
+        (
+            SMatrix::<f64, 2, 2>::new(0.0, 1.0, -k, -2.0),
+            SVector::<f64, 2>::new(0.0, Self::force(t).1 - dk * x[0]),
+        )
+    }
+    fn rhs_and_time_derivative(
+        &self,
+        t: f64,
+        x: &SVector<f64, 2>,
+        m: (),
+    ) -> Option<(SVector<f64, 2>, SVector<f64, 2>)> {
+        Some((self.rhs(t, x, m), self.jacobian(t, x, m).1))
+    }
+    fn structure(&self) -> Structure {
+        Structure::SecondOrder
+    }
+}
+
+/// Jacobians kept over up to 4 steps and 0.25 s (a W-method use of Rodas5P, `df/dt` new at
+/// every step start). Where the Jacobian changes by ~4e-4 of itself over 0.25 s (the chassis:
+/// its springs are constant, only the geometry moves with the load): fewer than half the
+/// Jacobians, the steps and the accuracy of a new Jacobian at every step. Where it changes by
+/// ~4e-2 the method's order loss shows (more steps): why only the chassis runs keep them. A
+/// system without `rhs_and_time_derivative` gets a new one every step whatever the options.
+#[test]
+fn kept_jacobians_keep_the_accuracy() {
+    let start = State {
+        t: 0.0,
+        x: SVector::<f64, 2>::new(0.0, 0.5),
+        mode: (),
+    };
+    let t_end = 20.0;
+    let t_out: Vec<f64> = (1..=200).map(|k| k as f64 * 0.1).collect();
+    for depth in [0.005, 0.5] {
+        let sys = DrivenOscillator { depth };
+        let reference = solve(&sys, &Options::new(1e-12, 1e-14), start, t_end, &t_out).unwrap();
+        let run = |steps: usize| {
+            let mut o = Options::new(1e-6, 1e-9);
+            o.jacobian_steps = steps;
+            o.jacobian_max_age = 0.25;
+            let s = solve(&sys, &o, start, t_end, &t_out).unwrap();
+            let err =
+                s.x.iter()
+                    .zip(&reference.x)
+                    .map(|(x, r)| (x - r).amax())
+                    .fold(0.0, f64::max);
+            (err, s.stats)
+        };
+        let (e1, s1) = run(1);
+        let (e4, s4) = run(4);
+        println!(
+            "depth {depth}: new Jacobian every step: error {e1:.2e}, {} steps, {} Jacobians; \
+             kept over 4: {e4:.2e}, {} steps, {} Jacobians",
+            s1.steps, s1.jac_evals, s4.steps, s4.jac_evals
+        );
+        assert_eq!(s1.jac_evals, s1.steps);
+        if depth < 0.01 {
+            assert!(2 * s4.jac_evals < s4.steps, "{s4:?}");
+            assert!(s4.steps as f64 <= 1.05 * s1.steps as f64, "{s1:?} {s4:?}");
+            assert!(e4 <= 2.0 * e1, "{e1} {e4}");
+        } else {
+            assert!(s4.steps as f64 > 1.1 * s1.steps as f64, "{s1:?} {s4:?}");
+        }
+    }
+    let mut o = Options::new(1e-6, 1e-9);
+    o.jacobian_steps = 4;
+    let plain = solve(&ForcedVdp, &o, start, t_end, &[t_end]).unwrap();
+    assert_eq!(plain.stats.jac_evals, plain.stats.steps);
+}
+
+/// q'' = -(k q + c q') / m(q) with m(q) = 1 + a q^2: the stages may evaluate m at the step
+/// start (`frozen_rhs`), the defect `(m(q1) - m(q0)) / m(q0) qdd` bounds what that costs.
+struct VaryingMass {
+    a: f64,
+}
+impl VaryingMass {
+    fn mass(&self, q: f64) -> f64 {
+        1.0 + self.a * q * q
+    }
+}
+const K_SPRING: f64 = 40.0;
+const C_DAMP: f64 = 0.4;
+impl OdeSystem<2> for VaryingMass {
+    type Mode = ();
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _: ()) -> SVector<f64, 2> {
+        SVector::<f64, 2>::new(x[1], -(K_SPRING * x[0] + C_DAMP * x[1]) / self.mass(x[0]))
+    }
+    fn jacobian(
+        &self,
+        _t: f64,
+        x: &SVector<f64, 2>,
+        _: (),
+    ) -> (SMatrix<f64, 2, 2>, SVector<f64, 2>) {
+        let m = self.mass(x[0]);
+        let f = -(K_SPRING * x[0] + C_DAMP * x[1]);
+        let dm = 2.0 * self.a * x[0];
+        (
+            SMatrix::<f64, 2, 2>::new(0.0, 1.0, -K_SPRING / m - f * dm / (m * m), -C_DAMP / m),
+            SVector::zeros(),
+        )
+    }
+    fn structure(&self) -> Structure {
+        Structure::SecondOrder
+    }
+    fn frozen_rhs(
+        &self,
+        _t: f64,
+        x: &SVector<f64, 2>,
+        _: (),
+        x0: &SVector<f64, 2>,
+    ) -> Option<SVector<f64, 2>> {
+        Some(SVector::<f64, 2>::new(
+            x[1],
+            -(K_SPRING * x[0] + C_DAMP * x[1]) / self.mass(x0[0]),
+        ))
+    }
+    fn frozen_defect(
+        &self,
+        x: &SVector<f64, 2>,
+        _: (),
+        x0: &SVector<f64, 2>,
+        f_frozen: &SVector<f64, 2>,
+    ) -> SVector<f64, 2> {
+        let m0 = self.mass(x0[0]);
+        SVector::<f64, 2>::new(0.0, (self.mass(x[0]) - m0) / m0 * f_frozen[1])
+    }
+}
+
+/// Frozen stages: with a constant mass they are exact; with one that changes by ~1e-6 of
+/// itself over the swing every step keeps them and the solution stays within the tolerance;
+/// with one that doubles over the swing the bound sends steps back to exact stages
+/// (`frozen_redos`) and the accuracy holds.
+#[test]
+fn frozen_stages_bound_their_error() {
+    let start = State {
+        t: 0.0,
+        x: SVector::<f64, 2>::new(1.0, 0.0),
+        mode: (),
+    };
+    let t_end = 5.0;
+    let t_out: Vec<f64> = (1..=50).map(|k| k as f64 * 0.1).collect();
+    for (a, redos_expected) in [(0.0, false), (1e-6, false), (1.0, true)] {
+        let sys = VaryingMass { a };
+        let reference = solve(&sys, &Options::new(1e-13, 1e-13), start, t_end, &t_out).unwrap();
+        let run = |frozen: bool| {
+            let mut o = Options::new(1e-6, 1e-8);
+            o.frozen_stages = frozen;
+            let s = solve(&sys, &o, start, t_end, &t_out).unwrap();
+            let err =
+                s.x.iter()
+                    .zip(&reference.x)
+                    .map(|(x, r)| (x - r).amax())
+                    .fold(0.0, f64::max);
+            (err, s.stats)
+        };
+        let (e_exact, s_exact) = run(false);
+        let (e_frozen, s_frozen) = run(true);
+        println!(
+            "a = {a:e}: exact stages error {e_exact:.2e} ({} steps), frozen {e_frozen:.2e} ({} \
+             steps, {} redone)",
+            s_exact.steps, s_frozen.steps, s_frozen.frozen_redos
+        );
+        assert_eq!(s_exact.frozen_redos, 0);
+        assert_eq!(s_frozen.frozen_redos > 0, redos_expected, "{s_frozen:?}");
+        // Each step's frozen error is bounded to a tenth of the tolerances; systematic, it
+        // adds up over the steps, but the solution stays within the tolerance (rtol 1e-6
+        // of an amplitude of 1) and identical where the mass is constant.
+        assert!(
+            e_frozen <= (2.0 * e_exact).max(2e-6),
+            "{e_exact} {e_frozen}"
+        );
+        if a == 0.0 {
+            assert_eq!(e_frozen, e_exact);
+        }
+    }
+}

@@ -250,6 +250,7 @@ where
             if let Some(out) = self.stages(st, h, true) {
                 return out;
             }
+            self.stats.frozen_redos += 1;
         }
         self.stages(st, h, false)
             .expect("a step with exact stages always gives a result")

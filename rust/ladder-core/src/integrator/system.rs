@@ -196,6 +196,9 @@ pub struct Stats {
     pub event_steps: usize,
     /// Events fired.
     pub events: usize,
+    /// Step attempts redone with exact stages because the frozen term
+    /// ([`Options::frozen_stages`]) would have cost more than its share of the tolerances.
+    pub frozen_redos: usize,
 }
 
 /// Integrator settings. [`Options::new`] gives sensible defaults; fields are public so that a
