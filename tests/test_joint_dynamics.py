@@ -104,7 +104,7 @@ def test_impulse_routes_carry_the_joint_laws(vehicle, coupling):
     rate = vehicle.ladder["elevation_rate_max"]
     t_cmd, rate_cmd = np.array([0.0, 2.0, 2.5]), np.array([0.0, rate, 0.0])
     t_out = np.linspace(0.0, 8.0, 801)
-    kw = dict(coupling=coupling, rtol=1e-8, atol=1e-11, fixed_base_hz=0.9)
+    kw = dict(coupling=coupling, rtol=1e-10, atol=1e-13, fixed_base_hz=0.9)
     runs = {
         name: simulate_ladder_mode(
             vehicle, pose, t_cmd, rate_cmd, math.pi / 4, t_out, ext=ext, **kw
@@ -124,9 +124,10 @@ def test_impulse_routes_carry_the_joint_laws(vehicle, coupling):
         f"up to {effect:.0f} N with {fric.stats['joint_events']} joint events"
     )
     assert runs["stuck"].stats["joint_events"] == 0
-    # the same equations up to rounding; the plate RL bounces here (touch-down / lift-off
-    # chatter at 2.8-3.3 s), which turns the rounding into event times ~4e-8 s apart on the
-    # one-way route (0.1 N at rtol 1e-8, 0.06 N at 1e-10): 1 % of a sigma
+    # the same equations up to rounding and the integrator's error; the plate RL bounces here
+    # (touch-down / lift-off chatter at 2.8-3.3 s), where the one-way route's event times of
+    # the two runs part by ~5e-8 s at rtol 1e-10 (0.02 N; at rtol 1e-8, with the Jacobian kept
+    # over steps, 1.3e-6 s and 0.5 N): 1 % of a sigma
     assert dev <= 1e-2 * SIGMA_SCALE
     assert fric.stats["joint_events"] >= 2
     assert effect > SIGMA_SCALE
