@@ -83,10 +83,7 @@ impl Sweep {
     }
 
     pub fn ode(&self) -> ChassisOde<'_> {
-        ChassisOde {
-            model: &self.model,
-            load: &self.load,
-        }
+        ChassisOde::new(&self.model, &self.load)
     }
 
     /// The error weights of every peer: atol on positions, 1000 atol on velocities.
@@ -132,7 +129,7 @@ fn run_ladder(sw: &Sweep, rtol: f64, atol: f64) -> Result<Run, String> {
         rtol,
         atol,
         h_max: 1.0,
-        dense_error_control: false,
+        ..DynamicOptions::default()
     };
     let r = simulate(&sw.model, &sw.load, 0.0, &sw.t_out, &opts).map_err(|e| e.to_string())?;
     let st = &r.stats;

@@ -461,7 +461,8 @@ def simulate_dynamic(
     stick / slip of each joint and the ends of its play are located events (the start's slip
     is that of the static path's first equilibrium; `stats["joint_events"]` counts them). The
     default tolerances keep the same contact events and every output within
-    0.06 sensor sigma of a run at rtol 1e-9 (tests/test_dynamic_accuracy.py; README decisions)."""
+    0.08 sensor sigma of a run at rtol 1e-9 on the bundled sweep and impulse
+    (tests/test_dynamic_accuracy.py; README decisions and known limits)."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     poses = check_poses(vehicle, poses)
     t_out = t.copy() if t_out is None else np.ascontiguousarray(t_out, dtype=np.float64)
