@@ -279,19 +279,7 @@ impl Model {
         extra: Option<&JointForce>,
     ) -> VecX {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
-        let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
-        let m = self.mass_matrix(&q);
-        let mut qdd = self.rhs(&q, &qd, u, s);
-        if let Some(f) = extra {
-            for k in 0..4 {
-                qdd[k] += f.force[k];
-            }
-        }
-        MassSolver::new(&m).solve_columns(qdd.as_mut_slice());
-        let mut xd = VecX::zeros();
-        xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
-        xd.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
-        xd
+        self.xdot_frozen(x, u, s, extra, &self.step_mass(&q))
     }
 
     /// `(xdot, d xdot/du . du)` for a load rate `du`, without df/dx: a step start that keeps
@@ -322,20 +310,11 @@ impl Model {
             qdd.as_mut_slice(),
             dr_du.as_mut_slice(),
         );
-        if let Some(f) = extra {
-            for k in 0..4 {
-                qdd[k] += f.force[k];
-            }
-        }
+        add_joint_force(&mut qdd, extra);
         let mut a_t = dr_du * SVector::<f64, NU>::from_column_slice(du);
         mass.solver.solve_columns(qdd.as_mut_slice());
         mass.solver.solve_columns(a_t.as_mut_slice());
-        let mut xd = VecX::zeros();
-        xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
-        xd.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
-        let mut xt = VecX::zeros();
-        xt.fixed_rows_mut::<NQ>(NQ).copy_from(&a_t);
-        (xd, xt)
+        (state_rate(&qd, &qdd), state_rate(&VecQ::zeros(), &a_t))
     }
 
     /// The mass matrix at `q0`, factored, for the stages of one integrator step
@@ -359,16 +338,9 @@ impl Model {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
         let mut qdd = self.rhs(&q, &qd, u, s);
-        if let Some(f) = extra {
-            for k in 0..4 {
-                qdd[k] += f.force[k];
-            }
-        }
+        add_joint_force(&mut qdd, extra);
         mass.solver.solve_columns(qdd.as_mut_slice());
-        let mut xd = VecX::zeros();
-        xd.fixed_rows_mut::<NQ>(0).copy_from(&qd);
-        xd.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
-        xd
+        state_rate(&qd, &qdd)
     }
 
     /// How far the acceleration `qdd` from `xdot_frozen` is from the exact one at a state
@@ -416,11 +388,7 @@ impl Model {
         debug_assert!(mass.q0 == q);
         let solver = &mass.solver;
         let mut qdd = self.rhs(&q, &qd, u, s);
-        if let Some(f) = extra {
-            for k in 0..4 {
-                qdd[k] += f.force[k];
-            }
-        }
+        add_joint_force(&mut qdd, extra);
         solver.solve_columns(qdd.as_mut_slice());
         // Only the blocks the integrator needs: dr/dq, dr/dqd, dr/du.
         let mut a_q = MatQ::zeros();
@@ -523,6 +491,23 @@ impl Model {
         );
         (tv[0], tv[1])
     }
+}
+
+/// Adds the joint force `extra` (on the four leg angles) to a generalised force.
+fn add_joint_force(r: &mut VecQ, extra: Option<&JointForce>) {
+    if let Some(f) = extra {
+        for k in 0..4 {
+            r[k] += f.force[k];
+        }
+    }
+}
+
+/// `[qd, qdd]`: the rate of the state `[q, qd]`.
+fn state_rate(qd: &VecQ, qdd: &VecQ) -> VecX {
+    let mut xd = VecX::zeros();
+    xd.fixed_rows_mut::<NQ>(0).copy_from(qd);
+    xd.fixed_rows_mut::<NQ>(NQ).copy_from(qdd);
+    xd
 }
 
 /// The factored mass matrix of one step start (`Model::step_mass`).
