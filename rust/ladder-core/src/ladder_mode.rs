@@ -559,6 +559,17 @@ impl JointCarrier<NX_LADDER> for LadderChassisOde<'_> {
         (f, jac, VecXL::zeros())
     }
 
+    fn rhs_and_time_derivative_forced(
+        &self,
+        t: f64,
+        x: &VecXL,
+        mode: Contact,
+        jf: Option<&JointForce>,
+    ) -> Option<(VecXL, VecXL)> {
+        // Autonomous within a segment of constant command: df/dt = 0.
+        Some((self.rhs_forced(t, x, mode, jf), VecXL::zeros()))
+    }
+
     fn carrier_structure(&self) -> Structure {
         Structure::Dense
     }
@@ -578,6 +589,10 @@ impl OdeSystem<NX_LADDER> for LadderChassisOde<'_> {
 
     fn rhs_and_jacobian(&self, t: f64, x: &VecXL, mode: Contact) -> (VecXL, MatXL, VecXL) {
         self.rhs_and_jacobian_forced(t, x, mode, None)
+    }
+
+    fn rhs_and_time_derivative(&self, t: f64, x: &VecXL, mode: Contact) -> Option<(VecXL, VecXL)> {
+        self.rhs_and_time_derivative_forced(t, x, mode, None)
     }
 
     fn n_events(&self) -> usize {
