@@ -28,6 +28,14 @@ fn no_forcing<const N: usize>(_: f64) -> (SVector<f64, N>, SVector<f64, N>) {
     (SVector::zeros(), SVector::zeros())
 }
 
+/// Largest entry of `a - b` over paired outputs.
+fn max_diff<const N: usize>(a: &[SVector<f64, N>], b: &[SVector<f64, N>]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).amax())
+        .fold(0.0, f64::max)
+}
+
 /// Fixed step h: tolerances so loose that nothing is rejected, h_init = h_max = h.
 fn fixed<const N: usize>(method: Method, h: f64) -> Options<N> {
     let mut o = Options::new(1e10, 1e10).with_method(method);
@@ -406,12 +414,7 @@ fn second_order_schur_solve_matches_the_dense_solve() {
         let opts = fixed::<6>(Method::Rodas5P, h);
         let (dense, schur) = (run(false, &opts), run(true, &opts));
         let scale = dense.x.iter().map(|x| x.amax()).fold(0.0, f64::max);
-        let diff = dense
-            .x
-            .iter()
-            .zip(&schur.x)
-            .map(|(a, b)| (a - b).amax())
-            .fold(0.0, f64::max);
+        let diff = max_diff(&dense.x, &schur.x);
         println!("fixed h {h:.0e}: max |dense - Schur| = {diff:.2e} of {scale:.2e}");
         assert_eq!(dense.stats.steps, schur.stats.steps);
         assert!(diff <= 1e-11 * scale, "{diff}");
@@ -420,12 +423,7 @@ fn second_order_schur_solve_matches_the_dense_solve() {
     // threshold; the solutions then still agree to well within the tolerance.
     let opts = Options::new(1e-8, 1e-12);
     let (dense, schur) = (run(false, &opts), run(true, &opts));
-    let diff = dense
-        .x
-        .iter()
-        .zip(&schur.x)
-        .map(|(a, b)| (a - b).amax())
-        .fold(0.0, f64::max);
+    let diff = max_diff(&dense.x, &schur.x);
     println!(
         "adaptive rtol 1e-8: dense {} steps, Schur {} steps, max |dx| {diff:.2e}",
         dense.stats.steps, schur.stats.steps
@@ -532,12 +530,7 @@ fn kept_jacobians_keep_the_accuracy() {
             o.jacobian_steps = steps;
             o.jacobian_max_age = 0.25;
             let s = solve(&sys, &o, start, t_end, &t_out).unwrap();
-            let err =
-                s.x.iter()
-                    .zip(&reference.x)
-                    .map(|(x, r)| (x - r).amax())
-                    .fold(0.0, f64::max);
-            (err, s.stats)
+            (max_diff(&s.x, &reference.x), s.stats)
         };
         let (e1, s1) = run(1);
         let (e4, s4) = run(4);
@@ -639,12 +632,7 @@ fn frozen_stages_bound_their_error() {
             let mut o = Options::new(1e-6, 1e-8);
             o.frozen_stages = frozen;
             let s = solve(&sys, &o, start, t_end, &t_out).unwrap();
-            let err =
-                s.x.iter()
-                    .zip(&reference.x)
-                    .map(|(x, r)| (x - r).amax())
-                    .fold(0.0, f64::max);
-            (err, s.stats)
+            (max_diff(&s.x, &reference.x), s.stats)
         };
         let (e_exact, s_exact) = run(false);
         let (e_frozen, s_frozen) = run(true);
