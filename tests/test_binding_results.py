@@ -24,49 +24,49 @@ JOINTS = np.array([50.0] * 4 + [1.0e7] + [0.0] * 4)
 #: The events (t (s), outrigger, liftoff) and counters of simulate_dynamic on
 #: alpha_sweep_clean (first pinned when the binding returned tuples and a dict, main at 99146c5;
 #: re-pinned when the chassis runs began to keep Jacobians over steps and the step start's mass
-#: matrix over the stages, session 8).
+#: matrix over the stages, session 8, and when they kept it over 12 steps and 1 s, session 9).
 SWEEP_EVENTS = [
-    (17.76638766969252, 0, False),
-    (17.77021632431744, 0, True),
-    (17.775611434198225, 0, False),
-    (50.159993905916046, 1, False),
-    (50.16380587469074, 1, True),
-    (50.16901571277996, 1, False),
-    (59.516065275927815, 3, True),
-    (87.94387686985644, 3, False),
-    (87.94769898705431, 3, True),
-    (87.95297344263666, 3, False),
-    (92.10704795367506, 2, True),
-    (119.24323111230181, 2, False),
-    (119.2470514166926, 2, True),
-    (119.25231159700449, 2, False),
-    (129.1231613264394, 0, True),
-    (161.65124797935064, 1, True),
-    (198.3540373669587, 1, False),
-    (198.3578668374746, 1, True),
-    (198.36326627555187, 1, False),
-    (230.88007775753718, 0, False),
-    (230.88388961881105, 0, True),
-    (230.88910080051372, 0, False),
-    (240.75703283094907, 2, True),
-    (267.89545378862175, 2, False),
-    (267.89927612094584, 2, True),
-    (267.90455054341516, 2, False),
-    (272.0586216934677, 3, True),
-    (300.4842608334537, 3, False),
-    (300.48808093509064, 3, True),
-    (300.49334111697704, 3, False),
-    (309.8431933041945, 1, True),
-    (342.2389468726583, 0, True),
+    (17.766369809927422, 0, False),
+    (17.770198482992576, 0, True),
+    (17.775593284242238, 0, False),
+    (50.15997702927157, 1, False),
+    (50.16378895760438, 1, True),
+    (50.16899924578298, 1, False),
+    (59.5160749879063, 3, True),
+    (87.94388418398852, 3, False),
+    (87.94770631592047, 3, True),
+    (87.95298057499696, 3, False),
+    (92.10704811300734, 2, True),
+    (119.24323401895012, 2, False),
+    (119.24705430999293, 2, True),
+    (119.25231453675494, 2, False),
+    (129.12316515283547, 0, True),
+    (161.6512472047613, 1, True),
+    (198.3540286961938, 1, False),
+    (198.35785816872936, 1, True),
+    (198.3632575643434, 1, False),
+    (230.88006764166218, 0, False),
+    (230.88387948523732, 0, True),
+    (230.88909089247045, 0, False),
+    (240.75700174977337, 2, True),
+    (267.8954661924047, 2, False),
+    (267.8992885618653, 2, True),
+    (267.90456245171, 2, False),
+    (272.0586239364415, 3, True),
+    (300.4842763725875, 3, False),
+    (300.48809653499524, 3, True),
+    (300.4933563188158, 3, False),
+    (309.8431941314155, 1, True),
+    (342.23894917322923, 0, True),
 ]
 SWEEP_STATS = {
-    "steps": 3425,
+    "steps": 3423,
     "rejected": 0,
-    "rhs_evals": 28640,
-    "jac_evals": 1208,
-    "lu_decomps": 3564,
+    "rhs_evals": 28617,
+    "jac_evals": 440,
+    "lu_decomps": 3559,
     "events": 32,
-    "event_steps": 139,
+    "event_steps": 136,
     "joint_events": 0,
 }
 
@@ -330,7 +330,7 @@ def test_simulate_dynamic_round_trip(shared_dir, vehicle):
     for (tg, _, _), (tw, _, _) in zip(got, SWEEP_EVENTS, strict=True):
         assert math.isclose(tg, tw, rel_tol=0.0, abs_tol=1e-9), (tg, tw)
     assert {k: getattr(run.stats, k) for k in SWEEP_STATS} == SWEEP_STATS
-    assert repr(run) == "ChassisRun(x (3601, 26), 32 events, 3425 steps)"
+    assert repr(run) == "ChassisRun(x (3601, 26), 32 events, 3423 steps)"
     res = sim.simulate_dynamic(vehicle, rec.t, rec.pose)
     assert res.stats == SWEEP_STATS
     assert res.events == [

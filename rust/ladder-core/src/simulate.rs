@@ -308,10 +308,12 @@ impl OdeSystem<26> for ChassisOde<'_> {
 }
 
 /// Steps one Jacobian serves in the chassis runs (see the README's decisions: measured on
-/// the bundled recordings and the impulse against runs at rtol 1e-9).
-pub const JACOBIAN_STEPS: usize = 4;
-/// ... for at most this long (s): the Jacobian follows the load of the moving ladder.
-pub const JACOBIAN_MAX_AGE: f64 = 0.25;
+/// the bundled recordings, generated sweeps and impulses against runs at rtol 1e-9; 4, 12
+/// and 20 keep the steps within 0.1 % over them, 12 has a third of 4's Jacobians).
+pub const JACOBIAN_STEPS: usize = 12;
+/// ... for at most this long (s): the Jacobian follows the load of the moving ladder (a
+/// Jacobian 15 s old cost the sweep 0.45 sigma at h_max 5 s; 0.1 to 1 s none).
+pub const JACOBIAN_MAX_AGE: f64 = 1.0;
 
 /// Tolerances of a dynamic simulation.
 ///
