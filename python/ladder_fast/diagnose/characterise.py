@@ -162,10 +162,11 @@ def _kink(u: np.ndarray, a: float, family: str) -> np.ndarray:
     """A step in the slope at u = a (above: slope beyond a; below: slope before a), or a play
     of half-width a about zero (deadzone: the spring acts only beyond |u| > a; saturation: only
     within)."""
+    # np.asarray: numpy's stubs type np.maximum's result as Any (the array itself, not a copy)
     if family == "kink_above":
-        return np.maximum(u - a, 0.0)
+        return np.asarray(np.maximum(u - a, 0.0))
     if family == "kink_below":
-        return np.maximum(a - u, 0.0)
+        return np.asarray(np.maximum(a - u, 0.0))
     clip = np.clip(u, -a, a)
     out: np.ndarray = u - clip if family == "deadzone" else clip
     return out

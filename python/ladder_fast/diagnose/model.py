@@ -160,12 +160,13 @@ def step_width(b: float) -> float:
 def profile_value(kind: str, s: np.ndarray, a: float, b: float) -> np.ndarray:
     """The change of an extension at times s: linear a s (a per second); exp a (1 - e^-s/b)
     (settles to a with time constant b); step a / (1 + e^-(s - b)/w) (a at time b)."""
+    # np.asarray: numpy's stubs type the products as Any (the array itself, not a copy)
     if kind == "linear":
-        return a * s
+        return np.asarray(a * s)
     if kind == "exp":
-        return a * -np.expm1(-s / b)
+        return np.asarray(a * -np.expm1(-s / b))
     if kind == "step":
-        return a * _sigmoid((s - b) / step_width(b))
+        return np.asarray(a * _sigmoid((s - b) / step_width(b)))
     raise ValueError(f"unknown time profile {kind!r} (one of {', '.join(PROFILES)})")
 
 
@@ -184,7 +185,8 @@ def profile_derivatives(kind: str, s: np.ndarray, a: float, b: float) -> list[np
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
-    return 0.5 * (1.0 + np.tanh(0.5 * x))
+    s: np.ndarray = 0.5 * (1.0 + np.tanh(0.5 * x))
+    return s
 
 
 # ---------------------------------------------------------------------------------------------

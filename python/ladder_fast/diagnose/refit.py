@@ -313,7 +313,8 @@ class FitResult:
     def sd(self) -> np.ndarray:
         if self.cov is None:
             return np.full(len(self.z), np.nan)
-        return np.sqrt(np.maximum(np.diag(self.cov), 0.0))
+        sd: np.ndarray = np.sqrt(np.maximum(np.diag(self.cov), 0.0))
+        return sd
 
 
 def _covariance(jac: np.ndarray) -> np.ndarray:

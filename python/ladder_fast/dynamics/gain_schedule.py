@@ -103,7 +103,10 @@ class ScheduleGrid:
         first = corners[0][1]
 
         def mix(attr: str) -> np.ndarray:
-            mixed: np.ndarray = sum(wt * getattr(m, attr) for wt, m in corners)
+            # the weighted sum over the corners, term by term in their order
+            mixed: np.ndarray = corners[0][0] * getattr(corners[0][1], attr)
+            for wt, m in corners[1:]:
+                mixed = mixed + wt * getattr(m, attr)
             return mixed
 
         from .linear_models import state_matrix_modes

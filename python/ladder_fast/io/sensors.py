@@ -176,7 +176,8 @@ def sample_and_hold(t_src: np.ndarray, v_src: np.ndarray, t_query: np.ndarray) -
             f"query time {float(t_query[np.argmax(idx < 0)])} is before the first source time "
             f"{float(t_src[0])}"
         )
-    return v_src[idx]
+    held: np.ndarray = v_src[idx]
+    return held
 
 
 def synthesize_recording(

@@ -108,7 +108,8 @@ class Dist:
         if self.kind == "uniform":
             u: np.ndarray = self.scale * (2.0 * ndtr(z) - 1.0)
             return u
-        return self.scale * z
+        n: np.ndarray = self.scale * z
+        return n
 
     def to_json(self) -> dict[str, Any]:
         return {self.kind: self.scale}
@@ -138,7 +139,8 @@ class Spread:
     @property
     def stiffness_std(self) -> np.ndarray:
         """Standard deviation of ln p (~ relative standard deviation) per parameter."""
-        return np.sqrt(np.maximum(np.diag(self.stiffness_cov), 0.0))
+        sd: np.ndarray = np.sqrt(np.maximum(np.diag(self.stiffness_cov), 0.0))
+        return sd
 
     def scalar_dists(self) -> list[Dist]:
         """payload, ground RR RL FR FL, theta."""

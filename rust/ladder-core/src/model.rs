@@ -149,6 +149,30 @@ impl Model {
         r
     }
 
+    /// The applied and potential forces tau - dV/dq: `rhs` without its velocity terms
+    /// (`rhs = forces - velocity_terms`).
+    pub fn forces(&self, q: &VecQ, qd: &VecQ, u: &[f64; 3], s: &Contact) -> VecQ {
+        let mut r = VecQ::zeros();
+        ladder_eom::rhs_forces(
+            q.as_slice(),
+            qd.as_slice(),
+            u,
+            &self.p,
+            &self.e,
+            &flags(s),
+            &self.g,
+            r.as_mut_slice(),
+        );
+        r
+    }
+
+    /// The velocity terms dM/dt qd - dT/dq of `rhs` (quadratic in qd).
+    pub fn velocity_terms(&self, q: &VecQ, qd: &VecQ) -> VecQ {
+        let mut c = VecQ::zeros();
+        ladder_eom::coriolis(q.as_slice(), qd.as_slice(), &self.g, c.as_mut_slice());
+        c
+    }
+
     pub fn rhs_jacobian(&self, q: &VecQ, qd: &VecQ, u: &[f64; 3], s: &Contact) -> RhsJacobian {
         let mut j = RhsJacobian {
             dq: MatQ::zeros(),
@@ -279,12 +303,16 @@ impl Model {
         extra: Option<&JointForce>,
     ) -> VecX {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
-        self.xdot_frozen(x, u, s, extra, &self.step_mass(&q))
+        let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
+        let mut qdd = self.rhs(&q, &qd, u, s);
+        add_joint_force(&mut qdd, extra);
+        MassSolver::new(&self.mass_matrix(&q)).solve_columns(qdd.as_mut_slice());
+        state_rate(&qd, &qdd)
     }
 
     /// `(xdot, d xdot/du . du)` for a load rate `du`, without df/dx: a step start that keeps
     /// an earlier Jacobian needs only these (`r` is linear in `u`, so `dr/du` is exact and as
-    /// cheap as `r` itself). `extra` as in `xdot_with`; `mass` is `step_mass` at this q.
+    /// cheap as `r` itself). `extra` as in `xdot_with`; `terms` are `frozen_terms` at this x.
     pub fn xdot_and_load_rate_with(
         &self,
         x: &VecX,
@@ -292,14 +320,14 @@ impl Model {
         du: &[f64; 3],
         s: &Contact,
         extra: Option<&JointForce>,
-        mass: &StepMass,
+        terms: &FrozenTerms,
     ) -> (VecX, VecX) {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
-        debug_assert!(mass.q0 == q);
+        debug_assert!(terms.x0 == *x);
         let mut qdd = VecQ::zeros();
         let mut dr_du = SMatrix::<f64, NQ, NU>::zeros();
-        ladder_eom::rhs_du(
+        ladder_eom::rhs_forces_du(
             q.as_slice(),
             qd.as_slice(),
             u,
@@ -310,44 +338,51 @@ impl Model {
             qdd.as_mut_slice(),
             dr_du.as_mut_slice(),
         );
+        qdd -= terms.c0;
         add_joint_force(&mut qdd, extra);
         let mut a_t = dr_du * SVector::<f64, NU>::from_column_slice(du);
-        mass.solver.solve_columns(qdd.as_mut_slice());
-        mass.solver.solve_columns(a_t.as_mut_slice());
+        terms.solver.solve_columns(qdd.as_mut_slice());
+        terms.solver.solve_columns(a_t.as_mut_slice());
         (state_rate(&qd, &qdd), state_rate(&VecQ::zeros(), &a_t))
     }
 
-    /// The mass matrix at `q0`, factored, for the stages of one integrator step
-    /// (`xdot_frozen`).
-    pub fn step_mass(&self, q0: &VecQ) -> StepMass {
-        StepMass::new(*q0, self.mass_matrix(q0))
+    /// The terms the stages of one integrator step from `x0` keep (`xdot_frozen`): the mass
+    /// matrix at q0, factored, and the velocity terms at (q0, qd0).
+    pub fn frozen_terms(&self, x0: &VecX) -> FrozenTerms {
+        let q0: VecQ = x0.fixed_rows::<NQ>(0).into();
+        let qd0: VecQ = x0.fixed_rows::<NQ>(NQ).into();
+        FrozenTerms::new(*x0, self.mass_matrix(&q0), self.velocity_terms(&q0, &qd0))
     }
 
-    /// xdot with the mass matrix of the step start, `[qd, M(q0)^-1 (r + f)]`: what a stage of
-    /// a step from `q0` evaluates. Over a step M(q) changes by ~1e-6 of itself (it depends on q
-    /// only through the small rotations), so the stages skip its evaluation and factorisation;
-    /// the integrator bounds the effect on each step (`frozen_mass_defect`).
+    /// xdot with the mass matrix and the velocity terms of the step start,
+    /// `[qd, M(q0)^-1 (forces(x) - c(x0) + f)]`: what a stage of a step from `x0` evaluates.
+    /// Over a step M(q) changes by ~1e-6 of itself (it depends on q only through the small
+    /// rotations) and the velocity terms, quadratic in the small rates, by little of what is
+    /// already a small term, so the stages skip M's evaluation and factorisation and the
+    /// velocity terms (61 % of the operations of rhs); the integrator bounds the effect on each
+    /// step (`frozen_defect`).
     pub fn xdot_frozen(
         &self,
         x: &VecX,
         u: &[f64; 3],
         s: &Contact,
         extra: Option<&JointForce>,
-        mass: &StepMass,
+        terms: &FrozenTerms,
     ) -> VecX {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
-        let mut qdd = self.rhs(&q, &qd, u, s);
+        let mut qdd = self.forces(&q, &qd, u, s) - terms.c0;
         add_joint_force(&mut qdd, extra);
-        mass.solver.solve_columns(qdd.as_mut_slice());
+        terms.solver.solve_columns(qdd.as_mut_slice());
         state_rate(&qd, &qdd)
     }
 
     /// How far the acceleration `qdd` from `xdot_frozen` is from the exact one at a state
-    /// whose mass matrix is `m` (to first order in the change of M): `M(q0)^-1 (m - M(q0)) qdd`.
-    pub fn frozen_mass_defect(&self, mass: &StepMass, m: &MatQ, qdd: &VecQ) -> VecQ {
-        let mut d = (m - mass.m0) * qdd;
-        mass.solver.solve_columns(d.as_mut_slice());
+    /// whose mass matrix is `m` and velocity terms `c` (to first order in their change):
+    /// `M(q0)^-1 ((m - M(q0)) qdd + c - c(x0))`.
+    pub fn frozen_defect(&self, terms: &FrozenTerms, m: &MatQ, c: &VecQ, qdd: &VecQ) -> VecQ {
+        let mut d = (m - terms.m0) * qdd + (c - terms.c0);
+        terms.solver.solve_columns(d.as_mut_slice());
         d
     }
 
@@ -370,24 +405,24 @@ impl Model {
         s: &Contact,
         extra: Option<&JointForce>,
     ) -> (MatX, SMatrix<f64, 26, NU>, VecQ) {
-        let q: VecQ = x.fixed_rows::<NQ>(0).into();
-        self.xdot_jacobian_mass(x, u, s, extra, &self.step_mass(&q))
+        self.xdot_jacobian_mass(x, u, s, extra, &self.frozen_terms(x))
     }
 
-    /// `xdot_jacobian_with` with the factored mass matrix `mass` of this q (`step_mass`).
+    /// `xdot_jacobian_with` with the `frozen_terms` of this x (M factored, the velocity
+    /// terms).
     pub fn xdot_jacobian_mass(
         &self,
         x: &VecX,
         u: &[f64; 3],
         s: &Contact,
         extra: Option<&JointForce>,
-        mass: &StepMass,
+        terms: &FrozenTerms,
     ) -> (MatX, SMatrix<f64, 26, NU>, VecQ) {
         let q: VecQ = x.fixed_rows::<NQ>(0).into();
         let qd: VecQ = x.fixed_rows::<NQ>(NQ).into();
-        debug_assert!(mass.q0 == q);
-        let solver = &mass.solver;
-        let mut qdd = self.rhs(&q, &qd, u, s);
+        debug_assert!(terms.x0 == *x);
+        let solver = &terms.solver;
+        let mut qdd = self.forces(&q, &qd, u, s) - terms.c0;
         add_joint_force(&mut qdd, extra);
         solver.solve_columns(qdd.as_mut_slice());
         // Only the blocks the integrator needs: dr/dq, dr/dqd, dr/du.
@@ -510,20 +545,23 @@ fn state_rate(qd: &VecQ, qdd: &VecQ) -> VecX {
     xd
 }
 
-/// The factored mass matrix of one step start (`Model::step_mass`).
-pub struct StepMass {
-    pub q0: VecQ,
+/// What the stages of one step from `x0` keep (`Model::frozen_terms`): M(q0), factored, and
+/// the velocity terms c(q0, qd0).
+pub struct FrozenTerms {
+    pub x0: VecX,
     m0: MatQ,
+    c0: VecQ,
     solver: MassSolver,
 }
 
-impl StepMass {
-    /// `m0` = M(q0), factored.
-    pub fn new(q0: VecQ, m0: MatQ) -> StepMass {
-        StepMass {
-            q0,
+impl FrozenTerms {
+    /// `m0` = M(q0), factored, and `c0` the velocity terms at `x0`.
+    pub fn new(x0: VecX, m0: MatQ, c0: VecQ) -> FrozenTerms {
+        FrozenTerms {
+            x0,
             solver: MassSolver::new(&m0),
             m0,
+            c0,
         }
     }
 }

@@ -9,7 +9,7 @@ use crate::events::{Crossing, Event};
 use crate::integrator::{solve, OdeSystem, Options, Solution, State, Stats, Structure};
 use crate::joint_dynamics::{ChassisMode, JointCarrier, JointEvent, JointState, WithJoints};
 use crate::load::{LadderLoad, PoseHistory};
-use crate::model::{Contact, JointForce, MatQ, Model, StepMass, VecQ, VecX, VecY};
+use crate::model::{Contact, FrozenTerms, JointForce, MatQ, Model, VecQ, VecX, VecY};
 use crate::statics::{equilibrium, Equilibrium, StaticOptions};
 use crate::time_axis;
 use ladder_eom::NQ;
@@ -144,12 +144,12 @@ pub struct ChassisOde<'a> {
     mass: RefCell<MassCache>,
 }
 
-/// The factored mass matrix of the latest step start (`frozen_rhs`), and M at the end of the
-/// latest step (`frozen_defect`), which the next step start factors.
+/// The frozen terms of the latest step start (`frozen_rhs`), and M and the velocity terms at
+/// the end of the latest step (`frozen_defect`), which the next step start keeps.
 #[derive(Default)]
 struct MassCache {
-    start: Option<StepMass>,
-    end: Option<(VecQ, MatQ)>,
+    start: Option<FrozenTerms>,
+    end: Option<(VecX, MatQ, VecQ)>,
 }
 
 impl<'a> ChassisOde<'a> {
@@ -161,16 +161,15 @@ impl<'a> ChassisOde<'a> {
         }
     }
 
-    /// `f(&M(q0))` with the factored mass matrix of a step start, made once per step start.
-    fn with_step_mass<R>(&self, x0: &VecX, f: impl FnOnce(&StepMass) -> R) -> R {
-        let q0: VecQ = x0.fixed_rows::<NQ>(0).into();
+    /// `f(&terms)` with the frozen terms of a step start (M(q0) factored, the velocity terms),
+    /// made once per step start.
+    fn with_frozen_terms<R>(&self, x0: &VecX, f: impl FnOnce(&FrozenTerms) -> R) -> R {
         let mut cache = self.mass.borrow_mut();
-        if cache.start.as_ref().is_none_or(|m| m.q0 != q0) {
-            let m0 = match cache.end.take() {
-                Some((q, m)) if q == q0 => m,
-                _ => self.model.mass_matrix(&q0),
-            };
-            cache.start = Some(StepMass::new(q0, m0));
+        if cache.start.as_ref().is_none_or(|m| m.x0 != *x0) {
+            cache.start = Some(match cache.end.take() {
+                Some((x, m, c)) if x == *x0 => FrozenTerms::new(x, m, c),
+                _ => self.model.frozen_terms(x0),
+            });
         }
         f(cache.start.as_ref().expect("filled above"))
     }
@@ -195,7 +194,7 @@ impl JointCarrier<26> for ChassisOde<'_> {
     ) -> (VecX, SMatrix<f64, 26, 26>, VecX) {
         let (u, du) = self.load.load(t);
         let (jac, ju, qdd) =
-            self.with_step_mass(x, |m| self.model.xdot_jacobian_mass(x, &u, &contact, jf, m));
+            self.with_frozen_terms(x, |m| self.model.xdot_jacobian_mass(x, &u, &contact, jf, m));
         let mut f = VecX::zeros();
         f.fixed_rows_mut::<NQ>(0).copy_from(&x.fixed_rows::<NQ>(NQ));
         f.fixed_rows_mut::<NQ>(NQ).copy_from(&qdd);
@@ -211,7 +210,7 @@ impl JointCarrier<26> for ChassisOde<'_> {
         jf: Option<&JointForce>,
     ) -> Option<(VecX, VecX)> {
         let (u, du) = self.load.load(t);
-        Some(self.with_step_mass(x, |m| {
+        Some(self.with_frozen_terms(x, |m| {
             self.model
                 .xdot_and_load_rate_with(x, &u, &du, &contact, jf, m)
         }))
@@ -226,15 +225,17 @@ impl JointCarrier<26> for ChassisOde<'_> {
         x0: &VecX,
     ) -> Option<VecX> {
         let u = self.load.value(t);
-        Some(self.with_step_mass(x0, |m| self.model.xdot_frozen(x, &u, &contact, f, m)))
+        Some(self.with_frozen_terms(x0, |m| self.model.xdot_frozen(x, &u, &contact, f, m)))
     }
 
     fn frozen_defect_forced(&self, x1: &VecX, x0: &VecX, f_frozen: &VecX) -> VecX {
         let q1: VecQ = x1.fixed_rows::<NQ>(0).into();
+        let qd1: VecQ = x1.fixed_rows::<NQ>(NQ).into();
         let qdd: VecQ = f_frozen.fixed_rows::<NQ>(NQ).into();
         let m1 = self.model.mass_matrix(&q1);
-        let d = self.with_step_mass(x0, |m| self.model.frozen_mass_defect(m, &m1, &qdd));
-        self.mass.borrow_mut().end = Some((q1, m1));
+        let c1 = self.model.velocity_terms(&q1, &qd1);
+        let d = self.with_frozen_terms(x0, |t| self.model.frozen_defect(t, &m1, &c1, &qdd));
+        self.mass.borrow_mut().end = Some((*x1, m1, c1));
         let mut out = VecX::zeros();
         out.fixed_rows_mut::<NQ>(NQ).copy_from(&d);
         out

@@ -345,3 +345,55 @@ fn a_run_released_at_rest_in_the_start_equilibrium_is_the_equilibrium_run() {
         assert_eq!(released.steps, run.steps);
     }
 }
+
+/// The stages' frozen terms (M(q0) factored and the velocity terms at x0, `Model::xdot_frozen`)
+/// give xdot exactly at the step start, and away from it `frozen_defect` is what they cost, to
+/// first order: the integrator bounds each step by it.
+#[test]
+fn frozen_terms_are_exact_at_the_start_and_their_defect_first_order() {
+    let v = vehicle();
+    let model = Model::new(&v.vehicle_data(), v.nominal_p());
+    let u = [-3.2e4, 4e4, -6e4];
+    let s: Contact = [true, true, false, true];
+    let mut x0 = VecX::zeros();
+    for i in 0..13 {
+        x0[i] = 1e-3 * ((i * 7 % 5) as f64 - 2.0);
+        x0[13 + i] = 2e-2 * ((i * 3 % 7) as f64 - 3.0);
+    }
+    let terms = model.frozen_terms(&x0);
+    let exact = model.xdot(&x0, &u, &s);
+    let frozen = model.xdot_frozen(&x0, &u, &s, None, &terms);
+    let scale = exact.amax();
+    assert!(
+        (frozen - exact).amax() <= 1e-13 * scale,
+        "{:e}",
+        (frozen - exact).amax()
+    );
+    for eps in [1e-2, 1e-3] {
+        // a step's worth of motion: positions by eps x their size, rates by 10 eps
+        let mut x1 = x0;
+        for i in 0..13 {
+            x1[i] *= 1.0 + eps;
+            x1[13 + i] *= 1.0 + 10.0 * eps;
+        }
+        let q1: VecQ = x1.fixed_rows::<13>(0).into();
+        let qd1: VecQ = x1.fixed_rows::<13>(13).into();
+        let f = model.xdot_frozen(&x1, &u, &s, None, &terms);
+        let qdd: VecQ = f.fixed_rows::<13>(13).into();
+        let d = model.frozen_defect(
+            &terms,
+            &model.mass_matrix(&q1),
+            &model.velocity_terms(&q1, &qd1),
+            &qdd,
+        );
+        let actual: VecQ = (f - model.xdot(&x1, &u, &s)).fixed_rows::<13>(13).into();
+        assert!(actual.amax() > 0.0);
+        // first order: the remainder is second order in the change
+        assert!(
+            (actual - d).amax() <= 0.05 * actual.amax(),
+            "eps {eps}: defect {:e} against {:e}",
+            d.amax(),
+            actual.amax()
+        );
+    }
+}

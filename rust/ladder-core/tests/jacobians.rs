@@ -331,3 +331,42 @@ fn rhs_conserves_energy_without_damping() {
         );
     }
 }
+
+/// The split that the integrator's stages use: rhs = rhs_forces - coriolis, to rounding, with
+/// rhs_forces_du giving rhs_du's dr/du (the velocity terms do not depend on u), and coriolis
+/// quadratic in qd (what makes it small over a step: `Model::xdot_frozen`).
+#[test]
+fn rhs_is_forces_minus_velocity_terms() {
+    for (k, c) in cases().iter().enumerate() {
+        let (mut r, mut f, mut cor, mut cor2) = ([0.0; NQ], [0.0; NQ], [0.0; NQ], [0.0; NQ]);
+        ladder_eom::rhs(&c.q, &c.qd, &c.u, &c.p, &c.e, &c.s, &c.g, &mut r);
+        ladder_eom::rhs_forces(&c.q, &c.qd, &c.u, &c.p, &c.e, &c.s, &c.g, &mut f);
+        ladder_eom::coriolis(&c.q, &c.qd, &c.g, &mut cor);
+        let scale = r.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for i in 0..NQ {
+            assert!(
+                (r[i] - (f[i] - cor[i])).abs() <= 1e-13 * scale,
+                "case {k} row {i}"
+            );
+        }
+        let (mut r2, mut du, mut f2, mut fdu) = ([0.0; NQ], [0.0; 39], [0.0; NQ], [0.0; 39]);
+        ladder_eom::rhs_du(&c.q, &c.qd, &c.u, &c.p, &c.e, &c.s, &c.g, &mut r2, &mut du);
+        ladder_eom::rhs_forces_du(&c.q, &c.qd, &c.u, &c.p, &c.e, &c.s, &c.g, &mut f2, &mut fdu);
+        assert_eq!(f, f2, "case {k}");
+        let du_scale = du.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for (a, b) in du.iter().zip(&fdu) {
+            assert!((a - b).abs() <= 1e-14 * du_scale, "case {k}");
+        }
+        // c(q, 2 qd) = 4 c(q, qd)
+        let qd2: Vec<f64> = c.qd.iter().map(|v| 2.0 * v).collect();
+        ladder_eom::coriolis(&c.q, &qd2, &c.g, &mut cor2);
+        let c_scale = cor.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(c_scale > 0.0, "case {k}: velocity terms vanish");
+        for i in 0..NQ {
+            assert!(
+                (cor2[i] - 4.0 * cor[i]).abs() <= 1e-12 * c_scale,
+                "case {k} row {i}"
+            );
+        }
+    }
+}

@@ -71,6 +71,8 @@ def contract_functions() -> list[dict[str, Any]]:
     # Static residual: tau at rest minus dV/dq. Built from its parts rather than by
     # substituting qd = 0 into rhs, so that no velocity term is left for the compiler.
     r_static = ca.substitute(m["tau"], qd, ca.DM.zeros(qd.shape)) - ca.gradient(m["V"], q)
+    # The applied and potential forces tau - dV/dq: rhs without its velocity terms.
+    forces = m["tau"] - ca.gradient(m["V"], q)
     return [
         {
             "name": "mass_matrix",
@@ -113,6 +115,26 @@ def contract_functions() -> list[dict[str, Any]]:
             "earlier Jacobian needs only these for f and df/dt.",
             "inputs": [("q", q), ("qd", qd), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],
             "outputs": [("r_out", rhs), ("dr_du", ca.jacobian(rhs, u))],
+        },
+        {
+            "name": "rhs_forces",
+            "doc": "tau - dV/dq: rhs without the velocity terms (rhs = rhs_forces - coriolis). "
+            "The stages of an integrator step add the velocity terms of the step start.",
+            "inputs": [("q", q), ("qd", qd), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],
+            "outputs": [("r_out", forces)],
+        },
+        {
+            "name": "rhs_forces_du",
+            "doc": "rhs_forces and its derivative by u (= dr/du: the velocity terms do not "
+            "depend on u), for a step start that keeps an earlier Jacobian.",
+            "inputs": [("q", q), ("qd", qd), ("u", u), ("p", p), ("e", e), ("s", s), ("g", g)],
+            "outputs": [("r_out", forces), ("dr_du", ca.jacobian(forces, u))],
+        },
+        {
+            "name": "coriolis",
+            "doc": "The velocity terms dM/dt qd - dT/dq of rhs (13), quadratic in qd.",
+            "inputs": [("q", q), ("qd", qd), ("g", g)],
+            "outputs": [("c_out", m["coriolis"])],
         },
         {
             "name": "static_rhs",

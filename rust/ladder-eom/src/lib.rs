@@ -11,8 +11,9 @@ mod vehicle_data;
 pub use generated::avx2;
 pub use generated::layout::{NE, NG, NP, NQ, NS, NU, NX, NY};
 pub use generated::{
-    contact, contact_jac, energy, mass_matrix, mass_times_jac, outputs, outputs_jac, rhs, rhs_du,
-    rhs_jac, rhs_jac_state, static_jac, static_jac_params, static_rhs, use_portable_code,
+    contact, contact_jac, coriolis, energy, mass_matrix, mass_times_jac, outputs, outputs_jac, rhs,
+    rhs_du, rhs_forces, rhs_forces_du, rhs_jac, rhs_jac_state, static_jac, static_jac_params,
+    static_rhs, use_portable_code,
 };
 pub use geometry::geometry_vector;
 pub use vehicle_data::{BodyData, OutriggerData, VehicleData, WheelData};
