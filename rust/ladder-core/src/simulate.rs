@@ -139,15 +139,15 @@ impl LoadSource {
 pub struct ChassisOde<'a> {
     pub model: &'a Model,
     pub load: &'a LoadSource,
-    /// Mass matrices the integrator's next calls need, a cache (the system's functions stay
-    /// pure functions of their arguments).
-    mass: RefCell<MassCache>,
+    /// The frozen terms (mass matrix, velocity terms) the integrator's next calls need, a
+    /// cache (the system's functions stay pure functions of their arguments).
+    frozen: RefCell<FrozenCache>,
 }
 
 /// The frozen terms of the latest step start (`frozen_rhs`), and M and the velocity terms at
 /// the end of the latest step (`frozen_defect`), which the next step start keeps.
 #[derive(Default)]
-struct MassCache {
+struct FrozenCache {
     start: Option<FrozenTerms>,
     end: Option<(VecX, MatQ, VecQ)>,
 }
@@ -157,14 +157,14 @@ impl<'a> ChassisOde<'a> {
         ChassisOde {
             model,
             load,
-            mass: RefCell::new(MassCache::default()),
+            frozen: RefCell::new(FrozenCache::default()),
         }
     }
 
     /// `f(&terms)` with the frozen terms of a step start (M(q0) factored, the velocity terms),
     /// made once per step start.
     fn with_frozen_terms<R>(&self, x0: &VecX, f: impl FnOnce(&FrozenTerms) -> R) -> R {
-        let mut cache = self.mass.borrow_mut();
+        let mut cache = self.frozen.borrow_mut();
         if cache.start.as_ref().is_none_or(|m| m.x0 != *x0) {
             cache.start = Some(match cache.end.take() {
                 Some((x, m, c)) if x == *x0 => FrozenTerms::new(x, m, c),
@@ -235,7 +235,7 @@ impl JointCarrier<26> for ChassisOde<'_> {
         let m1 = self.model.mass_matrix(&q1);
         let c1 = self.model.velocity_terms(&q1, &qd1);
         let d = self.with_frozen_terms(x0, |t| self.model.frozen_defect(t, &m1, &c1, &qdd));
-        self.mass.borrow_mut().end = Some((*x1, m1, c1));
+        self.frozen.borrow_mut().end = Some((*x1, m1, c1));
         let mut out = VecX::zeros();
         out.fixed_rows_mut::<NQ>(NQ).copy_from(&d);
         out
